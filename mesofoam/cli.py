@@ -1,0 +1,54 @@
+"""The ``mesofoam`` command line.
+
+Each module in ``mesofoam.commands`` defines ``register(subparsers)``, adding its subcommand(s) with a
+``func(args) -> int`` default. Errors meant for users are :class:`mesofoam.errors.MesofoamError`: they are
+printed as one line ``mesofoam: error: ...`` and the exit status is 2, with no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from . import __version__
+from .errors import MesofoamError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: one line, exit 2
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mesofoam", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"mesofoam {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    from . import commands
+
+    for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        if mod.name.startswith("_"):
+            continue
+        importlib.import_module(f"{commands.__name__}.{mod.name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except MesofoamError as exc:
+        sys.stderr.write(f"mesofoam: error: {exc}\n")
+        return exc.exit_status
+    except KeyboardInterrupt:
+        sys.stderr.write("mesofoam: interrupted; results written so far are kept\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

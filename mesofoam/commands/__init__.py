@@ -1,0 +1,1 @@
+"""Subcommands of the ``mesofoam`` CLI, one module each (see ``mesofoam.cli``)."""
