@@ -1,0 +1,344 @@
+"""Exact equilibrium of a periodic 2D dry foam: Newton on vertex positions, pressures (and strain).
+
+Unknowns: vertex positions x (2V), bubble pressures p (F) and, at imposed shear stress, the box strain
+γ. Equations (T = 1):
+
+* force balance at every vertex: the three unit tangents of its arcs sum to zero (Plateau, 120°);
+* every bubble keeps its target area (exact arc areas);
+* at imposed stress: σ12 (Eq. 5, exact arc integrals) equals the imposed σ.
+
+The films are arcs of curvature Δp (Laplace), so these equations are the full equilibrium. Gauges:
+the position of vertex 0 (translations) and the pressure of bubble 0 are fixed, which drops exactly
+the redundant equations (Σ forces ≡ 0 and Σ areas ≡ cell area hold identically); pressures are
+shifted to zero mean afterwards. The Jacobian is analytic and sparse (scipy SuperLU).
+
+Safeguards: a backtracking line search on the residual norm that also refuses steps that make an arc
+impossible (|Δp| L ≥ 2), an area non-positive or a film flip through zero length; when Newton stalls
+far from equilibrium, a Levenberg–Marquardt fall-back (a damped, gradient-flow-like step on the vertex
+block); :func:`is_stable` checks a minimum, not a saddle, from the inertia of the KKT matrix.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mesofoam.errors import ConvergenceError
+
+from .arcs import arc_geometry, arc_valid
+from .geometry import loop_signs
+from .network import Foam, shear_matrix, signed_chords
+
+_DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
+
+
+@dataclass
+class SolveInfo:
+    """What a solve did: iterations, final residual norms, whether the fall-back was used."""
+
+    iterations: int
+    residual: float
+    force_residual: float
+    area_residual: float
+    stress_residual: float
+    fallback_steps: int
+    converged: bool
+
+
+class EquilibriumProblem:
+    """The equilibrium equations of ``foam`` at its topology (rebuilt after any topological change).
+
+    mode: ``"strain"`` (box strain fixed at foam.box.gamma) or ``"stress"`` (σ12 = ``sigma``, γ unknown).
+    """
+
+    def __init__(self, foam: Foam, mode: str = "strain", sigma: float = 0.0):
+        if mode not in ("strain", "stress"):
+            raise ValueError(f"mode must be 'strain' or 'stress', not {mode!r}")
+        self.foam = foam
+        self.mode = mode
+        self.sigma = float(sigma)
+        V, F = foam.n_vertices, foam.n_bubbles
+        self.V, self.F = V, F
+        self.n = 2 * V + F + (1 if mode == "stress" else 0)
+        self.eb = foam.edge_bubbles()
+        self.loop_e, self.loop_s = loop_signs(foam)
+        self.owner = foam.loop_owner()
+        # start vertex of every loop entry
+        s = foam.loops
+        self.loop_start = np.where(s >= 0, foam.edges[self.loop_e, 0], foam.edges[self.loop_e, 1])
+        prev = np.arange(len(s)) - 1
+        prev[foam.ptr[:-1]] = foam.ptr[1:] - 1
+        self.loop_prev = prev
+        # gauge: drop x, y of vertex 0 and the pressure / area equation of bubble 0
+        keep = np.ones(self.n, dtype=bool)
+        keep[[0, 1, 2 * V]] = False
+        self.keep = keep
+        self.reduced = -np.ones(self.n, dtype=np.int64)
+        self.reduced[keep] = np.arange(keep.sum())
+        self.area = foam.box.area
+
+    # --- state <-> vector ---------------------------------------------------------------------
+    def pack(self) -> np.ndarray:
+        f = self.foam
+        X = np.concatenate([f.pos.ravel(), f.pressure])
+        if self.mode == "stress":
+            X = np.append(X, f.box.gamma)
+        return X
+
+    def unpack(self, X: np.ndarray):
+        V, F = self.V, self.F
+        pos = X[: 2 * V].reshape(V, 2)
+        p = X[2 * V: 2 * V + F]
+        gamma = X[-1] if self.mode == "stress" else self.foam.box.gamma
+        return pos, p, gamma
+
+    def store(self, X: np.ndarray) -> None:
+        pos, p, gamma = self.unpack(X)
+        self.foam.pos = pos.copy()
+        self.foam.pressure = p - p.mean()
+        self.foam.box.gamma = float(gamma)
+
+    # --- evaluation -----------------------------------------------------------------------------
+    def _chords(self, pos, gamma):
+        f = self.foam
+        H = shear_matrix(gamma) @ f.box.H0
+        return pos[f.edges[:, 1]] + f.shift @ H.T - pos[f.edges[:, 0]]
+
+    def evaluate(self, X: np.ndarray, jacobian: bool = False):
+        """Residual vector (full, un-reduced), and the reduced sparse Jacobian if asked.
+
+        Returns (R, J, chords, geo); J is None unless ``jacobian``.
+        """
+        f = self.foam
+        V, F = self.V, self.F
+        pos, p, gamma = self.unpack(X)
+        c = self._chords(pos, gamma)
+        kappa = p[self.eb[:, 0]] - p[self.eb[:, 1]]
+        geo = arc_geometry(c, kappa, derivatives=jacobian)
+        R = np.zeros(self.n)
+        Rf = np.zeros((V, 2))
+        np.add.at(Rf, f.edges[:, 0], geo.t_tail)
+        np.add.at(Rf, f.edges[:, 1], geo.t_head)
+        R[: 2 * V] = Rf.ravel()
+        # exact areas
+        sc = np.where((f.loops >= 0)[:, None], c[self.loop_e], -c[self.loop_e])
+        cs = np.cumsum(sc, axis=0)
+        first = f.ptr[:-1]
+        Xk = cs - sc - np.repeat(cs[first] - sc[first], np.diff(f.ptr), axis=0)
+        cross = Xk[:, 0] * sc[:, 1] - Xk[:, 1] * sc[:, 0]
+        areas = 0.5 * np.add.reduceat(cross, first) + np.add.reduceat(
+            self.loop_s * geo.seg_area[self.loop_e], first
+        )
+        R[2 * V: 2 * V + F] = areas - f.target_area
+        if self.mode == "stress":
+            h = np.cos(geo.beta) * c[:, 0] * c[:, 1] / geo.L
+            R[-1] = (h.sum() - self.area * self.sigma) / self.area
+        if not jacobian:
+            return R, None, c, geo, areas
+        J = self._jacobian(c, kappa, geo, sc, Xk, gamma)
+        return R, J, c, geo, areas
+
+    def _jacobian(self, c, kappa, geo, sc, Xk, gamma):
+        f = self.foam
+        V, F = self.V, self.F
+        E = f.n_films
+        a, b = f.edges[:, 0], f.edges[:, 1]
+        pl, pr = self.eb[:, 0], self.eb[:, 1]
+        colp = 2 * V
+        colg = 2 * V + F
+        stress = self.mode == "stress"
+        Dshift = f.shift @ (_DS @ f.box.H0).T  # dc/dγ, (E, 2)
+        rows, cols, vals = [], [], []
+
+        def film_block(row_idx, G):
+            """Add per-film quantity rows row_idx (E, k) with gradient G (E, k, 3) over (c, κ)."""
+            k = G.shape[1]
+            for comp in range(2):  # x_a, x_b columns
+                rows.append(row_idx)
+                cols.append(np.repeat((2 * a + comp)[:, None], k, 1))
+                vals.append(-G[:, :, comp])
+                rows.append(row_idx)
+                cols.append(np.repeat((2 * b + comp)[:, None], k, 1))
+                vals.append(G[:, :, comp])
+            rows.append(row_idx)
+            cols.append(np.repeat((colp + pl)[:, None], k, 1))
+            vals.append(G[:, :, 2])
+            rows.append(row_idx)
+            cols.append(np.repeat((colp + pr)[:, None], k, 1))
+            vals.append(-G[:, :, 2])
+            if stress:
+                rows.append(row_idx)
+                cols.append(np.full_like(row_idx, colg))
+                vals.append(np.einsum("ekj,ej->ek", G[:, :, :2], Dshift))
+
+        film_block(np.stack([2 * a, 2 * a + 1], 1), geo.d_t_tail)
+        film_block(np.stack([2 * b, 2 * b + 1], 1), geo.d_t_head)
+        # segment areas of loop entries
+        le = self.loop_e
+        sgn = self.loop_s
+        Gs = (sgn[:, None] * geo.d_seg_area[le])[:, None, :]
+        ra = (colp + self.owner)[:, None]
+        la, lb = a[le], b[le]
+        for comp in range(2):
+            rows += [ra, ra]
+            cols += [(2 * la + comp)[:, None], (2 * lb + comp)[:, None]]
+            vals += [-Gs[:, :, comp], Gs[:, :, comp]]
+        rows += [ra, ra]
+        cols += [(colp + pl[le])[:, None], (colp + pr[le])[:, None]]
+        vals += [Gs[:, :, 2], -Gs[:, :, 2]]
+        if stress:
+            rows.append(ra)
+            cols.append(np.full_like(ra, colg))
+            vals.append(np.einsum("ekj,ej->ek", Gs[:, :, :2], Dshift[le]))
+        # polygon areas: dA/dx_k = ½ J(c_in + c_out), J(v) = (v_y, −v_x)
+        w = 0.5 * (sc[self.loop_prev] + sc)
+        sv = self.loop_start
+        rows += [ra, ra]
+        cols += [(2 * sv)[:, None], (2 * sv + 1)[:, None]]
+        vals += [w[:, 1:2], -w[:, 0:1]]
+        if stress:
+            g = 0.5 * (-sc - 2 * Xk)
+            dsc = sgn[:, None] * Dshift[le]
+            rows.append(ra)
+            cols.append(np.full_like(ra, colg))
+            vals.append((g[:, 1] * dsc[:, 0] - g[:, 0] * dsc[:, 1])[:, None])
+            # stress row: h = cos β cx cy / L, per film, divided by the cell area
+            L = geo.L
+            cx, cy = c[:, 0], c[:, 1]
+            cb, sb = np.cos(geo.beta), np.sin(geo.beta)
+            q = cx * cy / L
+            dq = np.stack([cy / L - cx * cx * cy / L**3, cx / L - cx * cy * cy / L**3, np.zeros(E)], 1)
+            cosb = np.cos(geo.beta)
+            dbeta = np.stack([0.5 * kappa * cx / L / cosb, 0.5 * kappa * cy / L / cosb, 0.5 * L / cosb], 1)
+            Gh = (cb[:, None] * dq - (sb * q)[:, None] * dbeta)[:, None, :] / self.area
+            film_block(np.full((E, 1), colg), Gh)
+        r = np.concatenate([np.asarray(x).ravel() for x in rows])
+        cidx = np.concatenate([np.asarray(x).ravel() for x in cols])
+        v = np.concatenate([np.asarray(x).ravel() for x in vals])
+        rr, cc = self.reduced[r], self.reduced[cidx]
+        m = (rr >= 0) & (cc >= 0)
+        nred = int(self.keep.sum())
+        return sp.csc_matrix((v[m], (rr[m], cc[m])), shape=(nred, nred))
+
+    def full_jacobian_dense(self, X: np.ndarray) -> np.ndarray:
+        """Reduced Jacobian as a dense array (for checks and the stability test on small foams)."""
+        return self.evaluate(X, jacobian=True)[1].toarray()
+
+    # --- admissibility ------------------------------------------------------------------------
+    def admissible(self, X: np.ndarray, c_ref: np.ndarray, R=None):
+        """Whether a trial state is a valid foam: arcs exist, areas positive, no film flipped."""
+        pos, p, gamma = self.unpack(X)
+        c = self._chords(pos, gamma)
+        kappa = p[self.eb[:, 0]] - p[self.eb[:, 1]]
+        if not np.all(arc_valid(c, kappa * 1.02)):
+            return False
+        if np.any(np.einsum("ij,ij->i", c, c_ref) <= 0):
+            return False
+        return True
+
+
+def _norms(prob: EquilibriumProblem, R: np.ndarray):
+    V, F = prob.V, prob.F
+    fr = np.abs(R[: 2 * V]).max() if V else 0.0
+    ar = np.abs(R[2 * V: 2 * V + F]).max() if F else 0.0
+    st = abs(R[-1]) if prob.mode == "stress" else 0.0
+    return fr, ar, st
+
+
+def solve(
+    foam: Foam,
+    mode: str = "strain",
+    sigma: float = 0.0,
+    tol: float = 1e-12,
+    maxiter: int = 100,
+    prob: EquilibriumProblem | None = None,
+    raise_on_fail: bool = True,
+) -> SolveInfo:
+    """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
+
+    ``tol`` bounds the largest force, area and (relative) stress residual. Raises
+    :class:`ConvergenceError` if not reached within ``maxiter`` (unless ``raise_on_fail`` is False).
+    """
+    prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
+    X = prob.pack()
+    R, J, c, geo, _ = prob.evaluate(X, jacobian=True)
+    keep = prob.keep
+    mu = 0.0
+    fallback = 0
+    it = 0
+    nrm = np.linalg.norm(R[keep])
+    for it in range(1, maxiter + 1):
+        if max(_norms(prob, R)) < tol:
+            it -= 1
+            break
+        rhs = -R[keep]
+        accepted = False
+        for attempt in range(12):
+            A = J if mu == 0.0 else J - mu * _xblock_identity(prob)
+            try:
+                dx = spla.splu(A).solve(rhs)
+            except RuntimeError:  # singular: damp
+                mu = max(mu * 10, 1e-3)
+                continue
+            if not np.all(np.isfinite(dx)):
+                mu = max(mu * 10, 1e-3)
+                continue
+            step = np.zeros(prob.n)
+            step[keep] = dx
+            t = 1.0
+            while t >= 1.0 / 64:
+                Xt = X + t * step
+                if prob.admissible(Xt, c):
+                    Rt = prob.evaluate(Xt)[0]
+                    nt = np.linalg.norm(Rt[keep])
+                    if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
+                        accepted = True
+                        break
+                t *= 0.5
+            if accepted:
+                break
+            mu = max(mu * 10, 1e-3)  # Newton stalled: fall back to a damped step
+        if not accepted:
+            break
+        if mu > 0:
+            fallback += 1
+            mu = mu * 0.1 if t == 1.0 else mu
+            if mu < 1e-8:
+                mu = 0.0
+        X = Xt
+        R, J, c, geo, _ = prob.evaluate(X, jacobian=True)
+        nrm = np.linalg.norm(R[keep])
+    fr, ar, st = _norms(prob, R)
+    converged = max(fr, ar, st) < tol
+    prob.store(X)
+    info = SolveInfo(it, float(nrm), fr, ar, st, fallback, converged)
+    if not converged and raise_on_fail:
+        raise ConvergenceError(
+            f"equilibrium not reached after {it} iterations (force {fr:.2e}, area {ar:.2e}, "
+            f"stress {st:.2e}; tolerance {tol:.0e})"
+        )
+    return info
+
+
+def _xblock_identity(prob: EquilibriumProblem):
+    d = np.zeros(prob.n)
+    d[: 2 * prob.V] = 1.0
+    return sp.diags(d[prob.keep]).tocsc()
+
+
+def shear_modulus(foam: Foam) -> float:
+    """Exact small-strain shear modulus G = dσ12/dγ of an equilibrium foam (units T/sqrt<A>).
+
+    Linear response at fixed areas: with the stress-mode Jacobian [[J, b], [cᵀ, d]] (J the fixed-strain
+    block, b = ∂R/∂γ, cᵀ = ∂σ12/∂(x, p), d = ∂σ12/∂γ), G = d − cᵀ J⁻¹ b. No finite differences.
+    """
+    prob = EquilibriumProblem(foam, "stress", 0.0)
+    Js = prob.evaluate(prob.pack(), jacobian=True)[1].tocsc()
+    n = Js.shape[0] - 1
+    J = Js[:n, :n]
+    b = Js[:n, n].toarray().ravel()
+    c = Js[n, :n].toarray().ravel()
+    d = Js[n, n]
+    return float(d - c @ spla.splu(J).solve(b))

@@ -1,0 +1,93 @@
+"""Exact circular-arc geometry of a whole foam: areas, energy, forces, stress (Eq. 5), von Neumann.
+
+All functions take a :class:`~calibrate.foam.network.Foam` at its current positions, box strain and
+pressures (films are arcs of curvature Δp/T, T = 1). Units: lengths sqrt<A>, stress T/sqrt<A>.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .arcs import ArcGeometry, arc_geometry, stress_integrals
+from .network import Foam, polygon_areas
+
+
+def film_curvatures(foam: Foam) -> np.ndarray:
+    """Signed curvature κ_e = (p_left − p_right)/T of every film (Laplace)."""
+    eb = foam.edge_bubbles()
+    return foam.pressure[eb[:, 0]] - foam.pressure[eb[:, 1]]
+
+
+def foam_arcs(foam: Foam, derivatives: bool = False) -> ArcGeometry:
+    return arc_geometry(foam.chords(), film_curvatures(foam), derivatives)
+
+
+def loop_signs(foam: Foam) -> tuple[np.ndarray, np.ndarray]:
+    """(film index, ±1) of every loop entry."""
+    s = foam.loops
+    return np.where(s >= 0, s, ~s), np.where(s >= 0, 1.0, -1.0)
+
+
+def bubble_areas(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
+    """Exact area of each bubble: its chord polygon plus the signed circular segments of its films."""
+    geo = foam_arcs(foam) if geo is None else geo
+    e, sign = loop_signs(foam)
+    seg = np.add.reduceat(sign * geo.seg_area[e], foam.ptr[:-1]) if foam.n_bubbles else np.zeros(0)
+    return polygon_areas(foam) + seg
+
+
+def film_lengths(foam: Foam) -> np.ndarray:
+    return foam_arcs(foam).length
+
+
+def energy(foam: Foam) -> float:
+    """Total film length (T = 1): the foam's interfacial energy."""
+    return float(foam_arcs(foam).length.sum())
+
+
+def vertex_forces(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
+    """(V, 2) sum of the three unit tangents leaving each vertex (T = 1): zero at equilibrium."""
+    geo = foam_arcs(foam) if geo is None else geo
+    F = np.zeros((foam.n_vertices, 2))
+    np.add.at(F, foam.edges[:, 0], geo.t_tail)
+    np.add.at(F, foam.edges[:, 1], geo.t_head)
+    return F
+
+
+def stress_tensor(foam: Foam, geo: ArcGeometry | None = None, pressure_term: bool = True) -> np.ndarray:
+    """Eq. 5 plus the isotropic pressure term: σ = (T/A) Σ ∫ t t dl − (Σ_b p_b A_b / A) I.
+
+    Exact arc integrals. Returns a (2, 2) array in units of T/sqrt<A>.
+    """
+    geo = foam_arcs(foam) if geo is None else geo
+    A = foam.box.area
+    sig = stress_integrals(geo).sum(axis=0) / A
+    if pressure_term:
+        sig -= np.eye(2) * float(np.dot(foam.pressure, bubble_areas(foam, geo))) / A
+    return sig
+
+
+def bubble_film_stress(foam: Foam, b: int, geo: ArcGeometry | None = None) -> np.ndarray:
+    """One bubble's own contribution to Eq. 5: (T/A) Σ over its films of ∫ t t dl (2×2)."""
+    geo = foam_arcs(foam) if geo is None else geo
+    e, _ = loop_signs(foam)
+    films = e[foam.ptr[b]:foam.ptr[b + 1]]
+    return stress_integrals(geo)[films].sum(axis=0) / foam.box.area
+
+
+def von_neumann_residual(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
+    """Σ_j (p_i − p_j) l_ij − (π/3)(6 − n_i) for every bubble: zero at equilibrium with arcs."""
+    geo = foam_arcs(foam) if geo is None else geo
+    eb = foam.edge_bubbles()
+    dp_l = (foam.pressure[eb[:, 0]] - foam.pressure[eb[:, 1]]) * geo.length
+    e, sign = loop_signs(foam)
+    s = np.add.reduceat(sign * dp_l[e], foam.ptr[:-1])
+    return s - np.pi / 3 * (6 - foam.sides())
+
+
+def area_rates(foam: Foam, kappa_gas: float = 1.0, geo: ArcGeometry | None = None) -> np.ndarray:
+    """Gas diffusion dA_i/dt = −κ Σ_j (p_i − p_j) l_ij (units <A> per unit time)."""
+    geo = foam_arcs(foam) if geo is None else geo
+    eb = foam.edge_bubbles()
+    dp_l = (foam.pressure[eb[:, 0]] - foam.pressure[eb[:, 1]]) * geo.length
+    e, sign = loop_signs(foam)
+    return -kappa_gas * np.add.reduceat(sign * dp_l[e], foam.ptr[:-1])
