@@ -45,6 +45,7 @@ class SolveInfo:
     stress_residual: float
     fallback_steps: int
     converged: bool
+    shrinking: tuple = ()  # films below ``watch_length`` that shrank in the last step (early stop)
 
 
 class EquilibriumProblem:
@@ -252,68 +253,104 @@ def solve(
     mode: str = "strain",
     sigma: float = 0.0,
     tol: float = 1e-12,
-    maxiter: int = 100,
+    maxiter: int = 200,
     prob: EquilibriumProblem | None = None,
     raise_on_fail: bool = True,
+    penalty: float = 100.0,
+    watch_length: float | None = None,
 ) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
-    ``tol`` bounds the largest force, area and (relative) stress residual. Raises
-    :class:`ConvergenceError` if not reached within ``maxiter`` (unless ``raise_on_fail`` is False).
+    Newton steps are accepted when they reduce the residual norm (backtracking). When Newton stalls —
+    far from equilibrium the KKT matrix can be indefinite and its step useless — the solver switches
+    to Levenberg–Marquardt steps (J − μ I on the vertex block: a damped gradient flow that keeps the
+    linearised area constraints) accepted when they lower the merit E + (penalty/2) Σ (A − A0)²
+    (minus A σ γ at imposed stress), with μ adapted; it returns to Newton once μ is small.
+
+    ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
+    not reached within ``maxiter`` (unless ``raise_on_fail`` is False).
+
+    With ``watch_length`` set, the solve stops early (not converged, no error) as soon as a step
+    shortens a film that is below that length; ``info.shrinking`` lists those films (for T1s).
     """
     prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
     X = prob.pack()
-    R, J, c, geo, _ = prob.evaluate(X, jacobian=True)
+    R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
     keep = prob.keep
+    Ix = _xblock_identity(prob)
+
+    def merit(geo_, areas_, X_):
+        m = geo_.length.sum() + 0.5 * penalty * np.sum((areas_ - foam.target_area) ** 2)
+        if prob.mode == "stress":
+            m -= prob.area * prob.sigma * X_[-1]
+        return m
+
     mu = 0.0
     fallback = 0
     it = 0
+    shrinking: tuple = ()
     nrm = np.linalg.norm(R[keep])
+    M = merit(geo, areas, X)
     for it in range(1, maxiter + 1):
         if max(_norms(prob, R)) < tol:
             it -= 1
             break
         rhs = -R[keep]
         accepted = False
-        for attempt in range(12):
-            A = J if mu == 0.0 else J - mu * _xblock_identity(prob)
+        for attempt in range(30):
+            A = J if mu == 0.0 else J - mu * Ix
             try:
                 dx = spla.splu(A).solve(rhs)
-            except RuntimeError:  # singular: damp
-                mu = max(mu * 10, 1e-3)
-                continue
-            if not np.all(np.isfinite(dx)):
-                mu = max(mu * 10, 1e-3)
+            except RuntimeError:  # exactly singular
+                dx = None
+            if dx is None or not np.all(np.isfinite(dx)):
+                mu = max(4 * mu, 1e-2)
                 continue
             step = np.zeros(prob.n)
             step[keep] = dx
             t = 1.0
-            while t >= 1.0 / 64:
+            while t >= (1.0 / 64 if mu == 0.0 else 0.5):
                 Xt = X + t * step
                 if prob.admissible(Xt, c):
-                    Rt = prob.evaluate(Xt)[0]
+                    Rt, _, _, geot, areast = prob.evaluate(Xt)
                     nt = np.linalg.norm(Rt[keep])
-                    if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
+                    if mu == 0.0:
+                        ok = np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm
+                    else:
+                        Mt = merit(geot, areast, Xt)
+                        ok = np.isfinite(Mt) and (Mt < M or nt < 0.5 * nrm)
+                    if ok:
                         accepted = True
                         break
                 t *= 0.5
             if accepted:
                 break
-            mu = max(mu * 10, 1e-3)  # Newton stalled: fall back to a damped step
+            mu = max(4 * mu, 1e-2)  # Newton stalled, or the damped step failed: damp more
+            if mu > 1e12:
+                break
         if not accepted:
             break
         if mu > 0:
             fallback += 1
-            mu = mu * 0.1 if t == 1.0 else mu
-            if mu < 1e-8:
+            mu /= 3.0
+            if mu < 1e-6:
                 mu = 0.0
         X = Xt
-        R, J, c, geo, _ = prob.evaluate(X, jacobian=True)
+        L_old = geo.L
+        R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
         nrm = np.linalg.norm(R[keep])
+        M = merit(geo, areas, X)
+        if watch_length is not None:
+            shrink = np.flatnonzero((geo.L < watch_length) & (geo.L < L_old))
+            if len(shrink) and max(_norms(prob, R)) >= tol:
+                shrinking = tuple(int(e) for e in shrink[np.argsort(geo.L[shrink])])
+                break
     fr, ar, st = _norms(prob, R)
-    converged = max(fr, ar, st) < tol
+    converged = bool(max(fr, ar, st) < tol)
     prob.store(X)
-    info = SolveInfo(it, float(nrm), fr, ar, st, fallback, converged)
+    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking)
+    if shrinking:
+        return info
     if not converged and raise_on_fail:
         raise ConvergenceError(
             f"equilibrium not reached after {it} iterations (force {fr:.2e}, area {ar:.2e}, "
