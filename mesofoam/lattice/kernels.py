@@ -1,0 +1,223 @@
+"""Numba kernels of the lattice: plain functions on arrays with explicit outputs (``cache=True``).
+
+Each has a numpy reference ``*_ref`` with the same signature, used by the tests as the oracle.
+Orchestration (which kernel runs when) lives in ``mesofoam.lattice.engine``.
+
+Shared conventions: sites ``(ix, iy)`` are ints in [0, L); fields are ``(2, L, L)`` arrays of the
+zero-mean stress (s1, s2) indexed ``[component, y, x]``; the real-space table is ``(L, L, 3)``
+(s1←e1, s1←e2 = s2←e1, s2←e2), see :func:`mesofoam.lattice.greens.real_space_table`.
+
+The orientation rule of one event (``law`` 0 = two-state, 1 = halves; DESIGN.md §6): with a0 uniform
+in [0, π/2) the event takes α = a0 with probability P and α = a0 − π/2 otherwise, where
+
+    two-state: P = ½ [1 + χ̃ (s1 cos 2a0 + s2 sin 2a0)],   halves: P = ½ [1 + χ s2]   (clipped to [0, 1]),
+
+s the local stress. Its eigenstrain is e = sign · amp · (cos 2a0, sin 2a0), sign = ±1.
+The uniform part of the stress, ``smean`` (2,), is updated in place by ``−decay · e`` per event
+(``decay`` = 2G/N at imposed strain, 0 at imposed stress).
+"""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+TWO_STATE, HALVES = 0, 1
+
+
+@nb.njit(cache=True, inline="always")
+def _choose(law, chi, s1, s2, a0, u):
+    c = np.cos(2.0 * a0)
+    s = np.sin(2.0 * a0)
+    if law == TWO_STATE:
+        p = 0.5 * (1.0 + chi * (s1 * c + s2 * s))
+    else:
+        p = 0.5 * (1.0 + chi * s2)
+    sign = 1.0 if u < p else -1.0
+    return sign, c, s
+
+
+@nb.njit(cache=True)
+def mean_field_block(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_sign):
+    """Events whose local stress is the uniform stress ``smean``; fills out_e (n,2), out_s (n,2),
+    out_sign (n,) and updates ``smean``."""
+    m1 = smean[0]
+    m2 = smean[1]
+    for i in range(a0.size):
+        sign, c, s = _choose(law, chi, m1, m2, a0[i], u[i])
+        e1 = sign * amp[i] * c
+        e2 = sign * amp[i] * s
+        out_s[i, 0] = m1
+        out_s[i, 1] = m2
+        out_e[i, 0] = e1
+        out_e[i, 1] = e2
+        out_sign[i] = sign
+        m1 -= decay * e1
+        m2 -= decay * e2
+    smean[0] = m1
+    smean[1] = m2
+
+
+@nb.njit(cache=True)
+def interacting_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
+                      out_sign):
+    """Events with elastic interactions: local stress = ``field`` at the last flush + ``smean`` + the
+    exact sum over the events of this block so far through ``table``. Fills out_e, out_s, out_sign."""
+    L = table.shape[0]
+    m1 = smean[0]
+    m2 = smean[1]
+    for i in range(a0.size):
+        xi = ix[i]
+        yi = iy[i]
+        s1 = np.float64(field[0, yi, xi]) + m1
+        s2 = np.float64(field[1, yi, xi]) + m2
+        for j in range(i):
+            dx = xi - ix[j]
+            if dx < 0:
+                dx += L
+            dy = yi - iy[j]
+            if dy < 0:
+                dy += L
+            e1 = out_e[j, 0]
+            e2 = out_e[j, 1]
+            s1 += table[dy, dx, 0] * e1 + table[dy, dx, 1] * e2
+            s2 += table[dy, dx, 1] * e1 + table[dy, dx, 2] * e2
+        sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
+        e1 = sign * amp[i] * c
+        e2 = sign * amp[i] * s
+        out_s[i, 0] = s1
+        out_s[i, 1] = s2
+        out_e[i, 0] = e1
+        out_e[i, 1] = e2
+        out_sign[i] = sign
+        m1 -= decay * e1
+        m2 -= decay * e2
+    smean[0] = m1
+    smean[1] = m2
+
+
+@nb.njit(cache=True)
+def scatter_add(ix, iy, e, out):
+    """out[0, iy, ix] += e[:, 0]; out[1, iy, ix] += e[:, 1] (repeated sites accumulate)."""
+    for i in range(ix.size):
+        out[0, iy[i], ix[i]] += e[i, 0]
+        out[1, iy[i], ix[i]] += e[i, 1]
+
+
+@nb.njit(cache=True, parallel=True)
+def apply_kernel(spec, m11, m12, m22):
+    """In place on a (2, L, L//2+1) spectrum of (e1, e2): becomes (s1, s2) = M (e1, e2)."""
+    ny, nx = m11.shape
+    for y in nb.prange(ny):
+        for x in range(nx):
+            a = spec[0, y, x]
+            b = spec[1, y, x]
+            spec[0, y, x] = m11[y, x] * a + m12[y, x] * b
+            spec[1, y, x] = m12[y, x] * a + m22[y, x] * b
+
+
+@nb.njit(cache=True, parallel=True)
+def add_into(field, real):
+    """field += real, for (2, L, L) arrays, in parallel over rows."""
+    n, ny, nx = field.shape
+    for y in nb.prange(ny):
+        for k in range(n):
+            for x in range(nx):
+                field[k, y, x] += real[k, y, x]
+
+
+# ---------------------------------------------------------------------------------- references
+def _choose_ref(law, chi, s1, s2, a0, u):
+    c, s = np.cos(2 * a0), np.sin(2 * a0)
+    p = 0.5 * (1 + chi * (s1 * c + s2 * s)) if law == TWO_STATE else 0.5 * (1 + chi * s2)
+    return (1.0 if u < p else -1.0), c, s
+
+
+def mean_field_block_ref(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_sign):
+    """numpy reference of :func:`mean_field_block`."""
+    for i in range(a0.size):
+        sign, c, s = _choose_ref(law, chi, smean[0], smean[1], a0[i], u[i])
+        out_s[i] = smean
+        out_e[i] = sign * amp[i] * np.array([c, s])
+        out_sign[i] = sign
+        smean -= decay * out_e[i]
+
+
+def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
+                          out_sign):
+    """numpy reference of :func:`interacting_block` (vectorised over earlier events)."""
+    L = table.shape[0]
+    for i in range(a0.size):
+        g = table[(iy[i] - iy[:i]) % L, (ix[i] - ix[:i]) % L].astype(np.float64)
+        e = out_e[:i]
+        s1 = field[0, iy[i], ix[i]] + smean[0] + np.sum(g[:, 0] * e[:, 0] + g[:, 1] * e[:, 1])
+        s2 = field[1, iy[i], ix[i]] + smean[1] + np.sum(g[:, 1] * e[:, 0] + g[:, 2] * e[:, 1])
+        sign, c, s = _choose_ref(law, chi, s1, s2, a0[i], u[i])
+        out_s[i] = (s1, s2)
+        out_e[i] = sign * amp[i] * np.array([c, s])
+        out_sign[i] = sign
+        smean -= decay * out_e[i]
+
+
+def scatter_add_ref(ix, iy, e, out):
+    np.add.at(out[0], (iy, ix), e[:, 0])
+    np.add.at(out[1], (iy, ix), e[:, 1])
+
+
+def apply_kernel_ref(spec, m11, m12, m22):
+    a, b = spec[0].copy(), spec[1].copy()
+    spec[0] = m11 * a + m12 * b
+    spec[1] = m12 * a + m22 * b
+
+
+def add_into_ref(field, real):
+    field += real
+
+
+@nb.njit(cache=True, parallel=True)
+def add_shifted(field, table, x0, y0, e1, e2):
+    """field += the real-space field of one eigenstrain (e1, e2) at site (x0, y0): the O(N) per-event
+    full-field update (the slow reference the fast update is measured against)."""
+    L = table.shape[0]
+    for y in nb.prange(L):
+        dy = y - y0
+        if dy < 0:
+            dy += L
+        for x in range(L):
+            dx = x - x0
+            if dx < 0:
+                dx += L
+            field[0, y, x] += table[dy, dx, 0] * e1 + table[dy, dx, 1] * e2
+            field[1, y, x] += table[dy, dx, 1] * e1 + table[dy, dx, 2] * e2
+
+
+@nb.njit(cache=True)
+def find_unstable(field, m1, m2, threshold, out_ix, out_iy):
+    """Sites where |s| = √(s1² + s2²) of field + (m1, m2) exceeds ``threshold``; fills out_ix,
+    out_iy (capacity = their size) and returns how many there are (may exceed the capacity)."""
+    _, ny, nx = field.shape
+    t2 = threshold * threshold
+    n = 0
+    for y in range(ny):
+        for x in range(nx):
+            a = field[0, y, x] + m1
+            b = field[1, y, x] + m2
+            if a * a + b * b > t2:
+                if n < out_ix.size:
+                    out_ix[n] = x
+                    out_iy[n] = y
+                n += 1
+    return n
+
+
+def add_shifted_ref(field, table, x0, y0, e1, e2):
+    t = np.roll(table, (y0, x0), axis=(0, 1))
+    field[0] += t[..., 0] * e1 + t[..., 1] * e2
+    field[1] += t[..., 1] * e1 + t[..., 2] * e2
+
+
+def find_unstable_ref(field, m1, m2, threshold, out_ix, out_iy):
+    mask = (field[0] + m1) ** 2 + (field[1] + m2) ** 2 > threshold**2
+    iy, ix = np.nonzero(mask)
+    n = min(ix.size, out_ix.size)
+    out_ix[:n], out_iy[:n] = ix[:n], iy[:n]
+    return ix.size

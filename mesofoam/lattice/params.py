@@ -1,0 +1,132 @@
+"""Material parameters of the lattice, validated on construction, from a scene or a calibration file.
+
+Units (absolute, the bubble scale's): line tension T; lengths in √⟨A⟩ (⟨A⟩ the initial mean bubble
+area); stress in T/√⟨A⟩; time in the calibration's coarsening time unit 1/(κT). The lattice spacing
+a is set by ``site_area`` = a² in ⟨A⟩ (bubble area per site); the lattice itself counts lengths in
+lattice spacings.
+
+**Calibration Dataset** (``calibration.nc``, written by the calibration stage). The lattice reads these
+scalar variables; each must carry a ``units`` attribute equal to the one listed (others are ignored):
+
+    G             T/sqrt(A)          shear modulus
+    sigma_y       T/sqrt(A)          yield stress
+    k             1/sqrt(A)          slope of δγ = k λ sin 2α on the calibration box
+    A_cal         A                  area of the calibration box (needed with k when c is absent)
+    c             1                  dipole strength p1 − p2 = c T λ (= 2 G A_cal k / T if absent)
+    chi           sqrt(A)/T          susceptibility, P+ − P− = χ σ
+    R             1/(A time)         T1 rate per area (at foam age 0 when ageing)
+    R_age_time    time               ageing: R(t) = R (1 + t/τ)^(−β), τ (optional)
+    R_age_exponent 1                 ageing exponent β (optional)
+    lambda_mean   sqrt(A)            mean length ⟨λ⟩ of the new film
+    T             T                  line tension (optional, default 1)
+
+``A`` means ⟨A⟩ and ``time`` the coarsening time unit. Values given in the scene override the file.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError, SceneError
+
+ALPHA_LAWS = ("two_state", "halves")
+LAMBDA_LAWS = ("fixed", "exponential")
+
+CALIBRATION_VARIABLES = {
+    "G": "T/sqrt(A)", "sigma_y": "T/sqrt(A)", "k": "1/sqrt(A)", "A_cal": "A", "c": "1",
+    "chi": "sqrt(A)/T", "R": "1/(A time)", "R_age_time": "time", "R_age_exponent": "1",
+    "lambda_mean": "sqrt(A)", "T": "T",
+}
+
+
+@dataclass(frozen=True)
+class LatticeParams:
+    """Material parameters (units in the module docstring). Validated on construction."""
+
+    G: float = 1.0                      # shear modulus, T/sqrt(A)
+    c: float = 1.0                      # p1 − p2 = c T λ
+    lambda_mean: float = 0.5            # ⟨λ⟩, sqrt(A)
+    chi: float = 0.0                    # P+ − P− = χ σ, sqrt(A)/T (used only with stress_bias)
+    R: float = 1.0                      # events per area per time
+    site_area: float = 1.0              # bubble area per lattice site, A
+    T: float = 1.0                      # line tension
+    sigma_y: float = math.inf           # yield stress, T/sqrt(A) (inf = none given)
+    bulk_modulus: float = math.inf      # 2D bulk modulus, T/sqrt(A) (inf = incompressible)
+    alpha_law: str = "two_state"        # "two_state" or "halves" (DESIGN.md §6)
+    lambda_law: str = "fixed"           # "fixed" (λ = ⟨λ⟩) or "exponential" (mean ⟨λ⟩)
+    R_age_time: float = 1.0             # ageing τ, time (used only with ageing)
+    R_age_exponent: float = 1.0         # ageing β (used only with ageing)
+    source: dict = field(default_factory=dict, compare=False)  # provenance of the values
+
+    def __post_init__(self):
+        for name in ("G", "c", "lambda_mean", "R", "site_area", "T", "sigma_y", "bulk_modulus",
+                     "R_age_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0):
+                raise SceneError(f"lattice parameter {name} must be a number > 0, got {v!r}")
+        for name in ("chi", "R_age_exponent"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise SceneError(f"lattice parameter {name} must be a finite number >= 0, got {v!r}")
+        if self.alpha_law not in ALPHA_LAWS:
+            raise SceneError(f"alpha_law {self.alpha_law!r} unknown; allowed: {', '.join(ALPHA_LAWS)}")
+        if self.lambda_law not in LAMBDA_LAWS:
+            raise SceneError(f"lambda_law {self.lambda_law!r} unknown; allowed: {', '.join(LAMBDA_LAWS)}")
+
+    @property
+    def strength(self) -> float:
+        """Mean dipole strength p1 − p2 = c T ⟨λ⟩, in T sqrt(A)."""
+        return self.c * self.T * self.lambda_mean
+
+    @property
+    def chi_tilde(self) -> float:
+        """Coefficient of the two-state rule, χ̃ = π χ / 2 (so that P+ − P− = χ σ under pure σ12)."""
+        return math.pi * self.chi / 2
+
+    @property
+    def chi_law(self) -> float:
+        """The coefficient the orientation law in use multiplies the stress by."""
+        return self.chi_tilde if self.alpha_law == "two_state" else self.chi
+
+    def eigenstrain(self, strength):
+        """Eigenstrain amplitude of one event on one site: (p1 − p2) / (4 G a²) (dimensionless)."""
+        return strength / (4.0 * self.G * self.site_area)
+
+    def as_attrs(self) -> dict:
+        return {f"param_{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name != "source"}
+
+    @classmethod
+    def names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls) if f.name != "source"]
+
+    @classmethod
+    def from_calibration(cls, path, overrides: dict | None = None) -> "LatticeParams":
+        """Read the variables listed in the module doc from ``path``; ``overrides`` win."""
+        from ..io import read_dataset
+
+        path = Path(path)
+        ds = read_dataset(path)
+        values = {}
+        for name, unit in CALIBRATION_VARIABLES.items():
+            if name not in ds:
+                continue
+            var = ds[name]
+            if var.size != 1:
+                raise InputError(f"{path}: calibration variable {name} must be a scalar, has shape {var.shape}")
+            got = var.attrs.get("units")
+            if got != unit:
+                raise InputError(f"{path}: calibration variable {name} has units {got!r}, expected {unit!r}")
+            values[name] = float(var.values)
+        if "c" not in values and "k" in values:
+            if "A_cal" not in values or "G" not in values:
+                raise InputError(f"{path}: k given without A_cal and G: cannot form c = 2 G A_cal k / T")
+            values["c"] = 2 * values["G"] * values["A_cal"] * values["k"] / values.get("T", 1.0)
+        values.pop("k", None)
+        values.pop("A_cal", None)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        values.update(overrides or {})
+        return cls(**values, source={"calibration_file": str(path), "calibration_sha256": digest})
