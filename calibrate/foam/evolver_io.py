@@ -550,8 +550,9 @@ def write_datafile(foam: Foam, path: str | os.PathLike, *, arcs: bool = True) ->
 
     PERIODS hold the current cell ``H``; when ``H0`` is diagonal, a1 reads ``Lx shear`` with
     ``parameter shear = γ Lx`` (so an Evolver script can change the strain U2 = γ x1 by setting
-    ``shear``). BODIES carry the target areas as VOLUME in bubble order, numbered by ``bubble_id``
-    when those are distinct positive numbers. With ``arcs``, the circular-arc length and area methods
+    ``shear``). BODIES carry the target areas as VOLUME (and the pressures as LAGRANGE_MULTIPLIER
+    unless all are 0) in bubble order, numbered by ``bubble_id`` when those are distinct positive
+    numbers (Evolver renumbers them 1..F and keeps the file's number as ``original``). With ``arcs``, the circular-arc length and area methods
     are declared; if the films are curved (pressures differ), the file is QUADRATIC and each edge gets
     the midpoint of its exact arc, so Evolver starts from the same curved films.
     """
@@ -614,7 +615,11 @@ def write_datafile(foam: Foam, path: str | os.PathLike, *, arcs: bool = True) ->
         rows = [" ".join(map(str, lp[k:k + 16])) for k in range(0, len(lp), 16)]
         out.append(f"{b + 1} " + " \\\n    ".join(rows))
     out += ["", "BODIES"]
-    out += [f"{ids[b]} {b + 1} VOLUME {g(float(a))}" for b, a in enumerate(foam.target_area)]
+    if np.any(foam.pressure != 0):
+        out += [f"{ids[b]} {b + 1} VOLUME {g(float(a))} LAGRANGE_MULTIPLIER {g(float(p))}"
+                for b, (a, p) in enumerate(zip(foam.target_area, foam.pressure))]
+    else:
+        out += [f"{ids[b]} {b + 1} VOLUME {g(float(a))}" for b, a in enumerate(foam.target_area)]
     out += [""]
     _atomic_write(path, "\n".join(out))
     return path
