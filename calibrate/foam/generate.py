@@ -138,12 +138,35 @@ def periodic_voronoi(points: np.ndarray, Lx: float, Ly: float) -> Foam:
 
     Straight films, zero pressures, target areas = the cell areas. Raises ``_Degenerate`` when a film
     is shorter than ``DEGENERATE_LENGTH`` sqrt(<A>) (a 4-fold vertex) or the periodic images disagree.
+
+    Only the images within a band of 4 mean spacings around the cell enter the triangulation (8× fewer
+    points than all 8 images for 10 000 bubbles); the band is enough when every kept triangle's
+    circumradius is smaller than it (its circle then holds no image outside the band). Otherwise, or on
+    any inconsistency, the tessellation is built again from all 8 images.
     """
     points = np.asarray(points, dtype=np.float64) % [Lx, Ly]
+    band = 4.0 * np.sqrt(Lx * Ly / len(points))
+    if band < 0.5 * min(Lx, Ly):
+        try:
+            return _periodic_voronoi(points, Lx, Ly, band)
+        except (_Degenerate, _BandTooNarrow):
+            pass
+    return _periodic_voronoi(points, Lx, Ly, np.inf)
+
+
+class _BandTooNarrow(Exception):
+    """A kept triangle's circle reaches beyond the band of images."""
+
+
+def _periodic_voronoi(points: np.ndarray, Lx: float, Ly: float, band: float) -> Foam:
     n = len(points)
     L = np.array([Lx, Ly])
     ext = (points[None, :, :] + (_OFFSETS * L)[:, None, :]).reshape(-1, 2)
-    tri = Delaunay(ext).simplices.astype(np.int64)
+    keep = np.flatnonzero(np.all((ext > -band) & (ext < L + band), axis=1))
+    ext = ext[keep]
+    tri = keep[Delaunay(ext).simplices].astype(np.int64)  # indices into the full 9n image list
+    ext = np.zeros((9 * n, 2))
+    ext[keep] = (points[None, :, :] + (_OFFSETS * L)[:, None, :]).reshape(-1, 2)[keep]
 
     # orient every triangle counter-clockwise and compute its circumcentre
     p = ext[tri]
@@ -156,6 +179,8 @@ def periodic_voronoi(points: np.ndarray, Lx: float, Ly: float) -> Foam:
     outside = np.maximum(0.0, np.maximum(-cc, cc - L)).sum(axis=1)
     cand = np.flatnonzero(outside < 1e-9 * (Lx + Ly))
     tri, cc, outside = tri[cand], cc[cand], outside[cand]
+    if np.isfinite(band) and np.linalg.norm(ext[tri[:, 0]] - cc, axis=1).max() >= band:
+        raise _BandTooNarrow
     base, off = tri % n, _OFFSETS[tri // n]  # (T, 3), (T, 3, 2)
 
     # class of a triangle modulo translations: corners as (base, offset) sorted, offsets relative

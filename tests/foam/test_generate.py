@@ -152,3 +152,15 @@ def test_sheared_honeycomb_energy_formula(row_axis):
         assert short < 3e-3
     else:
         assert short > 0.3
+
+
+def test_band_of_images_gives_the_full_tessellation():
+    """Triangulating only the images near the cell (the fast path) builds the same network as all 8."""
+    L = np.sqrt(3000)
+    pts = np.random.default_rng(5).random((3000, 2)) * L
+    fast, full = generate._periodic_voronoi(pts, L, L, 4.0), generate._periodic_voronoi(pts, L, L, np.inf)
+    for name in ("edges", "shift", "ptr", "loops"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(full, name))
+    np.testing.assert_allclose(fast.pos, full.pos, rtol=0, atol=1e-12)
+    with pytest.raises(generate._BandTooNarrow):
+        generate._periodic_voronoi(pts, L, L, 0.5)
