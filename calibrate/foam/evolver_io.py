@@ -40,6 +40,7 @@ from .network import Box, Foam, polygon_areas
 AREA_RTOL = 1e-8
 
 _WRAP = {"*": 0, "+": 1, "-": -1}
+_SECTION_OF = {"vertex": "VERTICES", "edge": "EDGES", "face": "FACES", "body": "BODIES"}
 _SECTIONS = {"vertices": "vertices", "edges": "edges", "faces": "faces", "facets": "faces", "bodies": "bodies"}
 # header keywords that do not change the 2D foam model (display, counters, solver state)
 _IGNORED = {
@@ -138,6 +139,10 @@ _FUNCS = {"sqrt": math.sqrt, "sin": math.sin, "cos": math.cos, "tan": math.tan, 
 
 def _evaluate(expr: str, params: dict) -> float:
     """Value of an arithmetic expression of numbers, parameters, + - * / ^ and a few functions."""
+    try:
+        return float(expr)
+    except ValueError:
+        pass
     try:
         tree = ast.parse(expr.replace("^", "**"), mode="eval").body
     except SyntaxError:
@@ -364,7 +369,7 @@ class _Parser:
         if np.any(idx < 0):
             k = int(np.flatnonzero(idx < 0)[0])
             self.fail(int(lines_of_ref[k]), f"{ref_what} refers to {what} {ref[k]}, which is not defined",
-                      f"{what} numbers from the {what.upper()}{'ES' if what == 'vertex' else 'S'} section")
+                      f"{what} numbers from the {_SECTION_OF[what]} section")
         return idx
 
     def _build(self) -> EvolverFoam:
@@ -383,6 +388,9 @@ class _Parser:
 
         vid, vlines, vlook = self._ids(self.vertices, "vertex")
         coords = np.array([r[2] for r in self.vertices], dtype=np.float64)
+        if not np.all(np.isfinite(coords)):
+            k = int(np.flatnonzero(~np.isfinite(coords).all(axis=1))[0])
+            self.fail(int(vlines[k]), f"vertex {vid[k]} has coordinates {coords[k].tolist()}", "finite numbers")
         eid, elines, elook = self._ids(self.edges, "edge")
         ends = np.array([[r[2], r[3]] for r in self.edges], dtype=np.int64)
         tv = self._find(vlook, ends[:, 0], elines, "vertex", "an edge")
@@ -481,8 +489,8 @@ class _Parser:
         if abs(area.sum() - box_area) > AREA_RTOL * box_area:
             self.fail(None, f"the faces cover an area {area.sum():.12g}, not the cell's {box_area:.12g}",
                       "faces that tile the periodic cell once (check the wrap signs)")
-        if np.any(target <= 0):
-            k = int(np.flatnonzero(target <= 0)[0])
+        if not np.all(target > 0):  # also catches nan
+            k = int(np.flatnonzero(~(target > 0))[0])
             self.fail(int(blines[k]), f"body {bid[k]} VOLUME {target[k]}", "a positive area")
         if abs(target.sum() - box_area) > AREA_RTOL * box_area:
             self.fail(None, f"the bodies' VOLUMEs add up to {target.sum():.12g}, not the cell area "

@@ -240,3 +240,10 @@ def test_bad_files_raise_one_line_input_errors(tmp_path, case):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         read_datafile(tmp_path / "nope.fe")
+
+
+def test_non_finite_values(tmp_path):
+    path = tmp_path / "nan.fe"
+    path.write_text(_edit(_SRC, "\n2 8.99948235792296", "\n2 nan"))
+    with pytest.raises(InputError, match=r":15: vertex 2 has coordinates \[nan, .*expected finite numbers"):
+        read_datafile(path)
