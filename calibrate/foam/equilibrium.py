@@ -253,31 +253,35 @@ def solve(
     mode: str = "strain",
     sigma: float = 0.0,
     tol: float = 1e-12,
-    maxiter: int = 200,
+    maxiter: int = 300,
     prob: EquilibriumProblem | None = None,
     raise_on_fail: bool = True,
     penalty: float = 100.0,
     watch_length: float | None = None,
+    fallback_dp: bool = False,
 ) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
-    Newton steps are accepted when they reduce the residual norm (backtracking). When Newton stalls —
-    far from equilibrium the KKT matrix can be indefinite and its step useless — the solver switches
-    to Levenberg–Marquardt steps (J − μ I on the vertex block: a damped gradient flow that keeps the
-    linearised area constraints) accepted when they lower the merit E + (penalty/2) Σ (A − A0)²
-    (minus A σ γ at imposed stress), with μ adapted; it returns to Newton once μ is small.
+    Newton steps are accepted when they reduce the residual norm (backtracking line search). When
+    Newton stalls — far from equilibrium the KKT matrix is indefinite and its step useless — a
+    fall-back step is taken: a projected gradient flow of the vertices (the forces projected onto
+    motions that keep the areas, plus the minimum-norm motion that corrects the area errors), with
+    pressures re-estimated as the least-squares Lagrange multipliers; it is accepted when it lowers the
+    merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed stress) and its time step adapts.
 
     ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
     not reached within ``maxiter`` (unless ``raise_on_fail`` is False).
 
     With ``watch_length`` set, the solve stops early (not converged, no error) as soon as a step
-    shortens a film that is below that length; ``info.shrinking`` lists those films (for T1s).
+    shortens a film that is below that length, or the Newton step would drive such a film through
+    zero length; ``info.shrinking`` lists those films (candidates for T1s), shortest first.
     """
     prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
     X = prob.pack()
     R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
     keep = prob.keep
-    Ix = _xblock_identity(prob)
+    nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
+    npr = prob.F - 1
 
     def merit(geo_, areas_, X_):
         m = geo_.length.sum() + 0.5 * penalty * np.sum((areas_ - foam.target_area) ** 2)
@@ -285,7 +289,7 @@ def solve(
             m -= prob.area * prob.sigma * X_[-1]
         return m
 
-    mu = 0.0
+    tau = 0.1  # fall-back time step (lengths per unit force)
     fallback = 0
     it = 0
     shrinking: tuple = ()
@@ -295,46 +299,69 @@ def solve(
         if max(_norms(prob, R)) < tol:
             it -= 1
             break
-        rhs = -R[keep]
         accepted = False
-        for attempt in range(30):
-            A = J if mu == 0.0 else J - mu * Ix
-            try:
-                dx = spla.splu(A).solve(rhs)
-            except RuntimeError:  # exactly singular
-                dx = None
-            if dx is None or not np.all(np.isfinite(dx)):
-                mu = max(4 * mu, 1e-2)
-                continue
+        # --- Newton ---
+        try:
+            dx = spla.splu(J).solve(-R[keep])
+        except RuntimeError:  # exactly singular
+            dx = None
+        if dx is not None and np.all(np.isfinite(dx)):
             step = np.zeros(prob.n)
             step[keep] = dx
+            if watch_length is not None:
+                pos_t, _, g_t = prob.unpack(X + step)
+                flip = np.einsum("ij,ij->i", prob._chords(pos_t, g_t), c) <= 0
+                flip &= geo.L < watch_length
+                if flip.any():
+                    cand = np.flatnonzero(flip)
+                    shrinking = tuple(int(e) for e in cand[np.argsort(geo.L[cand])])
+                    break
             t = 1.0
-            while t >= (1.0 / 64 if mu == 0.0 else 0.5):
+            while t >= 1.0 / 64:
                 Xt = X + t * step
                 if prob.admissible(Xt, c):
                     Rt, _, _, geot, areast = prob.evaluate(Xt)
                     nt = np.linalg.norm(Rt[keep])
-                    if mu == 0.0:
-                        ok = np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm
-                    else:
-                        Mt = merit(geot, areast, Xt)
-                        ok = np.isfinite(Mt) and (Mt < M or nt < 0.5 * nrm)
-                    if ok:
+                    if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
                         accepted = True
                         break
                 t *= 0.5
-            if accepted:
-                break
-            mu = max(4 * mu, 1e-2)  # Newton stalled, or the damped step failed: damp more
-            if mu > 1e12:
-                break
+        # --- fall-back: projected gradient flow ---
         if not accepted:
-            break
-        if mu > 0:
+            Jr = J.tocsr()
+            B = Jr[nx:nx + npr, :nx]  # ∂A/∂x (reduced)
+            rx = R[keep][:nx]
+            ra = R[keep][nx:nx + npr]
+            BBt = (B @ B.T).tocsc()
+            try:
+                lu = spla.splu(BBt)
+            except RuntimeError:
+                break
+            dp = -lu.solve(B @ rx)  # least-squares multipliers: forces as balanced as possible
+            fperp = rx + B.T @ dp  # forces that keep the areas
+            corr = -B.T @ lu.solve(ra)  # minimum-norm motion correcting the areas
+            use_dp = fallback_dp
+            for _ in range(40):
+                step = np.zeros(prob.n)
+                red = np.zeros(int(keep.sum()))
+                red[:nx] = tau * fperp + corr
+                red[nx:nx + npr] = dp if use_dp else 0.0
+                step[keep] = red
+                Xt = X + step
+                if prob.admissible(Xt, c):
+                    Rt, _, _, geot, areast = prob.evaluate(Xt)
+                    Mt = merit(geot, areast, Xt)
+                    nt = np.linalg.norm(Rt[keep])
+                    if np.isfinite(Mt) and (Mt < M or nt < 0.5 * nrm):
+                        accepted = True
+                        break
+                tau *= 0.5
+                corr *= 0.5
+                dp *= 0.5
+            if not accepted:
+                break
             fallback += 1
-            mu /= 3.0
-            if mu < 1e-6:
-                mu = 0.0
+            tau = min(2.0 * tau, 1.0)
         X = Xt
         L_old = geo.L
         R, J, c, geo, areas = prob.evaluate(X, jacobian=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mesofoam.errors import ConvergenceError
+from mesofoam.errors import ConvergenceError, YieldError
 
 from .equilibrium import SolveInfo, solve
 from .topology import T1Result, TopologyError, t1
@@ -35,8 +35,14 @@ def relax(
     max_t1: int | None = None,
     max_flips: int = 4,
     maxiter: int = 200,
+    max_strain_change: float = 2.0,
 ) -> RelaxResult:
-    """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>)."""
+    """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
+
+    At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
+    means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
+    """
+    gamma0 = foam.box.gamma
     max_t1 = 10 * foam.n_films if max_t1 is None else max_t1
     flips: dict[frozenset, int] = {}
     refused: set[frozenset] = set()
@@ -45,6 +51,12 @@ def relax(
     while True:
         rounds += 1
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc)
+        if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
+            raise YieldError(
+                f"imposed shear stress {sigma:g} T/sqrt<A> is more than the foam can hold: the strain ran "
+                f"past {gamma0:+.3f} {'+' if foam.box.gamma > gamma0 else '-'} {max_strain_change:g} with "
+                f"{len(t1s)} T1s (the stress must stay below the yield stress)"
+            )
         if info.converged:
             return RelaxResult(info, t1s, rounds)
         if not info.shrinking:
@@ -54,12 +66,15 @@ def relax(
         else:
             cand = info.shrinking
         done = False
+        touched: set[int] = set()
         for e in cand:
             try:
                 L_, R_, P_, Q_, *_ = _bubbles(foam, e)
             except TopologyError:
                 continue
             quad = frozenset((L_, R_, P_, Q_))
+            if quad & touched:  # one T1 per neighbourhood per round
+                continue
             if quad in refused:
                 continue
             n = flips.get(quad, 0)
@@ -72,8 +87,8 @@ def relax(
                 continue
             flips[quad] = n + 1
             t1s.append(res)
+            touched |= quad
             done = True
-            break
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True)

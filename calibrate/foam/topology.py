@@ -57,22 +57,6 @@ def _delete_entries(foam: Foam, positions) -> None:
     foam.ptr = foam.ptr - np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=foam.n_bubbles))])
 
 
-def _insert_between(foam: Foam, b: int, f1: int, f2: int, value: int) -> None:
-    """Insert loop entry ``value`` into bubble b between its consecutive entries of films f1 and f2."""
-    i, j = _loop_positions(foam, b, (f1, f2))
-    start, end = foam.ptr[b], foam.ptr[b + 1]
-    n = end - start
-    if (i - start + 1) % n == (j - start):
-        at = i + 1
-    elif (j - start + 1) % n == (i - start):
-        at = j + 1
-    else:
-        raise TopologyError(f"films {f1}, {f2} are not consecutive in bubble {b}")
-    foam.loops = np.insert(foam.loops, at, value)
-    foam.ptr = foam.ptr.copy()
-    foam.ptr[b + 1:] += 1
-
-
 @dataclass
 class T1Result:
     """The bubbles of a T1: L, R lose the film between them, P, Q gain one."""
@@ -84,38 +68,48 @@ class T1Result:
     Q: int
 
 
+def _neighbours_in_loop(foam: Foam, entry: int):
+    """(bubble, position, previous entry, next entry) of the loop entry equal to ``entry``."""
+    pos = np.flatnonzero(foam.loops == entry)
+    if len(pos) != 1:
+        raise TopologyError(f"loop entry {entry} appears {len(pos)} times")
+    i = int(pos[0])
+    b = int(np.searchsorted(foam.ptr, i, side="right") - 1)
+    start, end = foam.ptr[b], foam.ptr[b + 1]
+    prev = foam.loops[start + (i - start - 1) % (end - start)]
+    nxt = foam.loops[start + (i - start + 1) % (end - start)]
+    return b, i, int(prev), int(nxt)
+
+
 def t1_bubbles(foam: Foam, e: int, eb: np.ndarray | None = None):
-    """(L, R, P, Q, f_PR at a, g_QL at b) for a T1 on film e, or raise TopologyError."""
-    eb = foam.edge_bubbles() if eb is None else eb
+    """(L, R, P, Q, f_PR, f_LP, g_QL, g_RQ) as signed loop entries for a T1 on film e.
+
+    Read from the loops, so it also holds in small periodic foams where a bubble meets itself:
+    in L's loop ``f_LP, e, g_QL`` are consecutive, in R's loop ``g_RQ, ~e, f_PR``; P owns the reverse of
+    ``f_PR`` and Q the reverse of ``g_QL``. Raises TopologyError where a T1 makes no sense.
+    """
     a, b = foam.edges[e]
     if a == b:
         raise TopologyError(f"film {e} is a loop")
-    L, R = eb[e]
-    fa = [f for f in _films_at(foam, a) if f != e]
-    fb = [f for f in _films_at(foam, b) if f != e]
-    if len(fa) != 2 or len(fb) != 2:
-        raise TopologyError(f"film {e}: its ends do not have three films")
-    f_PR = [f for f in fa if R in eb[f]]
-    g_QL = [f for f in fb if L in eb[f]]
-    if len(f_PR) != 1 or len(g_QL) != 1:
-        raise TopologyError(f"film {e}: degenerate neighbourhood (a bubble meets itself)")
-    f_PR, g_QL = f_PR[0], g_QL[0]
-    f_LP = fa[0] if fa[1] == f_PR else fa[1]
-    P = int(eb[f_LP, 0] if eb[f_LP, 1] == L else eb[f_LP, 1])
-    Q = int(eb[g_QL, 0] if eb[g_QL, 1] == L else eb[g_QL, 1])
-    if len({int(L), int(R), P, Q}) != 4:
-        raise TopologyError(f"film {e}: the four bubbles of the T1 are not distinct")
-    return int(L), int(R), P, Q, int(f_PR), int(f_LP), int(g_QL)
+    L, _, f_LP, g_QL = _neighbours_in_loop(foam, e)
+    R, _, g_RQ, f_PR = _neighbours_in_loop(foam, ~e)
+    P = _neighbours_in_loop(foam, ~f_PR)[0]
+    Q = _neighbours_in_loop(foam, ~g_QL)[0]
+    films = {x if x >= 0 else ~x for x in (f_PR, f_LP, g_QL, g_RQ)}
+    if len(films) != 4 or e in films:
+        raise TopologyError(f"film {e}: its four neighbouring films are not distinct")
+    if L == R or P == Q:
+        raise TopologyError(f"film {e}: a T1 would make a bubble its own neighbour")
+    return L, R, P, Q, f_PR, f_LP, g_QL, g_RQ
 
 
 def t1(foam: Foam, e: int, new_length: float) -> T1Result:
     """Swap the neighbours across film e (see the module docstring). Pressures are kept."""
-    L, R, P, Q, f_PR, f_LP, g_QL = t1_bubbles(foam, e)
+    L, R, P, Q, f_PR, f_LP, g_QL, g_RQ = t1_bubbles(foam, e)
     sides = foam.sides()
     if sides[L] <= 3 or sides[R] <= 3:
         raise TopologyError(f"film {e}: a T1 would leave a bubble with fewer than 3 sides (use a T2)")
     a, b = (int(x) for x in foam.edges[e])
-    g_RQ = [f for f in _films_at(foam, b) if f not in (e, g_QL)][0]
     rebase_vertex(foam, b, foam.shift[e])  # b now in a's frame: film e has zero shift
     c = foam.pos[b] - foam.pos[a]
     Lc = np.hypot(*c)
@@ -124,17 +118,27 @@ def t1(foam: Foam, e: int, new_length: float) -> T1Result:
     mid = foam.pos[a] + 0.5 * c
     foam.pos[a] = mid + 0.5 * new_length * n
     foam.pos[b] = mid - 0.5 * new_length * n
-    # loops (positions computed before any endpoint moves; entries themselves are film ids)
-    _insert_between(foam, P, f_PR, f_LP, ~e)
-    _insert_between(foam, Q, g_QL, g_RQ, e)
-    _delete_entries(foam, _loop_positions(foam, L, [e]) + _loop_positions(foam, R, [e]))
+    # loops: P walks ~f_PR then ~f_LP through a → insert ~e (b → a) between; Q walks ~g_QL, ~g_RQ
+    # through b → insert e (a → b) between; L and R lose e.
+    _delete_entries(foam, [int(np.flatnonzero(foam.loops == e)[0]), int(np.flatnonzero(foam.loops == ~e)[0])])
+    _insert_after(foam, ~f_PR, ~e)
+    _insert_after(foam, ~g_QL, e)
     # endpoints: f_PR moves from a to b, g_QL from b to a (a, b share one frame, shifts kept)
     for f, old, new in ((f_PR, a, b), (g_QL, b, a)):
+        f = f if f >= 0 else ~f
         end = 0 if foam.edges[f, 0] == old else 1
         foam.edges[f, end] = new
     foam.edges[e] = (a, b)
     foam.shift[e] = 0
     return T1Result(int(e), L, R, P, Q)
+
+
+def _insert_after(foam: Foam, entry: int, value: int) -> None:
+    """Insert loop entry ``value`` right after the (unique) loop entry ``entry``."""
+    b, i, _, _ = _neighbours_in_loop(foam, entry)
+    foam.loops = np.insert(foam.loops, i + 1, value)
+    foam.ptr = foam.ptr.copy()
+    foam.ptr[b + 1:] += 1
 
 
 def _compact(foam: Foam, dead_v, dead_f, dead_b) -> None:

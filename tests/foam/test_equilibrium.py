@@ -1,0 +1,133 @@
+"""Equilibrium solver: analytic honeycomb values, exact Jacobian, disordered-foam identities, imposed stress."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from calibrate.foam.equilibrium import EquilibriumProblem, shear_modulus, solve
+from calibrate.foam.generate import honeycomb, voronoi_foam
+from calibrate.foam.geometry import (
+    bubble_areas,
+    energy,
+    stress_tensor,
+    vertex_forces,
+    von_neumann_residual,
+)
+from calibrate.foam.network import check_invariants
+from calibrate.foam.relax import relax
+
+E_HEX = np.sqrt(2 * np.sqrt(3))  # energy per bubble of the honeycomb, T sqrt(A)
+
+
+def test_honeycomb_energy_exact():
+    f = honeycomb(6, 6)
+    info = solve(f)
+    assert info.converged
+    assert energy(f) / f.n_bubbles == pytest.approx(E_HEX, rel=1e-10)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.4, 0.8, 1.1])
+def test_sheared_honeycomb_energy(gamma):
+    f = honeycomb(4, 6)
+    f.box.gamma = gamma
+    solve(f)
+    assert energy(f) / f.n_bubbles == pytest.approx(E_HEX * np.sqrt(1 + gamma**2 / 4), rel=1e-10)
+    # and the shear stress of Eq. 5 is τ = G γ / sqrt(1 + γ²/4)
+    G = 1 / (2 * np.sqrt(3) * np.sqrt(2 / (3 * np.sqrt(3))))
+    assert stress_tensor(f)[0, 1] == pytest.approx(G * gamma / np.sqrt(1 + gamma**2 / 4), rel=1e-9)
+
+
+def test_honeycomb_shear_modulus():
+    l = np.sqrt(2 / (3 * np.sqrt(3)))  # hexagon side for unit area
+    G_exact = 1 / (2 * np.sqrt(3) * l)
+    assert G_exact == pytest.approx(0.46530, abs=5e-6)
+    for f in (honeycomb(4, 6), honeycomb(6, 4, row_axis=1)):
+        solve(f)
+        assert shear_modulus(f) == pytest.approx(G_exact, rel=1e-6)
+
+
+def _perturbed(seed):
+    f = voronoi_foam(30, seed)
+    relax(f)
+    rng = np.random.default_rng(seed)
+    f.pos += rng.normal(scale=0.02, size=f.pos.shape)
+    f.pressure += rng.normal(scale=0.1, size=f.n_bubbles)
+    f.box.gamma = 0.05
+    return f
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_jacobian_matches_finite_differences(mode):
+    f = _perturbed(3)
+    prob = EquilibriumProblem(f, mode, sigma=0.02)
+    X = prob.pack()
+    J = prob.evaluate(X, jacobian=True)[1].toarray()
+    idx = np.flatnonzero(prob.keep)
+    h = 1e-6
+    num = np.empty_like(J)
+    for k, i in enumerate(idx):
+        e = np.zeros_like(X)
+        e[i] = h
+        num[:, k] = ((prob.evaluate(X + e)[0] - prob.evaluate(X - e)[0]) / (2 * h))[prob.keep]
+    assert np.abs(num - J).max() < 1e-7 * max(1.0, np.abs(J).max())
+    if mode == "strain":  # the KKT matrix is the Hessian of the Lagrangian: symmetric
+        assert np.abs(J - J.T).max() < 1e-12 * np.abs(J).max()
+
+
+@pytest.mark.parametrize("n,seed,areas", [(50, 1, "equal"), (120, 7, "voronoi"), (80, 5, "polydisperse")])
+def test_relaxed_disordered_foam_identities(n, seed, areas):
+    f = voronoi_foam(n, seed, areas=areas, polydispersity=0.5 if areas == "polydisperse" else 0.0)
+    relax(f)
+    check_invariants(f, area_tol=1e-12)
+    # von Neumann identity  Σ_j (p_i − p_j) l_ij = (π/3)(6 − n_i)  for every bubble
+    assert np.abs(von_neumann_residual(f)).max() < 1e-9
+    assert np.abs(vertex_forces(f)).max() <= 1e-10
+    assert np.abs(bubble_areas(f) - f.target_area).max() / f.target_area.min() < 1e-12
+    assert abs(f.pressure.mean()) < 1e-12
+
+
+def test_stress_equals_energy_derivative():
+    """Eq. 5 with exact arcs is the derivative of the energy with respect to the box strain."""
+    f = voronoi_foam(40, 11)
+    relax(f)
+    A = f.box.area
+
+    def E(g):
+        h = f.copy()
+        h.box.gamma = g
+        solve(h)
+        return energy(h)
+
+    g0, d = 0.03, 1e-4
+    f.box.gamma = g0
+    solve(f)
+    dE = (E(g0 + d) - E(g0 - d)) / (2 * d) / A
+    assert stress_tensor(f)[0, 1] == pytest.approx(dE, abs=1e-7)
+
+
+@pytest.mark.parametrize("sigma", [-0.05, 0.0, 0.03])
+def test_imposed_stress(sigma):
+    f = voronoi_foam(60, 4)
+    relax(f)
+    gamma0, sigma0 = f.box.gamma, stress_tensor(f)[0, 1]
+    res = relax(f, mode="stress", sigma=sigma)
+    assert res.info.converged
+    assert abs(stress_tensor(f)[0, 1] - sigma) <= 1e-10
+    assert np.abs(vertex_forces(f)).max() <= 1e-10
+    # the strain found is the one that the imposed-strain solve maps back to the same stress
+    g = f.box.gamma
+    h = f.copy()
+    solve(h, mode="strain")
+    assert stress_tensor(h)[0, 1] == pytest.approx(sigma, abs=1e-10)
+    # a positive shear modulus: the strain moves the way the stress was pushed
+    assert np.sign(g - gamma0) == np.sign(sigma - sigma0)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(12, 80), poly=st.floats(0.0, 0.3))
+def test_relaxation_keeps_invariants(seed, n, poly):
+    f = voronoi_foam(n, seed, areas="polydisperse" if poly > 0 else "equal", polydispersity=poly)
+    total = f.target_area.sum()
+    res = relax(f)
+    check_invariants(f, area_tol=1e-11)
+    assert f.target_area.sum() == pytest.approx(total, rel=1e-14)
+    assert res.info.converged

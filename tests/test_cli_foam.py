@@ -1,0 +1,53 @@
+"""The foam command line: Datasets written, one-line errors with exit status 2, nothing overwritten."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from mesofoam.cli import main
+
+
+def test_generate_then_relax_writes_dataset(tmp_path, capsys):
+    fe = tmp_path / "f.fe"
+    assert main(["foam", "generate", "--bubbles", "30", "--seed", "2", "--out", str(fe)]) == 0
+    out = tmp_path / "r.nc"
+    assert main(["foam", "relax", str(fe), "--stress", "0.01", "--out", str(out)]) == 0
+    ds = xr.open_dataset(out)
+    assert ds.sizes["bubble"] == 30
+    for v in ("energy", "pressure", "area", "sides", "stress"):
+        assert "units" in ds[v].attrs
+    assert ds.stress.dims == ("i", "j")
+    assert abs(float(ds.stress.sel(i=1, j=2)) - 0.01) <= 1e-10
+    np.testing.assert_allclose(ds.area, ds.target_area, rtol=0, atol=1e-12)
+    assert int(ds.sides.sum()) == 2 * ds.attrs["n_films"]
+
+
+def _run(args):
+    return subprocess.run([sys.executable, "-m", "mesofoam", *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["foam", "relax", "missing.fe", "--out", "x.nc"], "no such foam file"),
+        (["foam", "generate", "--bubbles", "3", "--out", "x.fe"], "--bubbles must be between"),
+        (["foam", "relax", "bad.fe", "--out", "x.nc"], "bad.fe"),
+        (["foam", "relax", "good.fe", "--stress", "5", "--out", "x.nc"], "more than the foam can hold"),
+        (["foam", "relax", "good.fe", "--lc", "3", "--out", "x.nc"], "--lc must be between"),
+        (["run", "bad.toml"], "unknown key foam.bubble"),
+    ],
+)
+def test_bad_input_one_line_exit_2(tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.fe").write_text("STRING\nVERTICES\n1 0 0\n")
+    main(["foam", "generate", "--bubbles", "20", "--seed", "1", "--out", str(tmp_path / "good.fe")])
+    (tmp_path / "bad.toml").write_text("[foam]\nbubble = 10\n")
+    (tmp_path / "x.nc").write_bytes(b"keep me")
+    r = _run(args)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert message in lines[0]
+    assert (tmp_path / "x.nc").read_bytes() == b"keep me"  # nothing already written is damaged
