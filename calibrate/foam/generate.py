@@ -161,12 +161,9 @@ class _BandTooNarrow(Exception):
 def _periodic_voronoi(points: np.ndarray, Lx: float, Ly: float, band: float) -> Foam:
     n = len(points)
     L = np.array([Lx, Ly])
-    ext = (points[None, :, :] + (_OFFSETS * L)[:, None, :]).reshape(-1, 2)
+    ext = (points[None, :, :] + (_OFFSETS * L)[:, None, :]).reshape(-1, 2)  # image k = point k % n
     keep = np.flatnonzero(np.all((ext > -band) & (ext < L + band), axis=1))
-    ext = ext[keep]
-    tri = keep[Delaunay(ext).simplices].astype(np.int64)  # indices into the full 9n image list
-    ext = np.zeros((9 * n, 2))
-    ext[keep] = (points[None, :, :] + (_OFFSETS * L)[:, None, :]).reshape(-1, 2)[keep]
+    tri = keep[Delaunay(ext[keep]).simplices].astype(np.int64)  # indices into the 9n images
 
     # orient every triangle counter-clockwise and compute its circumcentre
     p = ext[tri]
@@ -188,8 +185,7 @@ def _periodic_voronoi(points: np.ndarray, Lx: float, Ly: float, band: float) -> 
     b_s = np.take_along_axis(base, order, 1)
     o_s = np.take_along_axis(off, order[:, :, None], 1)
     key = np.column_stack([b_s, (o_s[:, 1:] - o_s[:, :1]).reshape(-1, 4)])
-    _, first, cls = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    cls = cls.ravel()
+    cls = np.unique(key, axis=0, return_inverse=True)[1].ravel()
     # representative of each class: the translate whose circumcentre is (most) inside the cell
     pick = np.lexsort((outside, cls))
     rep = pick[np.r_[True, cls[pick][1:] != cls[pick][:-1]]]
