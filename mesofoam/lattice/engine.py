@@ -121,7 +121,7 @@ class ElasticModel:
         p.real[...] = 0
         K.scatter_add(ix, iy, e, p.real)
         p.forward()
-        K.apply_kernel(p.spec, self.fk.m11, self.fk.m12, self.fk.m22)
+        K.apply_kernel(p.spec, self.fk.m11, self.fk.m12, self.fk.m21, self.fk.m22)
         p.inverse()
         K.add_into(self.field, p.real)
 
@@ -366,8 +366,8 @@ class Engine:
         )
         if self.cfg.event_table_every:
             ds["event_time"] = ("event", tab["event_time"], {"units": "time", "long_name": "event time"})
-            ds["x"] = ("event", tab["x"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site x"})
-            ds["y"] = ("event", tab["y"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site y"})
+            ds["event_x"] = ("event", tab["x"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site x"})
+            ds["event_y"] = ("event", tab["y"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site y"})
             ds["alpha"] = ("event", tab["alpha"], {"units": "rad", "long_name": "dipole angle alpha from the x1 axis, in (-pi/2, pi/2]"})
             ds["strength"] = ("event", tab["strength"], {"units": "T sqrt(A)", "long_name": "dipole strength p1 - p2"})
             ds["local_s1"] = ("event", tab["local_s1"], {"units": su, "long_name": "local stress (sxx - syy)/2 before the event"})
@@ -378,6 +378,8 @@ class Engine:
             ds["snapshot_events"] = ("snapshot", np.array([s[1] for s in self.snapshots], np.int64), {"units": "1", "long_name": "events before the snapshot"})
             ds["field_s1"] = (("snapshot", "y", "x"), np.stack([s[2] for s in self.snapshots]), {"units": su, "long_name": "stress (sxx - syy)/2"})
             ds["field_s2"] = (("snapshot", "y", "x"), np.stack([s[3] for s in self.snapshots]), {"units": su, "long_name": "stress sxy"})
+            ds = ds.assign_coords(x=("x", np.arange(self.cfg.L), {"units": "lattice spacing", "long_name": "site x"}),
+                                  y=("y", np.arange(self.cfg.L), {"units": "lattice spacing", "long_name": "site y"}))
         p = self.p
         ds.attrs.update(p.as_attrs())
         ds.attrs.update({f"run_{k}": v for k, v in self.cfg.__dict__.items()})

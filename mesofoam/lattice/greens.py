@@ -21,8 +21,9 @@ eigenstress −C:ε* at the source site itself, so Σ_x s(x) equals the q = 0 va
 stress stays put and the box strain takes the mean eigenstrain (Eq. 3), at imposed strain the box is
 fixed and the mean stress drops by 2μ times the mean eigenstrain.
 
-Kernel variants: ``"continuum"`` samples the angle of q itself (rings: ±14% along the axes);
-``"fd"`` uses the finite-difference symbol 2 sin(q/2) per component (no ringing, G(0) = −2/π).
+Kernel variants: ``"continuum"`` samples the angle of q itself on a collocated grid (rings: ±14%
+along the axes); ``"fd"`` uses the finite-difference symbol 2 sin(q/2) per component on a staggered
+grid (shear components at the sites' corners): no ringing, G(0) = −2/π, no zone-boundary jump.
 """
 from __future__ import annotations
 
@@ -67,65 +68,86 @@ def _angles(L, variant, half):
 
 @dataclass(frozen=True)
 class FourierKernel:
-    """The symmetric 3×3 stress kernel M(q) (units of μ), q = 0 entries zero (the control mode).
+    """Stress-from-eigenstrain kernel on the lattice spectrum (units of μ), q = 0 entries zero.
 
-    Attributes ``m11, m12, m22`` (deviatoric block; the only ones events need: they are traceless)
-    and ``m10, m20, m00`` (coupling to the isotropic part).
+    ``m11`` (s1←e1), ``m12`` (s1←e2), ``m21`` (s2←e1), ``m22`` (s2←e2): what events need (they are
+    traceless). ``m12, m21`` are complex: on the staggered ``"fd"`` grid they carry the half-cell
+    shift between centres (s1, e1) and corners (s2, e2). ``m10`` (s1←e0), ``m20`` (s2←e0),
+    ``m02`` (s0←e2), ``m00`` (s0←e0), with s0←e1 = m10, are None when ``deviatoric_only``.
     """
 
     m11: np.ndarray
     m12: np.ndarray
+    m21: np.ndarray
     m22: np.ndarray
-    m10: np.ndarray
-    m20: np.ndarray
-    m00: np.ndarray
+    m10: np.ndarray | None = None
+    m20: np.ndarray | None = None
+    m02: np.ndarray | None = None
+    m00: np.ndarray | None = None
 
     def apply(self, e1, e2, e0=None):
         """(s1, s2, s0) in Fourier space for Fourier-space eigenstrains (e1, e2[, e0])."""
         s1 = self.m11 * e1 + self.m12 * e2
-        s2 = self.m12 * e1 + self.m22 * e2
-        s0 = self.m10 * e1 + self.m20 * e2
+        s2 = self.m21 * e1 + self.m22 * e2
+        s0 = self.m10 * e1 + self.m02 * e2
         if e0 is not None:
-            s1 = s1 + self.m10 * e0
-            s2 = s2 + self.m20 * e0
-            s0 = s0 + self.m00 * e0
+            s1, s2, s0 = s1 + self.m10 * e0, s2 + self.m20 * e0, s0 + self.m00 * e0
         return s1, s2, s0
+
+
+def stagger_phase(L: int, variant: str, half: bool = True) -> np.ndarray:
+    """e^{−i q·h}, h = (½, ½) for the staggered ``"fd"`` grid (1 for ``"continuum"``)."""
+    qy = 2 * np.pi * np.fft.fftfreq(L)[:, None]
+    qx = 2 * np.pi * (np.fft.rfftfreq(L) if half else np.fft.fftfreq(L))[None, :]
+    if variant == "continuum":
+        return np.ones((L, qx.size), dtype=complex)
+    return np.exp(-0.5j * (qx + qy))
 
 
 def fourier_kernel(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, variant: str = "fd",
                    half: bool = True, dtype=np.float64, deviatoric_only: bool = False) -> FourierKernel:
     """The stress-from-eigenstrain kernel on the (half) spectrum of an L×L lattice; see module doc.
 
-    ``deviatoric_only`` leaves ``m10, m20, m00`` as None (saves memory: events are traceless)."""
+    ``"fd"`` is a staggered (MAC) grid: e1, s1, e0, s0 live at site centres, e2, s2 at the site's
+    corner (x + ½, y + ½); its symbols are 2 sin(q/2) with the half-cell phase on the mixed entries,
+    which makes every entry continuous across the zone boundary. (On a collocated grid the odd
+    entries −c s jump there and leave a (−1)^y / y tail along the axes.) ``"continuum"`` is the
+    collocated kernel with the angle of q itself, its odd entries zeroed on the Nyquist lines.
+    ``deviatoric_only`` leaves the isotropic couplings None (saves memory: events are traceless)."""
     if L < 2:
         raise ValueError(f"L must be >= 2, got {L}")
     a = 2 * mu * kappa_prime(mu, bulk_modulus)
     c, s, nz = _angles(L, variant, half)
-    s_odd = s
-    if L % 2 == 0:
-        # On the Nyquist row/column q and −q are the same mode: a kernel odd in q_x or q_y (sin 2φ)
+    if variant == "continuum" and L % 2 == 0:
+        # On the Nyquist row/column q and −q are the same mode: an entry odd in q_x or q_y (sin 2φ)
         # must vanish there for the real-space kernel to be real and mirror-symmetric.
         s_odd = s.copy()
         s_odd[L // 2, :] = 0.0
         s_odd[:, L // 2] = 0.0
-    z = np.where(nz, 1.0, 0.0)
+    else:
+        s_odd = s
+    ph = stagger_phase(L, variant, half)
+    cdt = np.complex64 if np.dtype(dtype) == np.float32 else np.complex128
     arr = lambda x: np.ascontiguousarray(a * x, dtype=dtype)  # noqa: E731
-    if deviatoric_only:
-        return FourierKernel(m11=arr(-c * c), m12=arr(-c * s_odd), m22=arr(-s * s),
-                             m10=None, m20=None, m00=None)
-    return FourierKernel(m11=arr(-c * c), m12=arr(-c * s_odd), m22=arr(-s * s),
-                         m10=arr(c), m20=arr(s_odd), m00=arr(-z))
+    carr = lambda x: np.ascontiguousarray(a * x, dtype=cdt)  # noqa: E731
+    k = dict(m11=arr(-c * c), m12=carr(-c * s_odd * ph), m21=carr(-c * s_odd * np.conj(ph)),
+             m22=arr(-s * s))
+    if not deviatoric_only:
+        k.update(m10=arr(c), m20=carr(s_odd * np.conj(ph)), m02=carr(s_odd * ph),
+                 m00=arr(-np.where(nz, 1.0, 0.0)))
+    return FourierKernel(**k)
 
 
 def real_space_table(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, variant: str = "fd",
                      dtype=np.float64) -> np.ndarray:
-    """Real-space deviatoric kernels as one array of shape (L, L, 3): [..., 0] = s1←e1,
-    [..., 1] = s1←e2 = s2←e1, [..., 2] = s2←e2, for a unit eigenstrain at site (0, 0), indexed
-    ``[dy mod L, dx mod L]``. Interleaved so that one event's three values share a cache line.
-    Units of ``mu`` per unit eigenstrain (site area 1). Zero mean (q = 0 removed)."""
+    """Real-space deviatoric kernels as one array of shape (L, L, 4): [..., 0] = s1←e1,
+    [..., 1] = s1←e2, [..., 2] = s2←e1, [..., 3] = s2←e2, for a unit eigenstrain at site (0, 0),
+    indexed ``[dy mod L, dx mod L]`` (on the staggered grid s2, e2 sit at the sites' corners).
+    Interleaved so that one event's four values share a cache line. Units of ``mu`` per unit
+    eigenstrain (site area 1). Zero mean (q = 0 removed)."""
     k = fourier_kernel(L, mu, bulk_modulus, variant, half=True, deviatoric_only=True)
-    out = np.empty((L, L, 3), dtype=dtype)
-    for i, m in enumerate((k.m11, k.m12, k.m22)):
+    out = np.empty((L, L, 4), dtype=dtype)
+    for i, m in enumerate((k.m11, k.m12, k.m21, k.m22)):
         out[..., i] = np.fft.irfft2(m, s=(L, L))
     return out
 

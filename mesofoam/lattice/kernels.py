@@ -4,8 +4,9 @@ Each has a numpy reference ``*_ref`` with the same signature, used by the tests 
 Orchestration (which kernel runs when) lives in ``mesofoam.lattice.engine``.
 
 Shared conventions: sites ``(ix, iy)`` are ints in [0, L); fields are ``(2, L, L)`` arrays of the
-zero-mean stress (s1, s2) indexed ``[component, y, x]``; the real-space table is ``(L, L, 3)``
-(s1←e1, s1←e2 = s2←e1, s2←e2), see :func:`mesofoam.lattice.greens.real_space_table`.
+zero-mean stress (s1, s2) indexed ``[component, y, x]``; the real-space table is ``(L, L, 4)``
+(s1←e1, s1←e2, s2←e1, s2←e2), see :func:`mesofoam.lattice.greens.real_space_table` (on the staggered
+grid the s2, e2 of site (x, y) sit at its corner (x + ½, y + ½)).
 
 The orientation rule of one event (``law`` 0 = two-state, 1 = halves; DESIGN.md §6): with a0 uniform
 in [0, π/2) the event takes α = a0 with probability P and α = a0 − π/2 otherwise, where
@@ -80,7 +81,7 @@ def interacting_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, 
             e1 = out_e[j, 0]
             e2 = out_e[j, 1]
             s1 += table[dy, dx, 0] * e1 + table[dy, dx, 1] * e2
-            s2 += table[dy, dx, 1] * e1 + table[dy, dx, 2] * e2
+            s2 += table[dy, dx, 2] * e1 + table[dy, dx, 3] * e2
         sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
         e1 = sign * amp[i] * c
         e2 = sign * amp[i] * s
@@ -103,23 +104,23 @@ def scatter_add(ix, iy, e, out):
         out[1, iy[i], ix[i]] += e[i, 1]
 
 
-@nb.njit(cache=True, parallel=True)
-def apply_kernel(spec, m11, m12, m22):
+@nb.njit(cache=True)
+def apply_kernel(spec, m11, m12, m21, m22):
     """In place on a (2, L, L//2+1) spectrum of (e1, e2): becomes (s1, s2) = M (e1, e2)."""
     ny, nx = m11.shape
-    for y in nb.prange(ny):
+    for y in range(ny):
         for x in range(nx):
             a = spec[0, y, x]
             b = spec[1, y, x]
             spec[0, y, x] = m11[y, x] * a + m12[y, x] * b
-            spec[1, y, x] = m12[y, x] * a + m22[y, x] * b
+            spec[1, y, x] = m21[y, x] * a + m22[y, x] * b
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def add_into(field, real):
-    """field += real, for (2, L, L) arrays, in parallel over rows."""
+    """field += real, for (2, L, L) arrays (serial: numba threads would fight FFTW's for 2 cores)."""
     n, ny, nx = field.shape
-    for y in nb.prange(ny):
+    for y in range(ny):
         for k in range(n):
             for x in range(nx):
                 field[k, y, x] += real[k, y, x]
@@ -150,7 +151,7 @@ def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, dec
         g = table[(iy[i] - iy[:i]) % L, (ix[i] - ix[:i]) % L].astype(np.float64)
         e = out_e[:i]
         s1 = field[0, iy[i], ix[i]] + smean[0] + np.sum(g[:, 0] * e[:, 0] + g[:, 1] * e[:, 1])
-        s2 = field[1, iy[i], ix[i]] + smean[1] + np.sum(g[:, 1] * e[:, 0] + g[:, 2] * e[:, 1])
+        s2 = field[1, iy[i], ix[i]] + smean[1] + np.sum(g[:, 2] * e[:, 0] + g[:, 3] * e[:, 1])
         sign, c, s = _choose_ref(law, chi, s1, s2, a0[i], u[i])
         out_s[i] = (s1, s2)
         out_e[i] = sign * amp[i] * np.array([c, s])
@@ -163,22 +164,22 @@ def scatter_add_ref(ix, iy, e, out):
     np.add.at(out[1], (iy, ix), e[:, 1])
 
 
-def apply_kernel_ref(spec, m11, m12, m22):
+def apply_kernel_ref(spec, m11, m12, m21, m22):
     a, b = spec[0].copy(), spec[1].copy()
     spec[0] = m11 * a + m12 * b
-    spec[1] = m12 * a + m22 * b
+    spec[1] = m21 * a + m22 * b
 
 
 def add_into_ref(field, real):
     field += real
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def add_shifted(field, table, x0, y0, e1, e2):
     """field += the real-space field of one eigenstrain (e1, e2) at site (x0, y0): the O(N) per-event
     full-field update (the slow reference the fast update is measured against)."""
     L = table.shape[0]
-    for y in nb.prange(L):
+    for y in range(L):
         dy = y - y0
         if dy < 0:
             dy += L
@@ -187,12 +188,13 @@ def add_shifted(field, table, x0, y0, e1, e2):
             if dx < 0:
                 dx += L
             field[0, y, x] += table[dy, dx, 0] * e1 + table[dy, dx, 1] * e2
-            field[1, y, x] += table[dy, dx, 1] * e1 + table[dy, dx, 2] * e2
+            field[1, y, x] += table[dy, dx, 2] * e1 + table[dy, dx, 3] * e2
 
 
 @nb.njit(cache=True)
 def find_unstable(field, m1, m2, threshold, out_ix, out_iy):
-    """Sites where |s| = √(s1² + s2²) of field + (m1, m2) exceeds ``threshold``; fills out_ix,
+    """Sites where |s| = √(s1² + s2²) of field + (m1, m2) exceeds ``threshold`` (s1 at the site, s2 at
+    its corner on the staggered grid); fills out_ix,
     out_iy (capacity = their size) and returns how many there are (may exceed the capacity)."""
     _, ny, nx = field.shape
     t2 = threshold * threshold
@@ -212,7 +214,7 @@ def find_unstable(field, m1, m2, threshold, out_ix, out_iy):
 def add_shifted_ref(field, table, x0, y0, e1, e2):
     t = np.roll(table, (y0, x0), axis=(0, 1))
     field[0] += t[..., 0] * e1 + t[..., 1] * e2
-    field[1] += t[..., 1] * e1 + t[..., 2] * e2
+    field[1] += t[..., 2] * e1 + t[..., 3] * e2
 
 
 def find_unstable_ref(field, m1, m2, threshold, out_ix, out_iy):
