@@ -1,0 +1,97 @@
+"""Each numba kernel against its numpy reference, on random data."""
+import numpy as np
+import pytest
+
+from mesofoam.lattice import kernels as K
+from mesofoam.lattice.fft import available, make_plan
+from mesofoam.lattice.greens import fourier_kernel, real_space_table
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+@pytest.mark.parametrize("law", [K.TWO_STATE, K.HALVES])
+@pytest.mark.parametrize("decay", [0.0, 2.0 / 16**2])
+def test_interacting_block_matches_reference(rng, law, decay):
+    L, n = 16, 300
+    table = real_space_table(L, variant="fd")
+    field = rng.normal(scale=0.3, size=(2, L, L))
+    ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
+    a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), rng.uniform(0.05, 0.2, n)
+    outs = []
+    for fn in (K.interacting_block, K.interacting_block_ref):
+        sm = np.array([0.05, 0.1])
+        e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        fn(ix, iy, a0, u, amp, field, table, law, 2.0, sm, decay, e, s, g)
+        outs.append((e, s, g, sm))
+    for a, b in zip(*outs):
+        assert np.allclose(a, b, rtol=0, atol=1e-12)
+    assert 0.1 < np.mean(outs[0][2] > 0) < 0.9  # both outcomes occur: the test can see a wrong rule
+
+
+def test_mean_field_block_matches_reference(rng):
+    n = 1000
+    a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), np.full(n, 0.1)
+    outs = []
+    for fn in (K.mean_field_block, K.mean_field_block_ref):
+        sm = np.array([0.0, 0.3])
+        e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        fn(a0, u, amp, K.TWO_STATE, 1.5, sm, 0.01, e, s, g)
+        outs.append((e, s, g, sm))
+    for a, b in zip(*outs):
+        assert np.allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_scatter_apply_add_shifted_and_unstable_match_references(rng):
+    L = 16
+    ix, iy = rng.integers(0, L, 50), rng.integers(0, L, 50)
+    ix[:5], iy[:5] = 3, 4  # repeated sites must accumulate
+    e = rng.normal(size=(50, 2))
+    a, b = np.zeros((2, L, L)), np.zeros((2, L, L))
+    K.scatter_add(ix, iy, e, a)
+    K.scatter_add_ref(ix, iy, e, b)
+    assert np.array_equal(a, b)
+
+    k = fourier_kernel(L, variant="fd", deviatoric_only=True)
+    spec = np.fft.rfft2(a)
+    s2 = spec.copy()
+    K.apply_kernel(spec, k.m11, k.m12, k.m21, k.m22)
+    K.apply_kernel_ref(s2, k.m11, k.m12, k.m21, k.m22)
+    assert np.allclose(spec, s2, atol=1e-13)
+
+    t = real_space_table(L, variant="fd")
+    f1, f2 = rng.normal(size=(2, 2, L, L))
+    f0, f2c = f1.copy(), f1.copy()
+    K.add_shifted(f1, t, 5, 11, 0.3, -0.7)
+    K.add_shifted_ref(f2c, t, 5, 11, 0.3, -0.7)
+    assert np.allclose(f1, f2c, atol=1e-14)
+    # and the shifted real-space kernel is the FFT field of the same source
+    src = np.zeros((2, L, L))
+    src[0, 11, 5], src[1, 11, 5] = 0.3, -0.7
+    sp = np.fft.rfft2(src)
+    K.apply_kernel(sp, k.m11, k.m12, k.m21, k.m22)
+    assert np.allclose(f1 - f0, np.fft.irfft2(sp, s=(L, L)), atol=1e-14)
+
+    f3 = f1.copy()
+    K.add_into(f1, f2)
+    assert np.array_equal(f1, f3 + f2)
+
+    bx, by, cx, cy = (np.empty(L * L, np.int64) for _ in range(4))
+    n1 = K.find_unstable(f2, 0.1, -0.2, 1.0, bx, by)
+    n2 = K.find_unstable_ref(f2, 0.1, -0.2, 1.0, cx, cy)
+    assert n1 == n2 > 0 and np.array_equal(bx[:n1], cx[:n2]) and np.array_equal(by[:n1], cy[:n2])
+
+
+@pytest.mark.parametrize("backend", available())
+@pytest.mark.parametrize("dtype, tol", [(np.float64, 1e-12), (np.float32, 1e-5)])
+def test_fft_backends_agree_with_numpy(rng, backend, dtype, tol):
+    L = 32
+    p = make_plan(backend, 2, L, dtype, threads=2)
+    x = rng.normal(size=(2, L, L))
+    p.real[...] = x
+    spec = p.forward().copy()
+    assert np.allclose(spec, np.fft.rfft2(x), atol=tol * L * L)
+    p.inverse()
+    assert np.allclose(p.real, x, atol=tol * 10)
