@@ -204,8 +204,8 @@ class Recorder:
             if r.size:
                 if ix is None:  # mean field: sites only for the recorded rows (own stream)
                     ix, iy = np.zeros(n, np.int64), np.zeros(n, np.int64)
-                    ix[r] = self.rng.integers(0, self.L, r.size)
-                    iy[r] = self.rng.integers(0, self.L, r.size)
+                    xy = self.rng.integers(0, self.L, (r.size, 2))
+                    ix[r], iy[r] = xy[:, 0], xy[:, 1]
                 tb = self.table
                 tb["event_time"].append(t[r])
                 tb["x"].append(ix[r].astype(np.int32))
@@ -264,16 +264,17 @@ class Engine:
         lam = self.lam + np.cumsum(g["times"].exponential(size=n))
         self.lam = float(lam[-1])
         t = self.rate.inverse(lam)
-        a0 = g["orientations"].random(n) * (np.pi / 2)
-        u = g["orientations"].random(n)
+        # interleaved draws: the streams do not depend on how the run is cut into blocks
+        au = g["orientations"].random((n, 2))
+        a0, u = au[:, 0] * (np.pi / 2), au[:, 1].copy()
         if self.p.lambda_law == "fixed":
             strength = np.full(n, self.p.strength)
         else:
             strength = self.p.c * self.p.T * g["lengths"].exponential(self.p.lambda_mean, n)
         ev = Block(t=t, a0=a0, u=u, strength=strength, amp=self.p.eigenstrain(strength))
         if self.model.field is not None:
-            ev.ix = g["sites"].integers(0, self.cfg.L, n)
-            ev.iy = g["sites"].integers(0, self.cfg.L, n)
+            xy = g["sites"].integers(0, self.cfg.L, (n, 2))
+            ev.ix, ev.iy = xy[:, 0].copy(), xy[:, 1].copy()
         return ev
 
     def _account(self, e, s2_start):
