@@ -84,7 +84,7 @@ class ElasticInteractions(Effect):
         "kernel": ("fd", lambda v: v in VARIANTS, " | ".join(VARIANTS)),
         "precision": ("float64", lambda v: v in ("float64", "float32"), "float64 | float32"),
         "fft_backend": ("pyfftw", lambda v: v in fftmod.BACKENDS, " | ".join(fftmod.BACKENDS)),
-        "fft_threads": (0, _nonneg_int, "an int >= 0 (0 = automatic: 2 for L >= 256, else 1)"),
+        "fft_threads": (0, _nonneg_int, "an int >= 0 (0 = 1 thread)"),
         "fft_effort": ("estimate", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
                        " | ".join(fftmod.PyFFTWPlan.EFFORTS)),
         "flush_every": (0, _nonneg_int, "an int >= 0 (0 = automatic, 2 L)"),

@@ -105,8 +105,8 @@ class ElasticModel:
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                  deviatoric_only=True)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype)
-        # small transforms lose more to waking a second FFTW thread than they gain
-        threads = fft_threads or (2 if L >= 256 else 1)
+        # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
+        threads = fft_threads or 1
         self.plan = fftmod.make_plan(fft_backend, 2, L, dtype, threads, fft_effort)
         self.field = np.zeros((2, L, L), dtype=dtype)
         COUNTERS["field_allocations"] += 1
