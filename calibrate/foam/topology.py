@@ -191,6 +191,14 @@ def t2(foam: Foam, b: int) -> list[int]:
     neigh = [int(eb[f, 1] if eb[f, 0] == b else eb[f, 0]) for f in films]
     if len(set(neigh)) != n or b in neigh:
         raise TopologyError(f"bubble {b}: its neighbours are not distinct")
+    if n in (2, 3):
+        # a triangle's neighbours lose one side each, a lens's two neighbours lose two each; none may
+        # drop below two (with distinct neighbours this cannot happen, but say so rather than corrupt)
+        lost = 1 if n == 3 else 2
+        left = foam.sides()[neigh] - lost
+        if np.any(left < 2):
+            k = neigh[int(np.argmin(left))]
+            raise TopologyError(f"bubble {b}: a T2 would leave its neighbour {k} with {int(left.min())} side(s)")
     labels = [int(foam.bubble_id[k]) for k in neigh]
     _give_area(foam, b, neigh)
     if n == 3:
