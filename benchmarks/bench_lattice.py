@@ -80,7 +80,7 @@ def bench_mean_field(n):
 def bench_sizes(sizes, events_per_L):
     out = []
     for L in sizes:
-        n = max(4 * 2 * L, int(events_per_L * L))
+        n = max(8 * 2 * L, int(events_per_L * L * min(1.0, 256 / L)))  # >= 8 flushes
         r, setup, _, _ = rate(EL, L, n)
         out.append((L, n, r, setup))
     return out
@@ -170,12 +170,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     q = args.quick
     print(f"# lattice benchmarks: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"python {platform.python_version()}, numpy {np.__version__}\n")
+          f"python {platform.python_version()}, numpy {np.__version__}; "
+          f"load average at start {os.getloadavg()[0]:.2f}\n")
     warm()
 
     L = 1024
     rows, default, best, slow = bench_interactions(L, 40_000 if q else 200_000, 60 if q else 200)
-    print(f"## L = {L} with interactions (both stress components, float64, pyFFTW 2 threads)\n")
+    print(f"## L = {L} with interactions (both stress components, float64, pyFFTW 1 thread, MEASURE plans)\n")
     print("| update | events/s | setup s |\n| --- | ---: | ---: |")
     for name, r, setup in rows:
         print(f"| {name} | {r:.3g} | {'' if setup is None else f'{setup:.2f}'} |")
@@ -188,7 +189,7 @@ def main(argv=None):
         print(f"| {'none' if table == 0 else f'every {table}th'} | {r:.3g} |")
 
     sizes = (64, 256, 1024) if q else (64, 128, 256, 512, 1024, 2048, 4096)
-    sz = bench_sizes(sizes, 100 if q else 200)
+    sz = bench_sizes(sizes, 100 if q else 400)
     print("\n## Cost per event against L (fast update, flush every 2L)\n")
     print("| L | events | events/s | µs/event | setup s | µs/event / √(N log N) ×1e3 |\n| ---: | ---: | ---: | ---: | ---: | ---: |")
     for L_, n, r, setup in sz:
@@ -208,6 +209,7 @@ def main(argv=None):
           f"largest local-stress difference is {pr['max_local_err']:.2e} (local stress sd {pr['local_scale']:.3g})")
     print(f"- field after the same {pr['n']} events: max relative error {pr['field_rel_err']:.2e}")
 
+    print(f"\nload average after the timings: {os.getloadavg()[0]:.2f}")
     base = baseline_rss()
     print(f"\n## Peak resident size (fresh process; imports alone {base / 1024:.0f} MiB)\n")
     print("| run | L | events | peak RSS MiB | wall s |\n| --- | ---: | ---: | ---: | ---: |")

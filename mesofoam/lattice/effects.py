@@ -85,7 +85,7 @@ class ElasticInteractions(Effect):
         "precision": ("float64", lambda v: v in ("float64", "float32"), "float64 | float32"),
         "fft_backend": ("pyfftw", lambda v: v in fftmod.BACKENDS, " | ".join(fftmod.BACKENDS)),
         "fft_threads": (0, _nonneg_int, "an int >= 0 (0 = 1 thread)"),
-        "fft_effort": ("estimate", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
+        "fft_effort": ("measure", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
                        " | ".join(fftmod.PyFFTWPlan.EFFORTS)),
         "flush_every": (0, _nonneg_int, "an int >= 0 (0 = automatic, 2 L)"),
         "update": ("fast", lambda v: v in ("fast", "per_event_fft", "per_event_add"),
