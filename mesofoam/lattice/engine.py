@@ -98,7 +98,7 @@ class ElasticModel:
     """The fast update: field at last flush + pending events through the real-space table."""
 
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64",
-                 fft_backend="pyfftw", fft_threads=2, fft_effort="estimate", flush_every=0):
+                 fft_backend="pyfftw", fft_threads=0, fft_effort="measure", flush_every=0):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
         self.block_size = flush_every or 2 * L
@@ -127,6 +127,10 @@ class ElasticModel:
         p.inverse()
         K.add_into(self.field, p.real)
 
+    def apply_now(self, ix, iy, e):
+        """Put events into the field at once (used for yield events)."""
+        ElasticModel.flush(self, ix, iy, e)
+
 
 class PerEventFFTModel(ElasticModel):
     """Slow reference: the whole field is updated by one FFT after every event."""
@@ -147,6 +151,10 @@ class PerEventFFTModel(ElasticModel):
 
     def flush(self, ix, iy, e):
         pass  # already in the field
+
+    def apply_now(self, ix, iy, e):
+        for i in range(ix.size):
+            self._apply(ix[i:i + 1], iy[i:i + 1], e[i:i + 1])
 
 
 class PerEventAddModel(PerEventFFTModel):
@@ -318,7 +326,7 @@ class Engine:
             sign = np.where(alpha > 0, 1.0, -1.0)
             a0 = np.where(alpha > 0, alpha, alpha + np.pi / 2)
             rec.add(np.full(n, self.t), gamma, sbar2, a0, sign, strength, s, ix, iy, kind=1)
-            self.model.flush(ix, iy, e)
+            self.model.apply_now(ix, iy, e)
             total += n
             self.n_yield += n
             if total > cap:

@@ -131,3 +131,17 @@ def test_snapshots_are_the_field(engine_factory):
     assert ds.sizes["snapshot"] == 2 and list(ds.snapshot_events.values) == [400, 800]
     assert ds.field_s2.dims == ("snapshot", "y", "x")
     assert float(ds.field_s2[-1].mean()) == pytest.approx(0.1, abs=1e-6)
+
+
+def test_yielding_is_exact_too(engine_factory):
+    """Yield avalanches through the fast update equal those through per-event full-field updates."""
+    p = LatticeParams(G=1.0, c=1.0, lambda_mean=2.0, chi=1.0, sigma_y=0.5)
+    out = []
+    for update in ("fast", "per_event_add"):
+        eng = engine_factory(EL + ["yielding"], params=p, L=16, n_events=1500, sigma=0.1, seed=1,
+                             options={"elastic_interactions": {"update": update}})
+        out.append((eng.run(), eng))
+    (a, ea), (b, eb) = out
+    assert a.sizes["event"] == b.sizes["event"] and int((a.kind == 1).sum()) > 10
+    assert np.array_equal(a.alpha.values, b.alpha.values) or np.abs(a.alpha - b.alpha).max() < 1e-10
+    assert np.abs(ea.model.field - eb.model.field).max() < 1e-10
