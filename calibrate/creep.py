@@ -20,6 +20,7 @@ from calibrate.foam.coarsen import Coarsening
 from calibrate.foam.equilibrium import shear_modulus
 from calibrate.foam.network import Foam
 from calibrate.foam.relax import relax
+from mesofoam.errors import YieldError
 
 #: the four bubbles of a T1 in the ``sides_before`` / ``sides_after`` tables
 T1_BUBBLES = ("small", "other", "gain_a", "gain_b")
@@ -33,7 +34,11 @@ def load(foam: Foam, sigma: float, increments: int = 8, lc: float = 0.05, tol: f
     Raises YieldError when a step makes the strain run away (no quasistatic state: σ ≥ σ_y).
     """
     for s in np.linspace(0.0, sigma, increments + 1)[1:] if sigma else [0.0]:
-        relax(foam, "stress", float(s), lc=lc, tol=tol, max_strain_change=max_strain_change)
+        try:
+            relax(foam, "stress", float(s), lc=lc, tol=tol, max_strain_change=max_strain_change)
+        except YieldError as exc:
+            raise YieldError(f"imposed shear stress {sigma:g} T/sqrt<A> is above the yield stress: loading "
+                             f"stopped at {s:.4g} ({exc})") from None
 
 
 def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_min: float = 1e-3,
@@ -107,6 +112,12 @@ def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
                             {"long_name": "the two bubbles that lose the film (smaller first), then the two that gain it"})}
     return xr.Dataset(data, coords=coords, attrs={"lc": run.lc, "a_min": run.a_min, "kappa": run.kappa,
                                                   "steps": run.steps, "reverted_t1s": run.reverted, **attrs})
+
+
+def t1_table(datasets) -> xr.Dataset:
+    """The T1 tables (variables over ``t1``) of several runs, one after the other (for pooled statistics)."""
+    parts = [ds[[v for v in ds.data_vars if "t1" in ds[v].dims]] for ds in datasets]
+    return xr.concat(parts, dim="t1")
 
 
 def t1_statistics(ds: xr.Dataset, single_only: bool = True) -> dict:

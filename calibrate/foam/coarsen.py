@@ -41,7 +41,10 @@ from mesofoam.errors import ConvergenceError, YieldError
 from .equilibrium import EquilibriumProblem, solve
 from .geometry import bubble_areas, bubble_film_stress, foam_arcs, stress_tensor
 from .network import Foam, shear_matrix
-from .relax import relax
+try:  # the T1 loop without relax()'s continuations: events here are small, local and already at
+    from .relax import relax_topology as _relax  # equilibrium before, so continuation only costs time
+except ImportError:  # older relax.py: relax() is the T1 loop itself
+    from .relax import relax as _relax
 from .remap import remap_box, wrap_points
 from .topology import TopologyError, t1, t1_bubbles, t2
 
@@ -157,6 +160,7 @@ class Coarsening:
     kappa: float = 1.0
     theta: float = 0.5
     t1_factor: float = 1.5
+    t1_retry: tuple = (1.0, 0.6)  # new film lengths (× lc) tried when the relaxation after a T1 fails
     max_area_change: float = 0.5
     dt_max: float = 0.05
     tol: float = 1e-11
@@ -283,33 +287,41 @@ class Coarsening:
         self._after_event("t2")
 
     def _do_t1(self, cand: list[int]) -> bool:
+        """T1 on the first candidate that allows one, then relax. If the relaxation fails, the T1 is
+        tried again from the state before with a shorter new film (``t1_retry`` factors of lc)."""
         f = self.foam
         pre = f.copy()
         g0, s0 = self.strain, self._stress_now()
-        done, touched = [], set()
         for e in cand:
             try:
                 L, R, P, Q, *_ = t1_bubbles(f, e)
             except TopologyError:
                 continue
             quad = frozenset(int(f.bubble_id[k]) for k in (L, R, P, Q))
-            if quad & touched:
-                continue
             nflip = self._flips.get(quad, 0)
-            try:
-                done.append(t1(f, e, self.t1_factor * self.lc * 1.5 ** min(nflip, 6)))
-            except TopologyError:
-                continue
-            self._flips[quad] = nflip + 1
-            touched |= quad
-            break  # one T1 per event, so each has its own strain jump; the next one follows at once
-        if not done:
-            return False
-        self._invalidate()
-        res = self._relax()
-        self._record_t1s(pre, done + res.t1s, g0, s0, self._next_group(), after_t2=False)
-        self._after_event("t1")
-        return True
+            lengths = [self.t1_factor * self.lc * 1.5 ** min(nflip, 6)] + [k * self.lc for k in self.t1_retry]
+            err = None
+            for new_length in lengths:
+                trial = pre.copy()
+                try:
+                    done = t1(trial, e, new_length)
+                except TopologyError:
+                    break
+                try:
+                    res = self._relax(trial)
+                except ConvergenceError as exc:
+                    err = exc
+                    continue
+                _adopt(f, trial)
+                self._flips[quad] = nflip + 1
+                # one T1 per event, so each has its own strain jump; others due follow at once
+                self._record_t1s(pre, [done] + res.t1s, g0, s0, self._next_group(), after_t2=False)
+                self._after_event("t1")
+                return True
+            if err is not None:
+                raise ConvergenceError(f"relaxation after a T1 on film {e} at t = {self.time:.6g} failed "
+                                       f"for new film lengths {', '.join(f'{x:.3g}' for x in lengths)}: {err}")
+        return False
 
     def _record_t1s(self, pre: Foam, results, g0, s0, group, after_t2):
         """Record the T1s of one event whose net effect survived the relaxation (not swapped back)."""
@@ -420,9 +432,9 @@ class Coarsening:
         self._point("step")
 
     # --- helpers ------------------------------------------------------------------------------
-    def _relax(self):
+    def _relax(self, foam: Foam | None = None):
         try:
-            res = relax(self.foam, self.mode, self.sigma, lc=self.lc, tol=self.tol,
+            res = _relax(self.foam if foam is None else foam, self.mode, self.sigma, lc=self.lc, tol=self.tol,
                         t1_factor=self.t1_factor, max_strain_change=self.max_strain_change)
         finally:
             self._invalidate()
@@ -458,6 +470,12 @@ class Coarsening:
                 b = int(eb[np.argmin(f.sides()[eb])])
                 t2(f, b)
             self._invalidate()
+
+
+def _adopt(foam: Foam, other: Foam) -> None:
+    """Make ``foam`` (in place, so references to it stay valid) the state of ``other``."""
+    for k, v in vars(other).items():
+        setattr(foam, k, v)
 
 
 def _loop_films(foam: Foam):

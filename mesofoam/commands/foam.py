@@ -1,8 +1,10 @@
-"""``mesofoam foam generate|relax``: bubble-scale foams (Evolver datafiles in, Datasets out)."""
+"""``mesofoam foam generate|relax|creep|shear``: bubble-scale foams (Evolver datafiles in, Datasets out)."""
 from __future__ import annotations
 
 import argparse
 import math
+import sys
+import time
 from pathlib import Path
 
 from ..errors import InputError, YieldError
@@ -29,7 +31,7 @@ def _finite(text):
 
 
 def register(sub):
-    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax")
+    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear")
     fs = p.add_subparsers(dest="foam_command", metavar="ACTION", parser_class=type(p))
     g = fs.add_parser("generate", help="write a periodic Voronoi foam or honeycomb as an Evolver datafile")
     g.add_argument("--bubbles", type=_positive_int, default=100, help="number of bubbles (10 to 1e6)")
@@ -48,6 +50,26 @@ def register(sub):
     r.add_argument("--tol", type=_finite, default=1e-12, help="residual tolerance, default 1e-12")
     r.add_argument("--out", required=True, help="output netCDF file")
     r.set_defaults(func=_relax)
+    c = fs.add_parser("creep", help="coarsen a foam at imposed shear stress (creep) and write the T1 table")
+    c.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp); <A> = 1 sets the units")
+    s = c.add_mutually_exclusive_group(required=True)
+    s.add_argument("--stress", type=_finite, default=None, help="imposed shear stress sigma12 (T/sqrt<A>)")
+    s.add_argument("--stress-fraction", type=_finite, default=None,
+                   help="imposed stress as a fraction of the yield stress (measured by a strain ramp first)")
+    c.add_argument("--yield-stress", type=_finite, default=None,
+                   help="use this sigma_y with --stress-fraction instead of measuring it")
+    c.add_argument("--until-bubbles", type=int, required=True, help="stop when this many bubbles remain")
+    c.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
+    c.add_argument("--t2-area", type=_finite, default=1e-3, help="T2 area threshold (<A>), default 1e-3")
+    c.add_argument("--out", required=True, help="output netCDF file")
+    c.set_defaults(func=_creep)
+    h = fs.add_parser("shear", help="quasistatic strain ramp: stress-strain curve, G and sigma_y")
+    h.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
+    h.add_argument("--max-strain", type=_finite, required=True, help="strain to shear to (sign = direction)")
+    h.add_argument("--step", type=_finite, default=0.01, help="strain step, default 0.01")
+    h.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
+    h.add_argument("--out", required=True, help="output netCDF file")
+    h.set_defaults(func=_shear)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -108,4 +130,100 @@ def _relax(args) -> int:
     write_dataset(ds, args.out)
     print(f"relaxed {foam.n_bubbles} bubbles ({len(res.t1s)} T1s): E/N = {float(ds.energy) / foam.n_bubbles:.10f}, "
           f"sigma12 = {float(ds.stress[0, 1]):.3e}; wrote {args.out}")
+    return 0
+
+
+class _Progress:
+    """A one-line progress report on stderr, rewritten at most every ``every`` seconds."""
+
+    def __init__(self, every: float = 0.5):
+        self.every, self.last, self.t0 = every, 0.0, time.monotonic()
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, text: str, final: bool = False) -> None:
+        now = time.monotonic()
+        if not final and now - self.last < self.every:
+            return
+        self.last = now
+        end = "\n" if final or not self.tty else ""
+        sys.stderr.write(f"\r{text} [{now - self.t0:.0f} s]{end}")
+        sys.stderr.flush()
+
+
+def _check_lc(lc):
+    if not 0 < lc < 1:
+        raise InputError(f"--lc must be between 0 and 1 (units sqrt<A>), got {lc}")
+
+
+def _yield_stress(foam, lc, report):
+    from calibrate.shear import strain_ramp
+
+    report("measuring the yield stress: strain ramp to 1.0", final=True)
+    res = strain_ramp(foam.copy(), 1.0, 0.02, lc=lc)
+    report(f"sigma_y = {res.sigma_y:.4g} T/sqrt<A> (G = {res.G:.4g})", final=True)
+    return res.sigma_y
+
+
+def _creep(args) -> int:
+    from calibrate.creep import creep, creep_dataset, t1_statistics
+    from mesofoam.io import provenance, write_dataset
+
+    foam = load_foam(args.file)
+    _check_lc(args.lc)
+    if not 0 < args.t2_area < 0.5:
+        raise InputError(f"--t2-area must be between 0 and 0.5 (units <A>), got {args.t2_area}")
+    if not 3 <= args.until_bubbles < foam.n_bubbles:
+        raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
+                         f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
+    report = _Progress()
+    sigma_y = args.yield_stress
+    if args.stress_fraction is not None:
+        if not -1 < args.stress_fraction < 1:
+            raise InputError(f"--stress-fraction must be between -1 and 1 (creep needs |sigma| < sigma_y), "
+                             f"got {args.stress_fraction}")
+        if sigma_y is None:
+            sigma_y = _yield_stress(foam, args.lc, report)
+        elif not sigma_y > 0:
+            raise InputError(f"--yield-stress must be > 0, got {sigma_y}")
+        sigma = args.stress_fraction * sigma_y
+    else:
+        if sigma_y is not None:
+            raise InputError("--yield-stress is only used with --stress-fraction")
+        sigma = args.stress
+
+    def progress(run, final=False):
+        report(f"creep at sigma = {sigma:.4g}: {run.foam.n_bubbles} bubbles (until {args.until_bubbles}), "
+               f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, {len(run.t2s)} T2s", final)
+
+    run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress)
+    progress(run, final=True)
+    ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
+                                         yield_stress=float("nan") if sigma_y is None else sigma_y,
+                                         command="foam creep"))
+    write_dataset(ds, args.out)
+    st = t1_statistics(ds)
+    print(f"{ds.sizes['t1']} T1s, {ds.sizes['t2']} T2s over t = {float(ds.time[-1]):.4g}, strain "
+          f"{float(ds.strain[-1] - ds.strain[0]):+.4f}; delta_gamma = ({st['slope']:.4g} +- {st['slope_err']:.2g})"
+          f" lambda sin 2alpha; wrote {args.out}")
+    return 0
+
+
+def _shear(args) -> int:
+    from calibrate.shear import shear_dataset, strain_ramp
+    from mesofoam.io import provenance, write_dataset
+
+    foam = load_foam(args.file)
+    _check_lc(args.lc)
+    if not 0 < abs(args.max_strain) <= 20:
+        raise InputError(f"--max-strain must be non-zero and at most 20 in size, got {args.max_strain}")
+    if not 0 < args.step <= 0.1:
+        raise InputError(f"--step must be in (0, 0.1], got {args.step}")
+    report = _Progress()
+    res = strain_ramp(foam, args.max_strain, args.step, lc=args.lc,
+                      progress=lambda i, n: report(f"shear: step {i}/{n}"))
+    report(f"shear: {len(res.strain) - 1} steps done", final=True)
+    ds = shear_dataset(res, **provenance(source=str(args.file), command="foam shear", step=args.step, lc=args.lc))
+    write_dataset(ds, args.out)
+    print(f"G = {res.G:.5g}, sigma_y = {res.sigma_y:.5g} +- {res.sigma_y_err:.2g} T/sqrt<A> "
+          f"({int(res.t1s.sum())} T1s); wrote {args.out}")
     return 0
