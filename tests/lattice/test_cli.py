@@ -1,5 +1,6 @@
 """``mesofoam lattice SCENE --out OUT.nc``: the Dataset on disk, its attributes, and bad input."""
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,3 +103,20 @@ def test_calibration_file_is_read_with_units(tmp_path):
     from mesofoam.errors import InputError
     with pytest.raises(InputError, match="variable G has units 'Pa', expected 'T/sqrt"):
         LatticeParams.from_calibration(tmp_path / "bad.nc")
+
+
+@pytest.mark.parametrize("scene", sorted((Path(__file__).parents[2] / "runs").glob("lattice-*.toml")),
+                         ids=lambda p: p.name)
+def test_example_scenes_validate_and_run_short(scene):
+    """Every runs/lattice-*.toml parses; a shortened copy (L ≤ 32, 2000 events) runs."""
+    import dataclasses
+
+    from mesofoam.lattice.scene import load
+
+    sc = load(scene)
+    sc.config = dataclasses.replace(sc.config, L=min(sc.config.L, 32), n_events=2000)
+    for e in sc.effects:
+        if e.name == "field_snapshots":
+            e.every = 1000
+    ds = sc.engine().run()
+    assert int(ds.events[-1]) >= 2000

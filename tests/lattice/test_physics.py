@@ -188,3 +188,17 @@ def test_interactions_keep_linear_creep_rate_when_unclipped(engine_factory):
     rate, err = _creep_rate(ds)
     pred = p.R * p.strength * mean_sin2alpha("two_state", p.chi_law, 0.0, sigma) / (2 * p.G)
     assert abs(rate - pred) < 4 * err
+
+
+def test_float32_tracks_float64(engine_factory):
+    """float32 (table, field, FFT) follows float64 to ~1e-6 of the stress scale; same orientations."""
+    p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0)
+    out = []
+    for prec in ("float64", "float32"):
+        out.append(engine_factory(["coarsening_events", "stress_bias", "elastic_interactions"],
+                                  params=p, options={"elastic_interactions": {"precision": prec}},
+                                  L=32, n_events=3000, sigma=0.05, seed=9).run())
+    a, b = out
+    assert np.array_equal(a.alpha.values, b.alpha.values)
+    err = np.abs(a.local_s2.values - b.local_s2.values).max() / a.local_s2.std()
+    assert 1e-10 < err < 1e-5  # float32 is not exact, but close
