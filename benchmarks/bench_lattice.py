@@ -54,19 +54,27 @@ def warm():
     engine(EL, 16, 300, {"elastic_interactions": {"precision": "float32"}}).run()
 
 
-def bench_interactions(L, n_fast, n_slow):
-    rows = []
-    best = None
-    for k in (L // 2, L, 2 * L, 4 * L):
-        r, setup, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"flush_every": k}})
-        rows.append((f"fast, flush every {k}", r, setup))
-        best = max(best or 0, r)
-    r_add, _, _, _ = rate(EL, L, n_slow, {"elastic_interactions": {"update": "per_event_add"}})
-    r_fft, _, _, _ = rate(EL, L, n_slow, {"elastic_interactions": {"update": "per_event_fft"}})
-    rows.append(("per-event O(N) kernel add (numba, 1 core)", r_add, None))
-    rows.append(("per-event FFT update (pyFFTW)", r_fft, None))
-    default = rows[2][1]
-    return rows, default, best, max(r_add, r_fft)
+def bench_interactions(L, n_fast, n_slow, repeats=3):
+    """Fast update (flush every k) and both per-event full updates, interleaved ``repeats`` times so
+    that a busy machine slows all of them alike; medians and the median of per-repeat ratios."""
+    ks = (L, 2 * L, 4 * L)
+    rates = {f"fast, flush every {k}": [] for k in ks}
+    rates["fast, flush every 2L, float32"] = []
+    rates["per-event O(N) kernel add"] = []
+    rates["per-event FFT update"] = []
+    ratios = []
+    for _ in range(repeats):
+        for k in ks:
+            r, _, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"flush_every": k}})
+            rates[f"fast, flush every {k}"].append(r)
+        r32, _, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"precision": "float32"}})
+        rates["fast, flush every 2L, float32"].append(r32)
+        r_add, _, _, _ = rate(EL, L, n_slow, {"elastic_interactions": {"update": "per_event_add"}})
+        r_fft, _, _, _ = rate(EL, L, max(n_slow // 4, 20), {"elastic_interactions": {"update": "per_event_fft"}})
+        rates["per-event O(N) kernel add"].append(r_add)
+        rates["per-event FFT update"].append(r_fft)
+        ratios.append(rates[f"fast, flush every {2 * L}"][-1] / max(r_add, r_fft))
+    return rates, float(np.median(ratios)), ratios
 
 
 def bench_mean_field(n):
@@ -175,13 +183,14 @@ def main(argv=None):
     warm()
 
     L = 1024
-    rows, default, best, slow = bench_interactions(L, 40_000 if q else 200_000, 60 if q else 200)
+    rates, ratio, ratios = bench_interactions(L, 30_000 if q else 150_000, 60 if q else 200,
+                                              repeats=2 if q else 3)
     print(f"## L = {L} with interactions (both stress components, float64, pyFFTW 1 thread, MEASURE plans)\n")
-    print("| update | events/s | setup s |\n| --- | ---: | ---: |")
-    for name, r, setup in rows:
-        print(f"| {name} | {r:.3g} | {'' if setup is None else f'{setup:.2f}'} |")
-    print(f"\nfast (default flush 2L) / best per-event full update: **{default / slow:.0f}×**; "
-          f"best flush interval {best:.3g} events/s\n")
+    print("| update | events/s (median) | all repeats |\n| --- | ---: | --- |")
+    for name, rs in rates.items():
+        print(f"| {name} | {np.median(rs):.3g} | {', '.join(f'{r:.3g}' for r in rs)} |")
+    print(f"\nfast (default flush 2L) / the faster per-event full update, per repeat: "
+          f"{', '.join(f'{r:.0f}×' for r in ratios)}; median **{ratio:.0f}×**\n")
 
     mf = bench_mean_field(2_000_000 if q else 20_000_000)
     print("## Mean field (L = 1024)\n\n| event table | events/s |\n| --- | ---: |")
