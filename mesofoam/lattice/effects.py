@@ -83,7 +83,8 @@ class ElasticInteractions(Effect):
     options = {
         "kernel": ("fd", lambda v: v in VARIANTS, " | ".join(VARIANTS)),
         "precision": ("float64", lambda v: v in ("float64", "float32"), "float64 | float32"),
-        "fft_backend": ("pyfftw", lambda v: v in fftmod.BACKENDS, " | ".join(fftmod.BACKENDS)),
+        "fft_backend": ("auto", lambda v: v == "auto" or v in fftmod.BACKENDS,
+                        "auto | " + " | ".join(fftmod.BACKENDS) + " (auto: pyfftw if it imports, else numpy)"),
         "fft_threads": (0, _nonneg_int, "an int >= 0 (0 = 1 thread)"),
         "fft_effort": ("measure", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
                        " | ".join(fftmod.PyFFTWPlan.EFFORTS)),

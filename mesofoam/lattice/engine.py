@@ -98,7 +98,7 @@ class ElasticModel:
     """The fast update: field at last flush + pending events through the real-space table."""
 
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64",
-                 fft_backend="pyfftw", fft_threads=0, fft_effort="measure", flush_every=0):
+                 fft_backend="auto", fft_threads=0, fft_effort="measure", flush_every=0):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
         self.block_size = flush_every or 2 * L
@@ -107,6 +107,8 @@ class ElasticModel:
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
+        if fft_backend == "auto":
+            fft_backend = "pyfftw" if "pyfftw" in fftmod.available() else "numpy"
         self.plan = fftmod.make_plan(fft_backend, 2, L, dtype, threads, fft_effort)
         self.field = np.zeros((2, L, L), dtype=dtype)
         COUNTERS["field_allocations"] += 1

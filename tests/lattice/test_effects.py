@@ -145,3 +145,11 @@ def test_yielding_is_exact_too(engine_factory):
     assert a.sizes["event"] == b.sizes["event"] and int((a.kind == 1).sum()) > 10
     assert np.array_equal(a.alpha.values, b.alpha.values) or np.abs(a.alpha - b.alpha).max() < 1e-10
     assert np.abs(ea.model.field - eb.model.field).max() < 1e-10
+
+
+def test_fft_backend_auto_falls_back_to_numpy(engine_factory, monkeypatch):
+    monkeypatch.setattr(fftmod, "available", lambda: ["numpy"])
+    eng = engine_factory(EL, L=16, n_events=10)
+    assert eng.model.plan.name == "numpy"
+    monkeypatch.undo()
+    assert engine_factory(EL, L=16, n_events=10).model.plan.name in fftmod.available()
