@@ -256,6 +256,7 @@ class Engine:
         self.smean = np.array([0.0, float(config.sigma)])
         self.gamma = config.sigma / params.G
         self.rng = streams(config.seed)
+        self._lambda_samples = np.asarray(params.lambda_samples, dtype=float)
         self.t = 0.0
         self.lam = 0.0
         if "elastic_interactions" in self.effects:
@@ -279,8 +280,10 @@ class Engine:
         a0, u = au[:, 0] * (np.pi / 2), au[:, 1].copy()
         if self.p.lambda_law == "fixed":
             strength = np.full(n, self.p.strength)
-        else:
+        elif self.p.lambda_law == "exponential":
             strength = self.p.c * self.p.T * g["lengths"].exponential(self.p.lambda_mean, n)
+        else:  # empirical: resample the measured lengths
+            strength = self.p.c * self.p.T * g["lengths"].choice(self._lambda_samples, n)
         ev = Block(t=t, a0=a0, u=u, strength=strength, amp=self.p.eigenstrain(strength))
         if self.model.field is not None:
             xy = g["sites"].integers(0, self.cfg.L, (n, 2))

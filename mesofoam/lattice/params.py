@@ -19,6 +19,11 @@ scalar variables; each must carry a ``units`` attribute equal to the one listed 
     R_age_exponent 1                 ageing exponent β (optional)
     lambda_mean   sqrt(A)            mean length ⟨λ⟩ of the new film
     T             T                  line tension (optional, default 1)
+    lambda_samples sqrt(A)           optional 1-D variable: measured λ of the T1s; with it the
+                                     lattice resamples λ from it (``lambda_law = "empirical"``)
+
+and the global attribute ``alpha_law`` ("two_state" or "halves"), the orientation law the bubble-scale
+data support, if the calibration says.
 
 ``A`` means ⟨A⟩ and ``time`` the coarsening time unit. Values given in the scene override the file.
 """
@@ -33,7 +38,7 @@ from pathlib import Path
 from ..errors import InputError, SceneError
 
 ALPHA_LAWS = ("two_state", "halves")
-LAMBDA_LAWS = ("fixed", "exponential")
+LAMBDA_LAWS = ("fixed", "exponential", "empirical")
 
 CALIBRATION_VARIABLES = {
     "G": "T/sqrt(A)", "sigma_y": "T/sqrt(A)", "k": "1/sqrt(A)", "A_cal": "A", "c": "1",
@@ -56,9 +61,10 @@ class LatticeParams:
     sigma_y: float = math.inf           # yield stress, T/sqrt(A) (inf = none given)
     bulk_modulus: float = math.inf      # 2D bulk modulus, T/sqrt(A) (inf = incompressible)
     alpha_law: str = "two_state"        # "two_state" or "halves" (DESIGN.md §6)
-    lambda_law: str = "fixed"           # "fixed" (λ = ⟨λ⟩) or "exponential" (mean ⟨λ⟩)
+    lambda_law: str = "fixed"           # "fixed" (λ = ⟨λ⟩), "exponential" (mean ⟨λ⟩), "empirical"
     R_age_time: float = 1.0             # ageing τ, time (used only with ageing)
     R_age_exponent: float = 1.0         # ageing β (used only with ageing)
+    lambda_samples: tuple = ()          # measured λ, sqrt(A) (for "empirical": resampled)
     source: dict = field(default_factory=dict, compare=False)  # provenance of the values
 
     def __post_init__(self):
@@ -75,6 +81,14 @@ class LatticeParams:
             raise SceneError(f"alpha_law {self.alpha_law!r} unknown; allowed: {', '.join(ALPHA_LAWS)}")
         if self.lambda_law not in LAMBDA_LAWS:
             raise SceneError(f"lambda_law {self.lambda_law!r} unknown; allowed: {', '.join(LAMBDA_LAWS)}")
+        if self.lambda_law == "empirical":
+            lam = self.lambda_samples
+            if not (len(lam) > 0 and all(isinstance(x, float) and math.isfinite(x) and x > 0 for x in lam)):
+                raise SceneError("lambda_law = \"empirical\" needs lambda_samples: a non-empty list of "
+                                 "lengths > 0 (from the calibration's lambda_samples or the scene)")
+            if abs(self.lambda_mean - math.fsum(lam) / len(lam)) > 1e-12 * self.lambda_mean:
+                raise SceneError(f"lambda_mean = {self.lambda_mean} is not the mean of lambda_samples "
+                                 f"({math.fsum(lam) / len(lam)}); leave lambda_mean out to take it")
 
     @property
     def strength(self) -> float:
@@ -96,12 +110,30 @@ class LatticeParams:
         return strength / (4.0 * self.G * self.site_area)
 
     def as_attrs(self) -> dict:
-        return {f"param_{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "source"}
+        out = {f"param_{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name not in ("source", "lambda_samples")}
+        out["param_lambda_samples_count"] = len(self.lambda_samples)
+        return out
 
     @classmethod
     def names(cls) -> list[str]:
         return [f.name for f in dataclasses.fields(cls) if f.name != "source"]
+
+    @staticmethod
+    def clean(values: dict) -> dict:
+        """Scene values as the dataclass wants them: ints as floats, lists of lengths as tuples."""
+        out = {}
+        for k, v in values.items():
+            if isinstance(v, list):
+                v = tuple(float(x) if isinstance(x, int) and not isinstance(x, bool) else x for x in v)
+            elif isinstance(v, int) and not isinstance(v, bool):
+                v = float(v)
+            out[k] = v
+        if out.get("lambda_samples") and "lambda_mean" not in out:
+            lam = out["lambda_samples"]
+            if all(isinstance(x, float) for x in lam):
+                out["lambda_mean"] = math.fsum(lam) / len(lam)
+        return out
 
     @classmethod
     def from_calibration(cls, path, overrides: dict | None = None) -> "LatticeParams":
@@ -127,6 +159,15 @@ class LatticeParams:
             values["c"] = 2 * values["G"] * values["A_cal"] * values["k"] / values.get("T", 1.0)
         values.pop("k", None)
         values.pop("A_cal", None)
+        if "lambda_samples" in ds:
+            var = ds["lambda_samples"]
+            if var.ndim != 1 or var.attrs.get("units") != "sqrt(A)":
+                raise InputError(f"{path}: lambda_samples must be 1-D with units 'sqrt(A)'")
+            values["lambda_samples"] = tuple(float(x) for x in var.values)
+            values["lambda_law"] = "empirical"
+            values["lambda_mean"] = math.fsum(values["lambda_samples"]) / var.size
+        if "alpha_law" in ds.attrs:
+            values["alpha_law"] = str(ds.attrs["alpha_law"])
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         values.update(overrides or {})
         return cls(**values, source={"calibration_file": str(path), "calibration_sha256": digest})

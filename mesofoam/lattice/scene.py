@@ -74,8 +74,7 @@ def parse(table: dict, base: Path | None = None, text: str = "", path: str = "")
     for key in material:
         if key not in allowed:
             raise SceneError(f"[lattice.material] unknown key {key!r}; allowed: {', '.join(allowed)}")
-    material = {k: (float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
-                for k, v in material.items()}
+    material = LatticeParams.clean(material)
     if "calibration" in table:
         cal = Path(table["calibration"])
         if base is not None and not cal.is_absolute():

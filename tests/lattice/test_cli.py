@@ -120,3 +120,21 @@ def test_example_scenes_validate_and_run_short(scene):
             e.every = 1000
     ds = sc.engine().run()
     assert int(ds.events[-1]) >= 2000
+
+
+def test_calibration_lambda_samples_and_alpha_law(tmp_path, engine_factory):
+    """A measured λ distribution is resampled (Eq. 7 then uses its mean) and the calibration's α law
+    is taken."""
+    lam = np.array([0.1, 0.2, 0.5, 0.9])
+    ds = xr.Dataset({"G": ((), 1.0, {"units": "T/sqrt(A)"}), "c": ((), 1.0, {"units": "1"}),
+                     "chi": ((), 1.0, {"units": "sqrt(A)/T"}),
+                     "lambda_samples": ("t1", lam, {"units": "sqrt(A)"})}, attrs={"alpha_law": "halves"})
+    ds.to_netcdf(tmp_path / "cal.nc")
+    p = LatticeParams.from_calibration(tmp_path / "cal.nc")
+    assert p.lambda_law == "empirical" and p.alpha_law == "halves"
+    assert p.lambda_mean == pytest.approx(lam.mean())
+    out = engine_factory(["coarsening_events", "mean_field"], params=p, L=16, n_events=4000).run()
+    assert set(np.round(out.strength.values, 12)) == set(np.round(lam, 12))
+    assert out.strength.mean() == pytest.approx(lam.mean(), rel=4 * lam.std() / lam.mean() / np.sqrt(4000))
+    with pytest.raises(Exception, match="needs lambda_samples"):
+        LatticeParams(lambda_law="empirical")
