@@ -34,7 +34,7 @@ def _run(args):
         (["foam", "relax", "missing.fe", "--out", "x.nc"], "no such foam file"),
         (["foam", "generate", "--bubbles", "3", "--out", "x.fe"], "--bubbles must be between"),
         (["foam", "relax", "bad.fe", "--out", "x.nc"], "bad.fe"),
-        (["foam", "relax", "good.fe", "--stress", "5", "--out", "x.nc"], "more than the foam can hold"),
+        (["foam", "relax", "good.fe", "--stress", "5", "--out", "x.nc"], "what the foam can hold"),
         (["foam", "relax", "good.fe", "--lc", "3", "--out", "x.nc"], "--lc must be between"),
         (["run", "bad.toml"], "unknown key foam.bubble"),
     ],

@@ -27,6 +27,7 @@ import scipy.sparse.linalg as spla
 
 from mesofoam.errors import ConvergenceError
 
+from . import linsolve
 from .arcs import arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix, signed_chords
@@ -46,6 +47,7 @@ class SolveInfo:
     fallback_steps: int
     converged: bool
     shrinking: tuple = ()  # films below ``watch_length`` that shrank in the last step (early stop)
+    roundoff: bool = False  # stopped within 1000 tol because no step reduced the residual further
 
 
 class EquilibriumProblem:
@@ -248,6 +250,14 @@ def _norms(prob: EquilibriumProblem, R: np.ndarray):
     return fr, ar, st
 
 
+def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
+    """Films shorter than ``watch_length`` that the step X + step drives through zero length."""
+    pos_t, _, g_t = prob.unpack(X + step)
+    flip = (np.einsum("ij,ij->i", prob._chords(pos_t, g_t), c) <= 0) & (L < watch_length)
+    cand = np.flatnonzero(flip)
+    return tuple(int(e) for e in cand[np.argsort(L[cand])])
+
+
 def solve(
     foam: Foam,
     mode: str = "strain",
@@ -258,28 +268,31 @@ def solve(
     raise_on_fail: bool = True,
     penalty: float = 100.0,
     watch_length: float | None = None,
-    fallback_dp: bool = False,
 ) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
     Newton steps are accepted when they reduce the residual norm (backtracking line search). When
     Newton stalls — far from equilibrium the KKT matrix is indefinite and its step useless — a
     fall-back step is taken: a projected gradient flow of the vertices (the forces projected onto
-    motions that keep the areas, plus the minimum-norm motion that corrects the area errors), with
-    pressures re-estimated as the least-squares Lagrange multipliers; it is accepted when it lowers the
-    merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed stress) and its time step adapts.
+    motions that keep the areas, plus the minimum-norm motion that corrects the area errors), at fixed
+    pressures, accepted when it lowers the merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed
+    stress); its time step adapts.
 
     ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
-    not reached within ``maxiter`` (unless ``raise_on_fail`` is False).
+    not reached within ``maxiter`` (unless ``raise_on_fail`` is False). In large foams the round-off
+    floor of the residual can sit above ``tol``: a solve that is within 1000 ``tol`` and where no
+    Newton step lowers the residual any more counts as converged, with ``info.roundoff`` set.
 
-    With ``watch_length`` set, the solve stops early (not converged, no error) as soon as a step
-    shortens a film that is below that length, or the Newton step would drive such a film through
-    zero length; ``info.shrinking`` lists those films (candidates for T1s), shortest first.
+    With ``watch_length`` set, the solve stops early (not converged, no error) when a step — Newton's
+    or the fall-back's — would drive a film shorter than ``watch_length`` through zero length, or when
+    an accepted step leaves a film below a tenth of it and still shrinking: such films collapse and
+    need a T1. ``info.shrinking`` lists them, shortest first.
     """
     prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
     X = prob.pack()
     R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
     keep = prob.keep
+    nred = int(keep.sum())
     nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
     npr = prob.F - 1
 
@@ -289,10 +302,16 @@ def solve(
             m -= prob.area * prob.sigma * X_[-1]
         return m
 
-    tau = 0.1  # fall-back time step (lengths per unit force)
+    def full(red):
+        step = np.zeros(prob.n)
+        step[keep] = red
+        return step
+
+    tau = 0.1  # fall-back time step (length per unit force)
     fallback = 0
     it = 0
     shrinking: tuple = ()
+    roundoff = False
     nrm = np.linalg.norm(R[keep])
     M = merit(geo, areas, X)
     for it in range(1, maxiter + 1):
@@ -301,20 +320,12 @@ def solve(
             break
         accepted = False
         # --- Newton ---
-        try:
-            dx = spla.splu(J).solve(-R[keep])
-        except RuntimeError:  # exactly singular
-            dx = None
-        if dx is not None and np.all(np.isfinite(dx)):
-            step = np.zeros(prob.n)
-            step[keep] = dx
+        dx = linsolve.solve(J, -R[keep])
+        if dx is not None:
+            step = full(dx)
             if watch_length is not None:
-                pos_t, _, g_t = prob.unpack(X + step)
-                flip = np.einsum("ij,ij->i", prob._chords(pos_t, g_t), c) <= 0
-                flip &= geo.L < watch_length
-                if flip.any():
-                    cand = np.flatnonzero(flip)
-                    shrinking = tuple(int(e) for e in cand[np.argsort(geo.L[cand])])
+                shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
+                if shrinking:
                     break
             t = 1.0
             while t >= 1.0 / 64:
@@ -326,28 +337,31 @@ def solve(
                         accepted = True
                         break
                 t *= 0.5
-        # --- fall-back: projected gradient flow ---
+        if not accepted and max(_norms(prob, R)) < 1e3 * tol:
+            roundoff = True  # Newton can no longer reduce the residual: the round-off floor
+            break
+        # --- fall-back: projected gradient flow at fixed pressures ---
         if not accepted:
             Jr = J.tocsr()
             B = Jr[nx:nx + npr, :nx]  # ∂A/∂x (reduced)
             rx = R[keep][:nx]
             ra = R[keep][nx:nx + npr]
-            BBt = (B @ B.T).tocsc()
             try:
-                lu = spla.splu(BBt)
+                lu = spla.splu((B @ B.T).tocsc())
             except RuntimeError:
                 break
-            dp = -lu.solve(B @ rx)  # least-squares multipliers: forces as balanced as possible
-            fperp = rx + B.T @ dp  # forces that keep the areas
+            fperp = rx - B.T @ lu.solve(B @ rx)  # forces projected onto area-preserving motions
             corr = -B.T @ lu.solve(ra)  # minimum-norm motion correcting the areas
-            use_dp = fallback_dp
-            for _ in range(40):
-                step = np.zeros(prob.n)
-                red = np.zeros(int(keep.sum()))
+            if watch_length is not None:
+                red = np.zeros(nred)
                 red[:nx] = tau * fperp + corr
-                red[nx:nx + npr] = dp if use_dp else 0.0
-                step[keep] = red
-                Xt = X + step
+                shrinking = _flipping(prob, X, full(red), c, geo.L, watch_length)
+                if shrinking:
+                    break
+            for _ in range(40):
+                red = np.zeros(nred)
+                red[:nx] = tau * fperp + corr
+                Xt = X + full(red)
                 if prob.admissible(Xt, c):
                     Rt, _, _, geot, areast = prob.evaluate(Xt)
                     Mt = merit(geot, areast, Xt)
@@ -357,7 +371,6 @@ def solve(
                         break
                 tau *= 0.5
                 corr *= 0.5
-                dp *= 0.5
             if not accepted:
                 break
             fallback += 1
@@ -367,15 +380,15 @@ def solve(
         R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
         nrm = np.linalg.norm(R[keep])
         M = merit(geo, areas, X)
-        if watch_length is not None:
-            shrink = np.flatnonzero((geo.L < watch_length) & (geo.L < L_old))
-            if len(shrink) and max(_norms(prob, R)) >= tol:
+        if watch_length is not None and max(_norms(prob, R)) >= tol:
+            shrink = np.flatnonzero((geo.L < 0.1 * watch_length) & (geo.L < L_old))
+            if len(shrink):
                 shrinking = tuple(int(e) for e in shrink[np.argsort(geo.L[shrink])])
                 break
     fr, ar, st = _norms(prob, R)
-    converged = bool(max(fr, ar, st) < tol)
+    converged = bool(max(fr, ar, st) < tol) or roundoff
     prob.store(X)
-    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking)
+    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking, roundoff)
     if shrinking:
         return info
     if not converged and raise_on_fail:

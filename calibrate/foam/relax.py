@@ -31,6 +31,100 @@ def relax(
     sigma: float = 0.0,
     lc: float = 0.05,
     tol: float = 1e-12,
+    continuation: bool = True,
+    max_area_step: float = 0.1,
+    **kw,
+) -> RelaxResult:
+    """Relax ``foam`` in place to equilibrium with T1s (see :func:`relax_topology` for the options).
+
+    Far from equilibrium a single solve can stall, so two continuations are used when ``continuation``:
+
+    * areas: when the bubbles' areas are more than ``max_area_step`` (relative) from their targets (a raw
+      Voronoi start with equal or drawn areas), the foam is first relaxed at its present areas, then the
+      targets are moved to the requested ones geometrically, A(s) = A_start^(1−s) A_target^s, in steps
+      that halve when a stage fails;
+    * stress: at imposed stress, if the direct solve fails the stress is ramped from the present σ12
+      in steps that halve on failure; a stress no step size reaches raises :class:`YieldError`.
+    """
+    from .geometry import bubble_areas, stress_tensor
+
+    t1s: list[T1Result] = []
+    if continuation:
+        A_now = bubble_areas(foam)
+        target = foam.target_area.copy()
+        if np.any(A_now <= 0):
+            raise ConvergenceError("a bubble has a non-positive area: the foam is not a valid start")
+        if np.abs(A_now / target - 1).max() > max_area_step:
+            start = A_now * (target.sum() / A_now.sum())
+            foam.target_area = start
+            t1s += relax_topology(foam, "strain", 0.0, lc, tol, **kw).t1s
+            _ramp(foam, lambda f, s: _set_targets(f, start, target, s),
+                  lambda f: relax_topology(f, "strain", 0.0, lc, tol, **kw), t1s, "area")
+            foam.target_area = target
+    if mode == "stress" and continuation:
+        trial = foam.copy()
+        try:
+            res = relax_topology(trial, mode, sigma, lc, tol, **kw)
+            _adopt(foam, trial)
+            res.t1s = t1s + res.t1s
+            return res
+        except (ConvergenceError, YieldError):
+            pass
+        s0 = float(stress_tensor(foam)[0, 1])
+        _ramp(foam, lambda f, s: None, lambda f, s=None: None, t1s, "stress",
+              stress=(s0, sigma, lambda f, sg: relax_topology(f, "stress", sg, lc, tol, **kw)))
+    res = relax_topology(foam, mode, sigma, lc, tol, **kw)
+    res.t1s = t1s + res.t1s
+    return res
+
+
+def _set_targets(foam, start, target, s):
+    A = start ** (1 - s) * target**s
+    foam.target_area = A * (target.sum() / A.sum())
+
+
+def _adopt(foam, other) -> None:
+    """Make ``foam`` (in place) the state of ``other``."""
+    for k, v in vars(other).items():
+        setattr(foam, k, v)
+
+
+def _ramp(foam, set_stage, run_stage, t1s, what, stress=None, min_step=1.0 / 1024):
+    """Advance a continuation parameter s from 0 to 1 in steps that halve on failure (and grow on success)."""
+    s, ds = 0.0, 0.25
+    while s < 1.0:
+        s_new = min(1.0, s + ds)
+        trial = foam.copy()
+        try:
+            if stress is None:
+                set_stage(trial, s_new)
+                res = run_stage(trial)
+            else:
+                s0, s1, run = stress
+                res = run(trial, s0 + (s1 - s0) * s_new)
+        except (ConvergenceError, YieldError) as exc:
+            ds /= 2
+            if ds < min_step:
+                if stress is not None:
+                    raise YieldError(
+                        f"imposed shear stress {stress[1]:g} T/sqrt<A> cannot be reached quasistatically "
+                        f"(continuation stopped at {stress[0] + (stress[1] - stress[0]) * s:.4g}): "
+                        "it is above what the foam can hold (its yield stress)"
+                    ) from None
+                raise ConvergenceError(f"{what} continuation stalled at s = {s:.4f}: {exc}") from None
+            continue
+        _adopt(foam, trial)
+        t1s += res.t1s
+        s = s_new
+        ds = min(2 * ds, 0.5)
+
+
+def relax_topology(
+    foam,
+    mode: str = "strain",
+    sigma: float = 0.0,
+    lc: float = 0.05,
+    tol: float = 1e-12,
     t1_factor: float = 1.5,
     max_t1: int | None = None,
     max_flips: int = 4,
@@ -53,7 +147,7 @@ def relax(
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
-                f"imposed shear stress {sigma:g} T/sqrt<A> is more than the foam can hold: the strain ran "
+                f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
                 f"past {gamma0:+.3f} {'+' if foam.box.gamma > gamma0 else '-'} {max_strain_change:g} with "
                 f"{len(t1s)} T1s (the stress must stay below the yield stress)"
             )
