@@ -183,7 +183,8 @@ def test_interactions_keep_linear_creep_rate_when_unclipped(engine_factory):
                          L=64, n_events=100_000, sigma=sigma, seed=2)
     ds = eng.run()
     s = ds.local_s2.values
-    assert abs(s.mean() - sigma) < 4 * s.std() / math.sqrt(s.size) * 5  # correlated samples: ×5
+    batches = s.reshape(20, -1).mean(axis=1)  # the field is correlated in time: batch means
+    assert abs(s.mean() - sigma) < 4 * batches.std(ddof=1) / math.sqrt(batches.size)
     assert s.std() > 0.01  # there are fluctuations
     rate, err = _creep_rate(ds)
     pred = p.R * p.strength * mean_sin2alpha("two_state", p.chi_law, 0.0, sigma) / (2 * p.G)
