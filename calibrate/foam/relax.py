@@ -130,8 +130,11 @@ def relax_topology(
     max_flips: int = 4,
     maxiter: int = 200,
     max_strain_change: float = 2.0,
+    on_t1=None,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
+
+    ``on_t1(foam, T1Result)``, if given, is called right after every T1 (e.g. to check invariants).
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
@@ -181,6 +184,8 @@ def relax_topology(
                 continue
             flips[quad] = n + 1
             t1s.append(res)
+            if on_t1 is not None:
+                on_t1(foam, res)
             touched |= quad
             done = True
         if not done:

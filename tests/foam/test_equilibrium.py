@@ -122,12 +122,42 @@ def test_imposed_stress(sigma):
     assert np.sign(g - gamma0) == np.sign(sigma - sigma0)
 
 
-@settings(max_examples=10, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 2**31 - 1), n=st.integers(12, 80), poly=st.floats(0.0, 0.3))
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(12, 150), poly=st.floats(0.0, 1.5))
 def test_relaxation_keeps_invariants(seed, n, poly):
+    """V − E + F = 0, three films per vertex, closed loops, positive areas, total area: after every T1
+    and after relaxation, for random sizes and polydispersities (lognormal std up to 1.5)."""
     f = voronoi_foam(n, seed, areas="polydisperse" if poly > 0 else "equal", polydispersity=poly)
     total = f.target_area.sum()
-    res = relax(f)
+    seen = []
+
+    def check(foam, res):
+        check_invariants(foam, area_tol=1e-11)
+        seen.append(res)
+
+    res = relax(f, on_t1=check)
     check_invariants(f, area_tol=1e-11)
-    assert f.target_area.sum() == pytest.approx(total, rel=1e-14)
+    assert len(seen) >= len(res.t1s)  # failed continuation stages are discarded
+    assert f.target_area.sum() == pytest.approx(total, rel=1e-13)
     assert res.info.converged
+    assert np.abs(bubble_areas(f) - f.target_area).max() < 1e-11
+
+
+def test_honeycomb_imposed_stress_just_below_yield():
+    """τ = G γ / sqrt(1 + γ²/4) up to τ_max = G at the first T1: at τ = 0.97 G the strain is exact."""
+    G = 1 / (2 * np.sqrt(3) * np.sqrt(2 / (3 * np.sqrt(3))))
+    tau = 0.97 * G
+    f = honeycomb(4, 6)
+    res = relax(f, mode="stress", sigma=tau)
+    assert res.info.converged and not res.t1s
+    assert f.box.gamma == pytest.approx(tau / np.sqrt(G**2 - tau**2 / 4), rel=1e-9)
+    assert abs(stress_tensor(f)[0, 1] - tau) <= 1e-10
+
+
+def test_stress_above_yield_is_a_clear_error():
+    from mesofoam.errors import YieldError
+
+    G = 1 / (2 * np.sqrt(3) * np.sqrt(2 / (3 * np.sqrt(3))))
+    f = honeycomb(4, 6)
+    with pytest.raises(YieldError, match="what the foam can hold"):
+        relax(f, mode="stress", sigma=1.1 * G)
