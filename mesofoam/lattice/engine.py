@@ -37,6 +37,30 @@ CONTROLS = ("stress", "strain")
 COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
 
 
+_S = "T/sqrt(A)"
+VARIABLES = {  # name: (CF units, long_name) of every variable a run writes
+    "time": ("time", "coarsening time (calibration unit 1/(kappa T))"),
+    "strain": ("1", "box shear strain gamma = 2 mean(eps_xy)"),
+    "stress": (_S, "mean shear stress sigma_xy (q = 0 mode)"),
+    "events": ("1", "events so far (coarsening and yield)"),
+    "p_plus": ("1", "fraction of events with alpha in (0, pi/2) since the previous sample"),
+    "event_time": ("time", "event time"),
+    "event_x": ("lattice spacing", "event site x"),
+    "event_y": ("lattice spacing", "event site y"),
+    "alpha": ("rad", "dipole angle alpha from the x1 axis, in (-pi/2, pi/2]"),
+    "strength": ("T sqrt(A)", "dipole strength p1 - p2"),
+    "local_s1": (_S, "local stress (sxx - syy)/2 before the event"),
+    "local_s2": (_S, "local stress sxy before the event (at the site's corner on the staggered grid)"),
+    "kind": ("1", "event kind: 0 coarsening, 1 yield"),
+    "snapshot_time": ("time", "snapshot time"),
+    "snapshot_events": ("1", "events before the snapshot"),
+    "field_s1": (_S, "stress (sxx - syy)/2"),
+    "field_s2": (_S, "stress sxy"),
+    "x": ("lattice spacing", "site x"),
+    "y": ("lattice spacing", "site y"),
+}
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """What to run: lattice size, length, control mode, seed and output cadences."""
@@ -370,32 +394,26 @@ class Engine:
 
     def _dataset(self, rec) -> xr.Dataset:
         ser, tab = rec.arrays()
-        su = "T/sqrt(A)"
-        ds = xr.Dataset(
-            {
-                "time": ("sample", ser["time"], {"units": "time", "long_name": "coarsening time (calibration unit 1/(kappa T))"}),
-                "strain": ("sample", ser["strain"], {"units": "1", "long_name": "box shear strain gamma = 2 mean(eps_xy)"}),
-                "stress": ("sample", ser["stress"], {"units": su, "long_name": "mean shear stress sigma_xy (q = 0 mode)"}),
-                "events": ("sample", ser["events"].astype(np.int64), {"units": "1", "long_name": "events so far (coarsening and yield)"}),
-                "p_plus": ("sample", ser["p_plus"], {"units": "1", "long_name": "fraction of events with alpha in (0, pi/2) since the previous sample"}),
-            }
-        )
+        ds = xr.Dataset({k: ("sample", ser[k]) for k in ("time", "strain", "stress", "events", "p_plus")})
+        ds["events"] = ds["events"].astype(np.int64)
         if self.cfg.event_table_every:
-            ds["event_time"] = ("event", tab["event_time"], {"units": "time", "long_name": "event time"})
-            ds["event_x"] = ("event", tab["x"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site x"})
-            ds["event_y"] = ("event", tab["y"].astype(np.int32), {"units": "lattice spacing", "long_name": "event site y"})
-            ds["alpha"] = ("event", tab["alpha"], {"units": "rad", "long_name": "dipole angle alpha from the x1 axis, in (-pi/2, pi/2]"})
-            ds["strength"] = ("event", tab["strength"], {"units": "T sqrt(A)", "long_name": "dipole strength p1 - p2"})
-            ds["local_s1"] = ("event", tab["local_s1"], {"units": su, "long_name": "local stress (sxx - syy)/2 before the event"})
-            ds["local_s2"] = ("event", tab["local_s2"], {"units": su, "long_name": "local stress sxy before the event"})
-            ds["kind"] = ("event", tab["kind"].astype(np.int8), {"units": "1", "long_name": "event kind: 0 coarsening, 1 yield"})
+            for name, key in (("event_time", "event_time"), ("event_x", "x"), ("event_y", "y"),
+                              ("alpha", "alpha"), ("strength", "strength"), ("local_s1", "local_s1"),
+                              ("local_s2", "local_s2"), ("kind", "kind")):
+                ds[name] = ("event", tab[key])
+            ds["event_x"] = ds["event_x"].astype(np.int32)
+            ds["event_y"] = ds["event_y"].astype(np.int32)
+            ds["kind"] = ds["kind"].astype(np.int8)
         if self.snapshots:
-            ds["snapshot_time"] = ("snapshot", np.array([s[0] for s in self.snapshots]), {"units": "time", "long_name": "snapshot time"})
-            ds["snapshot_events"] = ("snapshot", np.array([s[1] for s in self.snapshots], np.int64), {"units": "1", "long_name": "events before the snapshot"})
-            ds["field_s1"] = (("snapshot", "y", "x"), np.stack([s[2] for s in self.snapshots]), {"units": su, "long_name": "stress (sxx - syy)/2"})
-            ds["field_s2"] = (("snapshot", "y", "x"), np.stack([s[3] for s in self.snapshots]), {"units": su, "long_name": "stress sxy"})
-            ds = ds.assign_coords(x=("x", np.arange(self.cfg.L), {"units": "lattice spacing", "long_name": "site x"}),
-                                  y=("y", np.arange(self.cfg.L), {"units": "lattice spacing", "long_name": "site y"}))
+            snaps = list(zip(*self.snapshots))
+            ds["snapshot_time"] = ("snapshot", np.array(snaps[0]))
+            ds["snapshot_events"] = ("snapshot", np.array(snaps[1], np.int64))
+            ds["field_s1"] = (("snapshot", "y", "x"), np.stack(snaps[2]))
+            ds["field_s2"] = (("snapshot", "y", "x"), np.stack(snaps[3]))
+            ds = ds.assign_coords(x=("x", np.arange(self.cfg.L)), y=("y", np.arange(self.cfg.L)))
+        for name in list(ds.data_vars) + list(ds.coords):
+            units, long_name = VARIABLES[name]
+            ds[name].attrs.update(units=units, long_name=long_name)
         p = self.p
         ds.attrs.update(p.as_attrs())
         ds.attrs.update({f"run_{k}": v for k, v in self.cfg.__dict__.items()})
