@@ -59,7 +59,7 @@ def test_t2_of_a_triangle_undoes_its_insertion(seed, v):
     g = f.copy()
     b = insert_triangle(g, v, 0.1)
     check_invariants(g, area_tol=None)
-    relax(g, tol=1e-11)
+    relax(g, tol=1e-11, lc=1e-3)  # no T1 near the new bubble: this test is about the T2
     assert g.sides()[b] == 3
     # an equilibrium curved triangle: each film turns by pi/3, so its area is 0.705 side^2
     assert bubble_areas(g)[b] == pytest.approx(g.target_area[b], abs=1e-12)
@@ -76,7 +76,7 @@ def test_t2_of_a_lens_undoes_its_insertion(seed, e):
     g = f.copy()
     b = insert_lens(g, e)
     check_invariants(g, area_tol=None)
-    relax(g, tol=1e-11)
+    relax(g, tol=1e-11, lc=1e-3)  # no T1 near the new bubble: this test is about the T2
     assert g.sides()[b] == 2
     # a lens is an exact equilibrium too: von Neumann's identity with n = 2
     assert np.abs(von_neumann_residual(g)).max() < 1e-8
