@@ -14,13 +14,13 @@ def foam_dataset(foam: Foam, **attrs) -> xr.Dataset:
     sig = stress_tensor(foam, geo)
     ds = xr.Dataset(
         {
-            "energy": ((), energy(foam), {"units": "T sqrt(<A>)", "long_name": "total film length (line tension T = 1)"}),
-            "pressure": ("bubble", foam.pressure, {"units": "T/sqrt(<A>)", "long_name": "bubble pressure (zero mean)"}),
-            "area": ("bubble", bubble_areas(foam, geo), {"units": "<A>", "long_name": "bubble area (exact circular arcs)"}),
-            "target_area": ("bubble", foam.target_area, {"units": "<A>", "long_name": "bubble target area"}),
+            "energy": ((), energy(foam), {"units": "T sqrt(A)", "long_name": "total film length (line tension T = 1)"}),
+            "pressure": ("bubble", foam.pressure, {"units": "T/sqrt(A)", "long_name": "bubble pressure (zero mean)"}),
+            "area": ("bubble", bubble_areas(foam, geo), {"units": "A", "long_name": "bubble area (exact circular arcs)"}),
+            "target_area": ("bubble", foam.target_area, {"units": "A", "long_name": "bubble target area"}),
             "sides": ("bubble", foam.sides().astype(np.int32), {"units": "1", "long_name": "number of films of the bubble"}),
             "bubble_id": ("bubble", foam.bubble_id, {"units": "1", "long_name": "bubble label (Evolver body number)"}),
-            "stress": (("i", "j"), sig, {"units": "T/sqrt(<A>)", "long_name": "foam stress, Eq. 5 plus pressure term"}),
+            "stress": (("i", "j"), sig, {"units": "T/sqrt(A)", "long_name": "foam stress, Eq. 5 plus pressure term"}),
             "strain": ((), foam.box.gamma, {"units": "1", "long_name": "box simple-shear strain gamma (U2 = gamma x1)"}),
             "max_force_residual": ((), float(np.abs(vertex_forces(foam, geo)).max()),
                                    {"units": "T", "long_name": "largest vertex force imbalance"}),

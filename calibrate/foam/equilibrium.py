@@ -419,3 +419,44 @@ def shear_modulus(foam: Foam) -> float:
     c = Js[n, :n].toarray().ravel()
     d = Js[n, n]
     return float(d - c @ spla.splu(J).solve(b))
+
+
+#: largest reduced system for which the dense inertia check runs (about 500 bubbles)
+INERTIA_MAX_UNKNOWNS = 2500
+
+
+def kkt_inertia(foam: Foam) -> tuple[int, int, int]:
+    """(negative, zero, positive) eigenvalue counts of −J, the reduced fixed-strain KKT matrix.
+
+    At a constrained minimum −J has exactly F − 1 negative eigenvalues (one per independent area
+    constraint) and no zero one; a saddle has more negatives. By Sylvester's law of inertia the counts
+    are read off the block-diagonal factor of a dense Bunch–Kaufman LDLᵀ (``scipy.linalg.ldl``), so only
+    for systems up to ``INERTIA_MAX_UNKNOWNS`` unknowns.
+    """
+    import scipy.linalg as sl
+
+    prob = EquilibriumProblem(foam, "strain")
+    n = int(prob.keep.sum())
+    if n > INERTIA_MAX_UNKNOWNS:
+        raise ValueError(f"inertia check is dense: {n} unknowns, at most {INERTIA_MAX_UNKNOWNS} allowed")
+    A = -prob.evaluate(prob.pack(), jacobian=True)[1].toarray()
+    _, d, _ = sl.ldl(A)
+    ev = []
+    i = 0
+    sub = np.diag(d, -1)
+    while i < n:
+        if i + 1 < n and sub[i] != 0.0:
+            ev.extend(np.linalg.eigvalsh(d[i:i + 2, i:i + 2]))
+            i += 2
+        else:
+            ev.append(d[i, i])
+            i += 1
+    ev = np.asarray(ev)
+    zero = np.abs(ev) <= 1e-12 * np.abs(A).max()
+    return int(((ev < 0) & ~zero).sum()), int(zero.sum()), int(((ev > 0) & ~zero).sum())
+
+
+def is_stable(foam: Foam) -> bool:
+    """True if the equilibrium is a minimum at fixed areas (not a saddle): see :func:`kkt_inertia`."""
+    neg, zero, _ = kkt_inertia(foam)
+    return neg == foam.n_bubbles - 1 and zero == 0

@@ -23,6 +23,8 @@ class RelaxResult:
     info: SolveInfo
     t1s: list[T1Result] = field(default_factory=list)
     rounds: int = 0
+    stable: bool | None = None  # inertia check result (None: not checked, e.g. a large foam)
+    saddle_escapes: int = 0
 
 
 def relax(
@@ -33,6 +35,7 @@ def relax(
     tol: float = 1e-12,
     continuation: bool = True,
     max_area_step: float = 0.1,
+    check_saddle: bool = True,
     **kw,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium with T1s (see :func:`relax_topology` for the options).
@@ -45,6 +48,10 @@ def relax(
       that halve when a stage fails;
     * stress: at imposed stress, if the direct solve fails the stress is ramped from the present σ12
       in steps that halve on failure; a stress no step size reaches raises :class:`YieldError`.
+
+    With ``check_saddle`` (imposed strain, foams small enough for the dense check, and only where it
+    matters: a film shorter than 2 ``lc`` is left, i.e. near a T1) the result is checked to be a minimum, not a saddle (``equilibrium.is_stable``); a saddle is left by a tiny
+    seeded nudge of the vertices and a new relaxation (``res.saddle_escapes`` counts them).
     """
     from .geometry import bubble_areas, stress_tensor
 
@@ -75,7 +82,27 @@ def relax(
               stress=(s0, sigma, lambda f, sg: relax_topology(f, "stress", sg, lc, tol, **kw)))
     res = relax_topology(foam, mode, sigma, lc, tol, **kw)
     res.t1s = t1s + res.t1s
+    if check_saddle and mode == "strain" and np.hypot(*foam.chords().T).min() < 2 * lc:
+        _escape_saddles(foam, res, lambda f: relax_topology(f, mode, sigma, lc, tol, **kw))
     return res
+
+
+def _escape_saddles(foam, res, rerun, tries: int = 3, amplitude: float = 1e-3) -> None:
+    """If the equilibrium is a saddle, nudge the vertices (seeded, tiny) and relax again."""
+    from .equilibrium import INERTIA_MAX_UNKNOWNS, is_stable
+
+    if 2 * foam.n_vertices + foam.n_bubbles > INERTIA_MAX_UNKNOWNS:
+        return
+    rng = np.random.default_rng(12345)
+    for k in range(tries + 1):
+        res.stable = is_stable(foam)
+        if res.stable or k == tries:
+            return
+        foam.pos += amplitude * rng.standard_normal(foam.pos.shape)
+        more = rerun(foam)
+        res.t1s += more.t1s
+        res.info = more.info
+        res.saddle_escapes += 1
 
 
 def _set_targets(foam, start, target, s):

@@ -161,3 +161,16 @@ def test_stress_above_yield_is_a_clear_error():
     f = honeycomb(4, 6)
     with pytest.raises(YieldError, match="what the foam can hold"):
         relax(f, mode="stress", sigma=1.1 * G)
+
+
+@pytest.mark.parametrize("seed,poly", [(1, 0.0), (2, 0.5), (3, 1.2)])
+def test_relaxed_foams_are_minima_not_saddles(seed, poly):
+    """−J has exactly F − 1 negative eigenvalues (the area constraints) at a minimum."""
+    from calibrate.foam.equilibrium import is_stable, kkt_inertia
+
+    f = voronoi_foam(60, seed, areas="polydisperse" if poly else "equal", polydispersity=poly)
+    relax(f)
+    assert is_stable(f)
+    neg, zero, pos = kkt_inertia(f)
+    assert (neg, zero) == (f.n_bubbles - 1, 0)
+    assert pos == 2 * f.n_vertices - 2
