@@ -174,3 +174,20 @@ def test_relaxed_foams_are_minima_not_saddles(seed, poly):
     neg, zero, pos = kkt_inertia(f)
     assert (neg, zero) == (f.n_bubbles - 1, 0)
     assert pos == 2 * f.n_vertices - 2
+
+
+def test_forced_t1s_relax_without_ping_pong():
+    """T1s forced into a honeycomb: the relaxation swaps back what must go back, a bounded number of
+    times, and ends at an equilibrium with the invariants."""
+    from calibrate.foam.topology import t1
+
+    f = honeycomb(6, 6)
+    solve(f)
+    for e in (0, 7, 20):  # 7 shares a bubble with 0: its neighbourhood is unstable and swaps back
+        t1(f, e, 0.1)
+    res = relax(f)
+    assert res.info.converged
+    assert 1 <= len(res.t1s) <= 3
+    check_invariants(f, area_tol=1e-12)
+    assert np.abs(vertex_forces(f)).max() < 1e-10
+    assert energy(f) / f.n_bubbles > E_HEX  # defects cost energy: above the honeycomb
