@@ -81,6 +81,7 @@ class EquilibriumProblem:
         self.reduced = -np.ones(self.n, dtype=np.int64)
         self.reduced[keep] = np.arange(keep.sum())
         self.area = foam.box.area
+        self._pattern = None
 
     # --- state <-> vector ---------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -217,13 +218,14 @@ class EquilibriumProblem:
             dbeta = np.stack([0.5 * kappa * cx / L / cosb, 0.5 * kappa * cy / L / cosb, 0.5 * L / cosb], 1)
             Gh = (cb[:, None] * dq - (sb * q)[:, None] * dbeta)[:, None, :] / self.area
             film_block(np.full((E, 1), colg), Gh)
-        r = np.concatenate([np.asarray(x).ravel() for x in rows])
-        cidx = np.concatenate([np.asarray(x).ravel() for x in cols])
         v = np.concatenate([np.asarray(x).ravel() for x in vals])
-        rr, cc = self.reduced[r], self.reduced[cidx]
-        m = (rr >= 0) & (cc >= 0)
-        nred = int(self.keep.sum())
-        return sp.csc_matrix((v[m], (rr[m], cc[m])), shape=(nred, nred))
+        if self._pattern is None:  # the sparsity pattern depends on the topology only: build it once
+            r = np.concatenate([np.asarray(x).ravel() for x in rows])
+            cidx = np.concatenate([np.asarray(x).ravel() for x in cols])
+            self._pattern = _csc_pattern(self.reduced[r], self.reduced[cidx], int(self.keep.sum()))
+        keep_entry, slot, indices, indptr, nred = self._pattern
+        data = np.bincount(slot, weights=v[keep_entry], minlength=len(indices))
+        return sp.csc_matrix((data, indices, indptr), shape=(nred, nred))
 
     def full_jacobian_dense(self, X: np.ndarray) -> np.ndarray:
         """Reduced Jacobian as a dense array (for checks and the stability test on small foams)."""
@@ -240,6 +242,20 @@ class EquilibriumProblem:
         if np.any(np.einsum("ij,ij->i", c, c_ref) <= 0):
             return False
         return True
+
+
+def _csc_pattern(rr: np.ndarray, cc: np.ndarray, n: int):
+    """CSC structure of COO entries (rr, cc) of an n×n matrix, dropping negative (gauge) indices.
+
+    Returns (kept entries mask, slot of each kept entry in ``data``, indices, indptr, n): duplicates
+    share a slot, so ``data = bincount(slot, values)`` assembles the matrix without sorting again.
+    """
+    keep = (rr >= 0) & (cc >= 0)
+    key = cc[keep] * n + rr[keep]
+    uniq, slot = np.unique(key, return_inverse=True)
+    indices = (uniq % n).astype(np.int32)
+    indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+    return keep, slot, indices, indptr, n
 
 
 def _norms(prob: EquilibriumProblem, R: np.ndarray):
@@ -268,6 +284,7 @@ def solve(
     raise_on_fail: bool = True,
     penalty: float = 100.0,
     watch_length: float | None = None,
+    reuse_factor: bool = True,
 ) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
@@ -277,6 +294,9 @@ def solve(
     motions that keep the areas, plus the minimum-norm motion that corrects the area errors), at fixed
     pressures, accepted when it lowers the merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed
     stress); its time step adapts.
+
+    With ``reuse_factor`` a factorisation whose full step was accepted is reused (simplified Newton)
+    as long as each step cuts the residual by 4; then a fresh one is made.
 
     ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
     not reached within ``maxiter`` (unless ``raise_on_fail`` is False). In large foams the round-off
@@ -314,34 +334,61 @@ def solve(
     roundoff = False
     nrm = np.linalg.norm(R[keep])
     M = merit(geo, areas, X)
+    reuse = None  # factorisation of an earlier Jacobian, reused while it contracts well
+    reused = 0
     for it in range(1, maxiter + 1):
         if max(_norms(prob, R)) < tol:
             it -= 1
             break
         accepted = False
-        # --- Newton ---
-        dx = linsolve.solve(J, -R[keep])
-        if dx is not None:
-            step = full(dx)
-            if watch_length is not None:
-                shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
-                if shrinking:
-                    break
-            t = 1.0
-            while t >= 1.0 / 64:
-                Xt = X + t * step
+        # --- simplified Newton: the last factorisation, if the full step still contracts ---
+        if reuse is not None:
+            dx = reuse.solve(-R[keep], verify=False)
+            if dx is not None:
+                step = full(dx)
+                if watch_length is not None:
+                    shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
+                    if shrinking:
+                        break
+                Xt = X + step
                 if prob.admissible(Xt, c):
                     Rt, _, _, geot, areast = prob.evaluate(Xt)
                     nt = np.linalg.norm(Rt[keep])
-                    if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
-                        accepted = True
+                    accepted = bool(np.isfinite(nt) and nt < 0.25 * nrm)
+            if accepted:
+                reused += 1
+            else:
+                reuse = None
+        # --- Newton ---
+        if not accepted:
+            if J is None:
+                J = prob.evaluate(X, jacobian=True)[1]
+            factor = linsolve.factorize(J)
+            dx = factor.solve(-R[keep])
+            if dx is not None:
+                step = full(dx)
+                if watch_length is not None:
+                    shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
+                    if shrinking:
                         break
-                t *= 0.5
+                t = 1.0
+                while t >= 1.0 / 64:
+                    Xt = X + t * step
+                    if prob.admissible(Xt, c):
+                        Rt, _, _, geot, areast = prob.evaluate(Xt)
+                        nt = np.linalg.norm(Rt[keep])
+                        if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
+                            accepted = True
+                            break
+                    t *= 0.5
+                reuse = factor if (accepted and t == 1.0 and reuse_factor) else None
         if not accepted and max(_norms(prob, R)) < 1e3 * tol:
             roundoff = True  # Newton can no longer reduce the residual: the round-off floor
             break
         # --- fall-back: projected gradient flow at fixed pressures ---
         if not accepted:
+            if J is None:
+                J = prob.evaluate(X, jacobian=True)[1]
             Jr = J.tocsr()
             B = Jr[nx:nx + npr, :nx]  # ∂A/∂x (reduced)
             rx = R[keep][:nx]
@@ -377,7 +424,9 @@ def solve(
             tau = min(2.0 * tau, 1.0)
         X = Xt
         L_old = geo.L
-        R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
+        R, geo, areas = Rt, geot, areast
+        c = prob._chords(*prob.unpack(X)[::2])
+        J = None
         nrm = np.linalg.norm(R[keep])
         M = merit(geo, areas, X)
         if watch_length is not None and max(_norms(prob, R)) >= tol:
@@ -421,8 +470,8 @@ def shear_modulus(foam: Foam) -> float:
     return float(d - c @ spla.splu(J).solve(b))
 
 
-#: largest reduced system for which the dense inertia check runs (about 500 bubbles)
-INERTIA_MAX_UNKNOWNS = 2500
+#: largest reduced system for which the dense inertia check runs (about 300 bubbles)
+INERTIA_MAX_UNKNOWNS = 1500
 
 
 def kkt_inertia(foam: Foam) -> tuple[int, int, int]:

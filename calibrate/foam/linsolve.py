@@ -25,6 +25,64 @@ except Exception:  # pragma: no cover - depends on the installation
 _STATS = {"superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
 
 
+class Factor:
+    """A factorised matrix: ``solve(b)`` (verified against A on request, refactorised safely if the
+    fast path lost accuracy). Reusable for several right-hand sides (and, in a simplified Newton
+    iteration, for nearby matrices: then unverified)."""
+
+    def __init__(self, A: sp.spmatrix):
+        self.A = A.tocsc()
+        self._lu = None
+        self._kind = None
+        self._pardiso = None
+        n = A.shape[0]
+        if _pypardiso is not None and n >= PARDISO_MIN_SIZE:
+            try:
+                self._pardiso = _pypardiso.PyPardisoSolver()
+                self._Acsr = A.tocsr()
+                self._pardiso.factorize(self._Acsr)
+                self._kind = "pardiso"
+            except Exception:
+                self._pardiso = None
+        if self._kind is None:
+            try:
+                self._lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+                                     options=dict(SymmetricMode=True))
+                self._kind = "superlu_fast"
+            except RuntimeError:
+                self._safe()
+
+    def _safe(self) -> None:
+        try:
+            self._lu = spla.splu(self.A)
+            self._kind = "superlu_safe"
+        except RuntimeError:
+            self._lu, self._kind = None, None
+
+    def solve(self, b: np.ndarray, verify: bool = True, check: float = 1e-8) -> np.ndarray | None:
+        """x with A x = b, or None if A is singular."""
+        if self._kind is None:
+            return None
+        if self._kind == "pardiso":
+            x = self._pardiso.solve(self._Acsr, b)
+        else:
+            x = self._lu.solve(b)
+        if not verify:
+            return x if np.all(np.isfinite(x)) else None
+        if _ok(self.A, x, b, check):
+            _STATS[self._kind] += 1
+            return x
+        if self._kind != "superlu_safe":
+            self._pardiso = None
+            self._safe()
+            return self.solve(b, verify, check)
+        return x if np.all(np.isfinite(x)) else None
+
+
+def factorize(A: sp.spmatrix) -> Factor:
+    return Factor(A)
+
+
 def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | None:
     """Solve A x = b; None if A is singular. ``check`` bounds |A x − b| / (|A| |x| + |b|)."""
     n = A.shape[0]
