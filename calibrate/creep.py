@@ -41,19 +41,46 @@ def load(foam: Foam, sigma: float, increments: int = 8, lc: float = 0.05, tol: f
                              f"stopped at {s:.4g} ({exc})") from None
 
 
+class _Stop(Exception):
+    """Raised from the progress hook when the run control asks to stop (Ctrl-C)."""
+
+
 def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_min: float = 1e-3,
           tol: float = 1e-11, increments: int = 8, check: bool = False, progress=None,
+          control=None, resume: Coarsening | None = None, extra: dict | None = None,
           **coarsening) -> Coarsening:
-    """A coarsening run at imposed stress ``sigma`` on ``foam`` (edited in place); returns the run."""
-    if not 3 <= until_bubbles < foam.n_bubbles:
-        raise ValueError(f"until_bubbles must be between 3 and {foam.n_bubbles - 1}, got {until_bubbles}")
-    relax(foam, "strain", lc=lc, tol=tol)
-    G = shear_modulus(foam)
-    load(foam, sigma, increments, lc=lc, tol=tol)
-    run = Coarsening(foam, "stress", sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
-                     **coarsening)
-    run.start()
-    run.run(until_bubbles, progress=progress)
+    """A coarsening run at imposed stress ``sigma`` on ``foam`` (edited in place); returns the run.
+
+    ``control`` (a :class:`mesofoam.checkpoint.RunControl`) checkpoints the run at its cadence, counted
+    in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
+    is a run loaded from such a checkpoint (``foam`` is then not used). A stop request (Ctrl-C) ends the
+    run after the current step with a final checkpoint; the run is then short of ``until_bubbles``.
+    A resumed run gives the same numbers as the uninterrupted one (the state is pickled whole).
+    """
+    if resume is not None:
+        run = resume
+    else:
+        if not 3 <= until_bubbles < foam.n_bubbles:
+            raise ValueError(f"until_bubbles must be between 3 and {foam.n_bubbles - 1}, got {until_bubbles}")
+        relax(foam, "strain", lc=lc, tol=tol)
+        G = shear_modulus(foam)
+        load(foam, sigma, increments, lc=lc, tol=tol)
+        run = Coarsening(foam, "stress", sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
+                         **coarsening)
+        run.start()
+    hook = progress
+    if control is not None:
+        def hook(r):
+            if progress is not None:
+                progress(r)
+            if control.step(len(r.series) - 1, lambda: {"run": r, **(extra or {})}):
+                raise _Stop
+        if control.stop_requested:
+            return run
+    try:
+        run.run(until_bubbles, progress=hook)
+    except _Stop:
+        pass
     return run
 
 

@@ -62,6 +62,8 @@ def register(sub):
     c.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
     c.add_argument("--t2-area", type=_finite, default=1e-3, help="T2 area threshold (<A>), default 1e-3")
     c.add_argument("--out", required=True, help="output netCDF file")
+    from .lattice import add_checkpoint_options
+    add_checkpoint_options(c, "coarsening steps and events")
     c.set_defaults(func=_creep)
     h = fs.add_parser("shear", help="quasistatic strain ramp: stress-strain curve, G and sigma_y")
     h.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
@@ -175,8 +177,20 @@ def _creep(args) -> int:
     if not 3 <= args.until_bubbles < foam.n_bubbles:
         raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
                          f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
+    from mesofoam.checkpoint import fingerprint, interrupts
+
+    from .lattice import interrupted_message, make_control
+
+    control = make_control(args, "foam creep", fingerprint(
+        Path(args.file).read_bytes(), args.stress, args.stress_fraction, args.yield_stress,
+        args.until_bubbles, args.lc, args.t2_area))
+    saved = control.load()
     report = _Progress()
     sigma_y = args.yield_stress
+    if saved is not None:
+        sigma_y = saved["sigma_y"]
+        report(f"resuming from {args.checkpoint} ({len(saved['run'].series) - 1} steps and events done)",
+               final=True)
     if args.stress_fraction is not None:
         if not -1 < args.stress_fraction < 1:
             raise InputError(f"--stress-fraction must be between -1 and 1 (creep needs |sigma| < sigma_y), "
@@ -195,12 +209,22 @@ def _creep(args) -> int:
         report(f"creep at sigma = {sigma:.4g}: {run.foam.n_bubbles} bubbles (until {args.until_bubbles}), "
                f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, {len(run.t2s)} T2s", final)
 
-    run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress)
+    with interrupts(control):
+        run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
+                    control=control, resume=None if saved is None else saved["run"],
+                    extra={"sigma_y": sigma_y})
     progress(run, final=True)
+    complete = int(run.foam.n_bubbles <= args.until_bubbles)
     ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
                                          yield_stress=float("nan") if sigma_y is None else sigma_y,
-                                         command="foam creep"))
+                                         command="foam creep"), complete=complete)
+    if control.resumed_from is not None:
+        ds.attrs["resumed_from_steps"] = control.resumed_from
     write_dataset(ds, args.out)
+    if not complete:
+        interrupted_message(f"{len(run.series) - 1} steps and events ({run.foam.n_bubbles} bubbles, "
+                            f"until {args.until_bubbles})", args.out, control)
+        return 130
     st = t1_statistics(ds)
     print(f"{ds.sizes['t1']} T1s, {ds.sizes['t2']} T2s over t = {float(ds.time[-1]):.4g}, strain "
           f"{float(ds.strain[-1] - ds.strain[0]):+.4f}; delta_gamma = ({st['slope']:.4g} +- {st['slope_err']:.2g})"

@@ -1,9 +1,65 @@
 """``mesofoam lattice SCENE --out OUT.nc``: run the mesoscale lattice of a scene's ``[lattice]`` table."""
 from __future__ import annotations
 
+import sys
 import time
 
 from ..errors import InputError
+
+
+def _count(text):
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number > 0, got {v}")
+    return v
+
+
+def _seconds(text):
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number of seconds > 0, got {text!r}")
+    return v
+
+
+def add_checkpoint_options(p, unit: str):
+    """--checkpoint FILE, --checkpoint-every N (``unit``), --checkpoint-seconds S."""
+    p.add_argument("--checkpoint", default=None, metavar="FILE",
+                   help="checkpoint file: resumed from if it exists, rewritten atomically at the cadence")
+    p.add_argument("--checkpoint-every", type=_count, default=0, metavar="N",
+                   help=f"checkpoint every N {unit}")
+    p.add_argument("--checkpoint-seconds", type=_seconds, default=0.0, metavar="S",
+                   help="checkpoint every S seconds of wall time")
+
+
+def make_control(args, kind: str, fingerprint: str):
+    from ..checkpoint import RunControl
+
+    if args.checkpoint is None and (args.checkpoint_every or args.checkpoint_seconds):
+        raise InputError("--checkpoint-every/--checkpoint-seconds need --checkpoint FILE")
+    if args.checkpoint is not None:
+        import os
+
+        if os.path.abspath(args.checkpoint) == os.path.abspath(args.out):
+            raise InputError("--checkpoint must be another file than --out")
+    return RunControl(args.checkpoint, args.checkpoint_every, args.checkpoint_seconds, kind=kind,
+                      fingerprint=fingerprint)
+
+
+def interrupted_message(what: str, out: str, control) -> None:
+    tail = f"; resume with --checkpoint {control.path}" if control.path is not None else ""
+    sys.stderr.write(f"mesofoam: interrupted after {what}: partial result (complete = 0) written to "
+                     f"{out}{tail}\n")
 
 
 def register(subparsers):
@@ -12,12 +68,14 @@ def register(subparsers):
     p.add_argument("scene", help="TOML scene file with a [lattice] table")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
     p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    add_checkpoint_options(p, "events (at the next block boundary)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     import dataclasses
 
+    from ..checkpoint import interrupts
     from ..io import provenance, write_dataset
     from ..lattice.scene import load
 
@@ -26,12 +84,20 @@ def run(args) -> int:
         if args.seed < 0:
             raise InputError(f"--seed must be >= 0, got {args.seed}")
         scene.config = dataclasses.replace(scene.config, seed=args.seed)
+    engine = scene.engine()
+    control = make_control(args, "lattice", engine.fingerprint())
     t0 = time.perf_counter()
-    ds = scene.engine().run()
+    with interrupts(control):
+        ds = engine.run(control)
     wall = time.perf_counter() - t0
     ds.attrs.update(provenance(scene_file=scene.path, scene=scene.text, seed=scene.config.seed,
                                wall_time_s=round(wall, 3)))
+    if control.resumed_from is not None:
+        ds.attrs["resumed_from_events"] = control.resumed_from
     write_dataset(ds, args.out)
     n = int(ds["events"].values[-1])
-    print(f"lattice: {n} events in {wall:.2f} s ({n / wall:.3g} events/s) -> {args.out}")
+    if not ds.attrs["complete"]:
+        interrupted_message(f"{n} of {scene.config.n_events} events", args.out, control)
+        return 130
+    print(f"lattice: {n} events in {wall:.2f} s ({n / max(wall, 1e-9):.3g} events/s) -> {args.out}")
     return 0

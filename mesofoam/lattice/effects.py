@@ -42,8 +42,12 @@ class Effect:
         for key, (default, ok, allowed) in self.options.items():
             setattr(self, key, _check(self.name, key, kw.get(key, default), ok, allowed))
 
+    #: options left out of :meth:`describe` at their default (added later; older files did not list them)
+    quiet: tuple = ()
+
     def describe(self) -> str:
-        opts = ", ".join(f"{k}={getattr(self, k)!r}" for k in self.options)
+        opts = ", ".join(f"{k}={getattr(self, k)!r}" for k, (d, *_) in self.options.items()
+                         if not (k in self.quiet and getattr(self, k) == d))
         return f"{self.name}({opts})"
 
     def __repr__(self):
@@ -59,6 +63,11 @@ class CoarseningEvents(Effect):
 
     name = "coarsening_events"
     needs = frozenset({"event_source"})
+    quiet = ("dt",)
+    options = {"dt": (0.0, lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
+                      and v >= 0 and v < float("inf"),
+                      "a finite number >= 0: 0 = exact kinetic Monte Carlo; > 0 = fixed time steps "
+                      "of dt (Poisson-binned: each step's events see the stress at its start)")}
 
 
 class StressBias(Effect):
@@ -80,6 +89,7 @@ class ElasticInteractions(Effect):
 
     name = "elastic_interactions"
     needs = frozenset({"stress_model", "field", "fft_plan", "kernel_table"})
+    quiet = ("cutoff",)
     options = {
         "kernel": ("fd", lambda v: v in VARIANTS, " | ".join(VARIANTS)),
         "precision": ("float64", lambda v: v in ("float64", "float32"), "float64 | float32"),
@@ -89,6 +99,8 @@ class ElasticInteractions(Effect):
         "fft_effort": ("measure", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
                        " | ".join(fftmod.PyFFTWPlan.EFFORTS)),
         "flush_every": (0, _nonneg_int, "an int >= 0 (0 = automatic, 2 L)"),
+        "cutoff": (0, _nonneg_int, "an int >= 0: 0 = exact; > 0 = events pending a flush act on each "
+                   "other only within this radius (lattice spacings; approximate, faster)"),
         "update": ("fast", lambda v: v in ("fast", "per_event_fft", "per_event_add"),
                    "fast | per_event_fft | per_event_add (the last two are slow references)"),
     }

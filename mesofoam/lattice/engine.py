@@ -117,12 +117,15 @@ class MeanFieldModel:
     def flush(self, ix, iy, e):
         pass
 
+    def local(self, ix, iy, smean):
+        return np.broadcast_to(smean, (ix.size if ix is not None else 0, 2))
+
 
 class ElasticModel:
     """The fast update: field at last flush + pending events through the real-space table."""
 
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64",
-                 fft_backend="auto", fft_threads=0, fft_effort="measure", flush_every=0):
+                 fft_backend="auto", fft_threads=0, fft_effort="measure", flush_every=0, cutoff=0):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
         self.block_size = flush_every or 2 * L
@@ -136,10 +139,20 @@ class ElasticModel:
         self.plan = fftmod.make_plan(fft_backend, 2, L, dtype, threads, fft_effort)
         self.field = np.zeros((2, L, L), dtype=dtype)
         COUNTERS["field_allocations"] += 1
+        # truncated kernel (approximate): pending events interact only within ``cutoff`` sites
+        self.ctable = K.compact_table(self.table, min(cutoff, L // 2)) if cutoff else None
 
     def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
+        if self.ctable is not None:
+            K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, law,
+                              chi, smean, decay, out_e, out_s, out_sign)
+            return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.table, law, chi,
                             smean, decay, out_e, out_s, out_sign)
+
+    def local(self, ix, iy, smean):
+        """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""
+        return np.stack([self.field[0, iy, ix], self.field[1, iy, ix]], axis=1).astype(np.float64) + smean
 
     def flush(self, ix, iy, e):
         """Add the fields of eigenstrains ``e`` (n, 2) at (ix, iy) into the field: one FFT pair."""
@@ -285,20 +298,33 @@ class Engine:
         self.lam = 0.0
         if "elastic_interactions" in self.effects:
             e = self.effects["elastic_interactions"]
+            if e.cutoff and e.update != "fast":
+                raise SceneError("[lattice.elastic_interactions] cutoff needs update = \"fast\"")
             self.model = MODELS[e.update](L, params, e.kernel, e.precision, e.fft_backend,
-                                          e.fft_threads, e.fft_effort, e.flush_every)
+                                          e.fft_threads, e.fft_effort, e.flush_every, e.cutoff)
         else:
             self.model = MeanFieldModel(self.effects["mean_field"].block)
         self.snapshots = []
         self.snap_every = self.effects["field_snapshots"].every if "field_snapshots" in self.effects else 0
         self.n_yield = 0
+        self.dt = float(self.effects["coarsening_events"].dt)  # 0: kinetic Monte Carlo (exact)
 
     # -- drawing
-    def _draw(self, n: int) -> Block:
+    def _draw_step(self, limit: int) -> Block:
+        """Fixed time steps: the events of one step of ``dt`` (Poisson number, at most ``limit``),
+        all at the step's end. Advances ``self.t``."""
+        t0, t1 = self.t, self.t + self.dt
+        mu = float(self.rate.cumulative(t1) - self.rate.cumulative(t0))
+        n = min(int(self.rng["times"].poisson(mu)), limit)
+        self.t = t1
+        return self._draw(n, np.full(n, t1))
+
+    def _draw(self, n: int, t=None) -> Block:
         g = self.rng
-        lam = self.lam + np.cumsum(g["times"].exponential(size=n))
-        self.lam = float(lam[-1])
-        t = self.rate.inverse(lam)
+        if t is None:
+            lam = self.lam + np.cumsum(g["times"].exponential(size=n))
+            self.lam = float(lam[-1])
+            t = self.rate.inverse(lam)
         # interleaved draws: the streams do not depend on how the run is cut into blocks
         au = g["orientations"].random((n, 2))
         a0, u = au[:, 0] * (np.pi / 2), au[:, 1].copy()
@@ -362,21 +388,72 @@ class Engine:
                 raise YieldError(f"an avalanche of more than {cap} yield events at t = {self.t:.4g}: "
                                  "the lattice flows (sigma too close to sigma_y)")
 
+    # -- checkpoints
+    def fingerprint(self) -> str:
+        """A hash of everything that defines the run (config, parameters, effects)."""
+        from ..checkpoint import fingerprint
+
+        return fingerprint(self.cfg, sorted(self.p.as_attrs().items()), self.p.lambda_samples,
+                           [e.describe() for e in self.effects.values()])
+
+    def _state(self, rec, done) -> dict:
+        """The full state at a block boundary (pending list empty: everything is in the field)."""
+        r = {k: v for k, v in rec.__dict__.items() if k not in ("rng", "series", "table")}
+        # the record lists compacted to one array each (pickling thousands of small arrays is slow)
+        r["series"] = {k: [np.concatenate(v)] for k, v in rec.series.items()}
+        r["table"] = {k: ([np.concatenate(v)] if v else []) for k, v in rec.table.items()}
+        return {"done": done, "t": self.t, "lam": self.lam, "smean": self.smean.copy(),
+                "gamma": self.gamma, "n_yield": self.n_yield,
+                "rng": {k: g.bit_generator.state for k, g in self.rng.items()},
+                "field": None if self.model.field is None else self.model.field.copy(),
+                "recorder": r, "snapshots": list(self.snapshots)}
+
+    def _restore(self, st, rec) -> int:
+        self.t, self.lam, self.gamma, self.n_yield = st["t"], st["lam"], st["gamma"], st["n_yield"]
+        self.smean[:] = st["smean"]
+        for k, g in self.rng.items():
+            g.bit_generator.state = st["rng"][k]
+        if self.model.field is not None:
+            self.model.field[...] = st["field"]
+        rec.__dict__.update(st["recorder"])
+        self.snapshots = list(st["snapshots"])
+        return int(st["done"])
+
     # -- the run
-    def run(self) -> xr.Dataset:
+    def run(self, control=None) -> xr.Dataset:
+        """Run to ``n_events``. ``control`` (a :class:`mesofoam.checkpoint.RunControl`): resume from
+        its checkpoint if there is one, checkpoint at its cadence (at block boundaries), and stop early
+        when it asks (Ctrl-C): the Dataset then has ``complete = 0`` in its attributes."""
         cfg = self.cfg
         every = max(1, math.ceil(cfg.n_events / cfg.series_points))
         rec = Recorder(every, cfg.event_table_every, self.rng["sites"], cfg.L,
                        {"time": 0.0, "strain": self.gamma, "stress": self.smean[1], "events": 0})
         done = 0
+        if control is not None:
+            st = control.load()
+            if st is not None:
+                done = self._restore(st, rec)
         while done < cfg.n_events:
-            n = min(self.model.block_size, cfg.n_events - done)
-            if self.snap_every:
-                n = min(n, self.snap_every - done % self.snap_every)
-            ev = self._draw(n)
-            out_e, out_s, sign = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-            s2_start = self.smean[1]
-            self.model.process(ev, self.law, self.chi, self.smean, self.decay, out_e, out_s, sign)
+            before = done
+            if self.dt:  # fixed time steps: one step per block, no interaction within it
+                ev = self._draw_step(cfg.n_events - done)
+                n = ev.a0.size
+                if n == 0:
+                    continue
+                out_e, sign = np.empty((n, 2)), np.empty(n)
+                out_s = np.array(self.model.local(ev.ix, ev.iy, self.smean) if ev.ix is not None
+                                 else np.broadcast_to(self.smean, (n, 2)), dtype=np.float64)
+                K.binned_choice(out_s, ev.a0, ev.u, ev.amp, self.law, self.chi, out_e, sign)
+                s2_start = self.smean[1]
+                self.smean -= self.decay * out_e.sum(axis=0)
+            else:
+                n = min(self.model.block_size, cfg.n_events - done)
+                if self.snap_every:
+                    n = min(n, self.snap_every - done % self.snap_every)
+                ev = self._draw(n)
+                out_e, out_s, sign = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+                s2_start = self.smean[1]
+                self.model.process(ev, self.law, self.chi, self.smean, self.decay, out_e, out_s, sign)
             gamma, sbar2 = self._account(out_e, s2_start)
             done += n
             self.t = float(ev.t[-1])
@@ -385,12 +462,17 @@ class Engine:
                 self.model.flush(ev.ix, ev.iy, out_e)
             if "yielding" in self.effects:
                 self._yield(rec)
-            if self.snap_every and done % self.snap_every == 0:
+            if self.snap_every and done // self.snap_every > before // self.snap_every:
                 f = self.model.field
                 self.snapshots.append((self.t, rec.count, (f[0] + self.smean[0]).astype(np.float32),
                                        (f[1] + self.smean[1]).astype(np.float32)))
+            if control is not None and control.step(done, lambda: self._state(rec, done)):
+                break
         rec.final_row(self.t, self.gamma, self.smean[1])
-        return self._dataset(rec)
+        ds = self._dataset(rec)
+        if control is not None:
+            ds.attrs.update(complete=int(done >= cfg.n_events), events_done=done)
+        return ds
 
     def _dataset(self, rec) -> xr.Dataset:
         ser, tab = rec.arrays()

@@ -223,3 +223,91 @@ def find_unstable_ref(field, m1, m2, threshold, out_ix, out_iy):
     n = min(ix.size, out_ix.size)
     out_ix[:n], out_iy[:n] = ix[:n], iy[:n]
     return ix.size
+
+
+# ------------------------------------------------------------------ approximate variants (accuracy study)
+def compact_table(table: np.ndarray, rc: int) -> np.ndarray:
+    """The real-space table cut to the disc |r| <= rc, as a (2rc+1, 2rc+1, 4) array indexed
+    ``[dy + rc, dx + rc]`` (zero outside the disc). Small enough to stay in cache."""
+    L = table.shape[0]
+    d = np.arange(-rc, rc + 1)
+    out = table[np.ix_(d % L, d % L)].copy()
+    out[(d[:, None] ** 2 + d[None, :] ** 2) > rc * rc] = 0
+    return out
+
+
+@nb.njit(cache=True)
+def truncated_block(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay, out_e, out_s,
+                    out_sign):
+    """As :func:`interacting_block`, but the events of this block act on each other only within the
+    cut-off radius rc of ``ctable`` (see :func:`compact_table`); the flush adds the full field later.
+    Approximate: the stress of pending events farther than rc is missed until the next flush."""
+    rc = (ctable.shape[0] - 1) // 2
+    half = L // 2
+    m1 = smean[0]
+    m2 = smean[1]
+    for i in range(a0.size):
+        xi = ix[i]
+        yi = iy[i]
+        s1 = np.float64(field[0, yi, xi]) + m1
+        s2 = np.float64(field[1, yi, xi]) + m2
+        for j in range(i):
+            dx = xi - ix[j]
+            if dx >= half:
+                dx -= L
+            elif dx < -half:
+                dx += L
+            if dx > rc or dx < -rc:
+                continue
+            dy = yi - iy[j]
+            if dy >= half:
+                dy -= L
+            elif dy < -half:
+                dy += L
+            if dy > rc or dy < -rc:
+                continue
+            e1 = out_e[j, 0]
+            e2 = out_e[j, 1]
+            s1 += ctable[dy + rc, dx + rc, 0] * e1 + ctable[dy + rc, dx + rc, 1] * e2
+            s2 += ctable[dy + rc, dx + rc, 2] * e1 + ctable[dy + rc, dx + rc, 3] * e2
+        sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
+        e1 = sign * amp[i] * c
+        e2 = sign * amp[i] * s
+        out_s[i, 0] = s1
+        out_s[i, 1] = s2
+        out_e[i, 0] = e1
+        out_e[i, 1] = e2
+        out_sign[i] = sign
+        m1 -= decay * e1
+        m2 -= decay * e2
+    smean[0] = m1
+    smean[1] = m2
+
+
+def truncated_block_ref(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay, out_e, out_s,
+                        out_sign):
+    rc = (ctable.shape[0] - 1) // 2
+    for i in range(a0.size):
+        s = np.array([field[0, iy[i], ix[i]], field[1, iy[i], ix[i]]], float) + smean
+        for j in range(i):
+            dx = (ix[i] - ix[j] + L // 2) % L - L // 2
+            dy = (iy[i] - iy[j] + L // 2) % L - L // 2
+            if abs(dx) <= rc and abs(dy) <= rc:
+                t = ctable[dy + rc, dx + rc]
+                s = s + np.array([t[0] * out_e[j, 0] + t[1] * out_e[j, 1],
+                                  t[2] * out_e[j, 0] + t[3] * out_e[j, 1]])
+        sign, c, sn = _choose_ref(law, chi, s[0], s[1], a0[i], u[i])
+        out_s[i] = s
+        out_e[i] = sign * amp[i] * np.array([c, sn])
+        out_sign[i] = sign
+        smean -= decay * out_e[i]
+
+
+def binned_choice(s, a0, u, amp, law, chi, out_e, out_sign):
+    """Fixed time steps: every event of a step sees the stress ``s`` (n, 2) of the step's start (no
+    interaction within the step). Vectorised; fills out_e (n, 2) and out_sign (n,)."""
+    c, sn = np.cos(2.0 * a0), np.sin(2.0 * a0)
+    p = 0.5 * (1.0 + chi * (s[:, 0] * c + s[:, 1] * sn)) if law == TWO_STATE else 0.5 * (1.0 + chi * s[:, 1])
+    out_sign[:] = np.where(u < p, 1.0, -1.0)
+    out_e[:, 0] = out_sign * amp * c
+    out_e[:, 1] = out_sign * amp * sn

@@ -1,0 +1,137 @@
+"""Checkpoints and graceful interrupts for long runs (lattice and bubble-scale creep).
+
+A :class:`RunControl` is handed to a run loop. At the loop's safe points (the end of a block of events
+on the lattice, after every step or event of a coarsening run) the loop calls :meth:`RunControl.step`
+with the progress count and a function returning its full state; the control writes a checkpoint when
+one is due (every ``every`` counts and/or every ``every_seconds`` of wall time) and says whether the run
+must stop (Ctrl-C was pressed: see :func:`interrupts`).
+
+Checkpoint files are pickles of ``{"magic", "version", "kind", "fingerprint", "count", "state"}``,
+written atomically (a temporary file in the same folder, fsync, ``os.replace``), so a SIGKILL at any
+moment leaves either the previous checkpoint or the new one, never half of one. The state holds the
+RNG streams (``Generator.bit_generator.state``), the physical state and every record so far, so a run
+resumed from it continues with exactly the numbers the uninterrupted run would have produced.
+The ``fingerprint`` (a hash of everything that defines the run) must match on resume: a checkpoint of
+another run is refused with a one-line error. Only load checkpoints you wrote yourself (pickle).
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import pickle
+import signal
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from .errors import InputError
+
+MAGIC = "mesofoam-checkpoint"
+VERSION = 1
+
+
+def fingerprint(*parts) -> str:
+    """A short hash of the reprs of ``parts`` (whatever defines a run)."""
+    return hashlib.sha256("\x1f".join(repr(p) for p in parts).encode()).hexdigest()[:32]
+
+
+def write_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class RunControl:
+    """Checkpoint cadence, resume and stop requests for one run.
+
+    ``path``: checkpoint file (None: no checkpoints); ``every``: counts (events or steps) between
+    checkpoints (0: none by count); ``every_seconds``: wall seconds between checkpoints (0: none by
+    time); ``kind`` and ``fingerprint`` identify the run (checked on resume).
+    """
+
+    def __init__(self, path=None, every: int = 0, every_seconds: float = 0.0, kind: str = "",
+                 fingerprint: str = ""):
+        if path is not None and not (every > 0 or every_seconds > 0):
+            raise InputError("a checkpoint file needs a cadence: --checkpoint-every N (> 0) or "
+                             "--checkpoint-seconds S (> 0)")
+        if every < 0 or every_seconds < 0:
+            raise InputError(f"checkpoint cadence must be >= 0, got {every} counts, {every_seconds} s")
+        self.path = None if path is None else Path(path)
+        self.every, self.every_seconds = int(every), float(every_seconds)
+        self.kind, self.fingerprint = kind, fingerprint
+        self.stop_requested = False
+        self.saved = 0              # checkpoints written by this process
+        self.resumed_from = None    # count of the checkpoint this run resumed from
+        self._last_count = 0
+        self._last_time = time.monotonic()
+
+    def load(self):
+        """The state stored in an existing checkpoint of this run, or None if there is none."""
+        if self.path is None or not self.path.exists():
+            return None
+        try:
+            with open(self.path, "rb") as fh:
+                doc = pickle.load(fh)
+        except Exception as exc:
+            raise InputError(f"cannot read checkpoint {self.path}: {type(exc).__name__}; delete it to "
+                             "start afresh") from None
+        if not (isinstance(doc, dict) and doc.get("magic") == MAGIC):
+            raise InputError(f"{self.path} is not a mesofoam checkpoint; delete it or choose another file")
+        if doc.get("version") != VERSION or doc.get("kind") != self.kind:
+            raise InputError(f"checkpoint {self.path} is of a {doc.get('kind')!r} run (version "
+                             f"{doc.get('version')}), not of this {self.kind!r} run (version {VERSION})")
+        if doc.get("fingerprint") != self.fingerprint:
+            raise InputError(f"checkpoint {self.path} belongs to another run (different scene, options "
+                             "or seed); delete it to start afresh or choose another --checkpoint file")
+        self.resumed_from = self._last_count = int(doc["count"])
+        return doc["state"]
+
+    def save(self, count: int, state) -> None:
+        doc = {"magic": MAGIC, "version": VERSION, "kind": self.kind, "fingerprint": self.fingerprint,
+               "count": int(count), "state": state}
+        write_atomic(self.path, pickle.dumps(doc, protocol=pickle.HIGHEST_PROTOCOL))
+        self.saved += 1
+        self._last_count, self._last_time = count, time.monotonic()
+
+    def step(self, count: int, state_fn) -> bool:
+        """At a safe point with ``count`` done: checkpoint if due (or if stopping); True = stop now."""
+        if self.path is not None:
+            due = (self.every and count - self._last_count >= self.every) or \
+                  (self.every_seconds and time.monotonic() - self._last_time >= self.every_seconds)
+            if due or (self.stop_requested and count != self._last_count):
+                self.save(count, state_fn())
+        return self.stop_requested
+
+
+@contextlib.contextmanager
+def interrupts(control: RunControl):
+    """While active, a first Ctrl-C (SIGINT) asks ``control`` to stop at its next safe point; a second
+    one raises KeyboardInterrupt at once. Outside the main thread it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield control
+        return
+
+    def handler(signum, frame):
+        if control.stop_requested:
+            raise KeyboardInterrupt
+        control.stop_requested = True
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield control
+    finally:
+        signal.signal(signal.SIGINT, old)
