@@ -327,6 +327,27 @@ def solve(
         step[keep] = red
         return step
 
+    def line_search(dx, t_min, bound):
+        """Backtrack along the step dx from t = 1 down to t_min; accept when |R| < bound(t) |R_now|.
+
+        Returns ("ok", (Xt, Rt, geo_t, areas_t, |Rt|, t)), ("flip", films) or ("fail", None).
+        """
+        step = full(dx)
+        if watch_length is not None:
+            flips = _flipping(prob, X, step, c, geo.L, watch_length)
+            if flips:
+                return "flip", flips
+        t = 1.0
+        while t >= t_min:
+            Xt_ = X + t * step
+            if prob.admissible(Xt_, c):
+                Rt_, _, _, geot_, areast_ = prob.evaluate(Xt_)
+                nt_ = np.linalg.norm(Rt_[keep])
+                if np.isfinite(nt_) and nt_ < bound(t) * nrm:
+                    return "ok", (Xt_, Rt_, geot_, areast_, nt_, t)
+            t *= 0.5
+        return "fail", None
+
     tau = 0.1  # fall-back time step (length per unit force)
     fallback = 0
     it = 0
@@ -341,47 +362,32 @@ def solve(
             it -= 1
             break
         accepted = False
-        # --- simplified Newton: the last factorisation, if the full step still contracts ---
+        # --- simplified Newton: the last factorisation, if the full step still cuts the residual by 4 ---
         if reuse is not None:
             dx = reuse.solve(-R[keep], verify=False)
-            if dx is not None:
-                step = full(dx)
-                if watch_length is not None:
-                    shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
-                    if shrinking:
-                        break
-                Xt = X + step
-                if prob.admissible(Xt, c):
-                    Rt, _, _, geot, areast = prob.evaluate(Xt)
-                    nt = np.linalg.norm(Rt[keep])
-                    accepted = bool(np.isfinite(nt) and nt < 0.25 * nrm)
+            status, found = ("fail", None) if dx is None else line_search(dx, 1.0, lambda t: 0.25)
+            if status == "flip":
+                shrinking = found
+                break
+            accepted = status == "ok"
             if accepted:
                 reused += 1
             else:
                 reuse = None
-        # --- Newton ---
+        # --- Newton, with backtracking ---
         if not accepted:
             if J is None:
                 J = prob.evaluate(X, jacobian=True)[1]
             factor = linsolve.factorize(J)
             dx = factor.solve(-R[keep])
-            if dx is not None:
-                step = full(dx)
-                if watch_length is not None:
-                    shrinking = _flipping(prob, X, step, c, geo.L, watch_length)
-                    if shrinking:
-                        break
-                t = 1.0
-                while t >= 1.0 / 64:
-                    Xt = X + t * step
-                    if prob.admissible(Xt, c):
-                        Rt, _, _, geot, areast = prob.evaluate(Xt)
-                        nt = np.linalg.norm(Rt[keep])
-                        if np.isfinite(nt) and nt < (1 - 1e-4 * t) * nrm:
-                            accepted = True
-                            break
-                    t *= 0.5
-                reuse = factor if (accepted and t == 1.0 and reuse_factor) else None
+            status, found = ("fail", None) if dx is None else line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
+            if status == "flip":
+                shrinking = found
+                break
+            accepted = status == "ok"
+            reuse = factor if (accepted and found[-1] == 1.0 and reuse_factor) else None
+        if accepted:
+            Xt, Rt, geot, areast, nt, _ = found
         if not accepted and max(_norms(prob, R)) < 1e3 * tol:
             roundoff = True  # Newton can no longer reduce the residual: the round-off floor
             break
