@@ -327,6 +327,8 @@ def lambda_stats(lam, sample, *, bins: int = 20, n_boot: int = 400, seed=0) -> t
 
 def _age_integral(t, tau, beta):
     """∫_0^t (1 + s/τ)^−β ds."""
+    if abs(beta) < 1e-12:
+        return np.asarray(t, float) + 0.0
     if abs(beta - 1) < 1e-9:
         return tau * np.log1p(t / tau)
     return tau * ((1 + t / tau) ** (1 - beta) - 1) / (1 - beta)
@@ -335,11 +337,13 @@ def _age_integral(t, tau, beta):
 def _ageing_mle(times, durations, areas, start=None):
     """Maximum-likelihood R0, τ, β of a Poisson process of intensity A_r R0 (1 + t/τ)^−β on [0, T_r].
 
-    R0 is profiled out; (log τ, β) by Nelder–Mead from a few starts (or from ``start``).
+    R0 is profiled out; (log τ, β) by bounded L-BFGS-B from a few starts (or from ``start``), with
+    β ∈ [0, 10] (a rate that does not decay gives β = 0) and τ ∈ [1e-3, 1e3] × the longest run.
     """
     times = np.asarray(times, float)
     n = len(times)
     tmax = float(np.max(durations))
+    bounds = [(np.log(1e-3 * tmax), np.log(1e3 * tmax)), (0.0, 10.0)]
 
     def nll(p):
         tau, beta = np.exp(p[0]), p[1]
@@ -350,8 +354,7 @@ def _ageing_mle(times, durations, areas, start=None):
     best = None
     starts = [(np.log(t0 * tmax), b0) for t0 in (0.03, 0.3, 3.0) for b0 in (0.5, 1.5, 3.0)]
     for x0 in starts if start is None else [start]:
-        res = optimize.minimize(nll, x0, method="Nelder-Mead",
-                                options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
+        res = optimize.minimize(nll, x0, method="L-BFGS-B", bounds=bounds)
         if best is None or res.fun < best.fun:
             best = res
     tau, beta = float(np.exp(best.x[0])), float(best.x[1])

@@ -1,0 +1,159 @@
+"""An ensemble of creep samples on Dask distributed: strain ramps (G, σ_y), then creep at fractions of σ_y.
+
+Sample i is the foam ``voronoi_foam(bubbles, SeedSequence(seed).spawn(samples)[i])`` (relaxed); its
+strain ramp and all its creep runs start from that same foam, and nothing else is random, so results do
+not depend on the number of workers or the order tasks finish in. Stresses are fractions of the
+ensemble's mean σ_y (one stress scale for all samples, so the T1s fall on a few stress levels).
+
+A ``LocalCluster`` of ``workers`` single-threaded processes by default, or a scheduler address. Each
+finished creep run is written to ``runs_dir`` (if given) and found there again on a re-run (resume).
+Task functions are parameters: ``shear_fn(spec) -> {"G", "sigma_y", "sigma_y_err"}`` and
+``creep_fn(spec) -> creep Dataset`` (``calibrate.creep.creep_dataset``), so the orchestration can be
+tested with stand-ins.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from calibrate.calibration import pool_runs
+from calibrate.scene import CalibrateConfig
+from mesofoam.errors import InputError
+
+
+def sample_seeds(cfg: CalibrateConfig):
+    """One SeedSequence per sample, spawned from SeedSequence(cfg.seed)."""
+    return np.random.SeedSequence(cfg.seed).spawn(cfg.samples)
+
+
+def make_foam(spec: dict):
+    """The relaxed starting foam of a sample (deterministic in ``spec['seed']``, a SeedSequence)."""
+    from calibrate.foam.generate import voronoi_foam
+    from calibrate.foam.relax import relax
+
+    foam = voronoi_foam(spec["bubbles"], spec["seed"], areas=spec["areas"], polydispersity=spec["polydispersity"])
+    relax(foam, "strain", lc=spec["lc"], tol=1e-11)
+    return foam
+
+
+def shear_task(spec: dict) -> dict:
+    """Strain ramp of the sample's foam: G and σ_y (T/sqrt(A))."""
+    from calibrate.shear import strain_ramp
+
+    res = strain_ramp(make_foam(spec), spec["ramp_strain"], spec["ramp_step"], lc=spec["lc"])
+    return {"G": res.G, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err}
+
+
+def creep_task(spec: dict):
+    """Creep of the sample's foam at ``spec['sigma']`` until ``spec['until_bubbles']``: the creep Dataset."""
+    from calibrate.creep import creep, creep_dataset
+
+    t0 = time.perf_counter()
+    run = creep(make_foam(spec), spec["sigma"], spec["until_bubbles"], lc=spec["lc"], a_min=spec["t2_area"])
+    return creep_dataset(run, sample=spec["sample"], stress_fraction=spec["fraction"],
+                         wall_time=time.perf_counter() - t0)
+
+
+def _specs(cfg: CalibrateConfig):
+    base = {k: getattr(cfg, k) for k in ("bubbles", "areas", "polydispersity", "lc", "t2_area", "ramp_strain",
+                                         "ramp_step", "until_bubbles")}
+    return [{**base, "sample": i, "seed": s} for i, s in enumerate(sample_seeds(cfg))]
+
+
+def _client(cfg, client, address):
+    if client is not None:
+        return client, None
+    from dask.distributed import Client, LocalCluster
+
+    address = address or cfg.scheduler
+    if address:
+        try:
+            return Client(address, timeout="20s"), None
+        except OSError as exc:
+            raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":0")
+    return Client(cluster), cluster
+
+
+def _save_ramps(runs_dir, ramps):
+    import xarray as xr
+
+    from mesofoam.io import write_dataset
+
+    ds = xr.Dataset({k: ("foam", np.array([r[k] for r in ramps], float), {"units": "T/sqrt(A)"})
+                     for k in ("G", "sigma_y", "sigma_y_err")})
+    write_dataset(ds, runs_dir / "ramps.nc")
+
+
+def _load_ramps(runs_dir, cfg):
+    from mesofoam.io import read_dataset
+
+    if runs_dir is None or not (runs_dir / "ramps.nc").is_file():
+        return None
+    ds = read_dataset(runs_dir / "ramps.nc")
+    if ds.sizes["foam"] != cfg.samples:
+        return None
+    return [{k: float(ds[k][i]) for k in ("G", "sigma_y", "sigma_y_err")} for i in range(cfg.samples)]
+
+
+def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = None, shear_fn=shear_task,
+                 creep_fn=creep_task, runs_dir=None, progress=print):
+    """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance)."""
+    from dask.distributed import as_completed
+
+    from mesofoam.io import read_dataset, write_dataset
+
+    t0 = time.perf_counter()
+    cl, cluster = _client(cfg, client, address)
+    try:
+        specs = _specs(cfg)
+        runs_dir = Path(runs_dir) if runs_dir else None
+        ramps = _load_ramps(runs_dir, cfg)
+        if ramps is None:
+            ramps = cl.gather(cl.map(shear_fn, specs, pure=False))
+            if runs_dir is not None:
+                _save_ramps(runs_dir, ramps)
+        G = np.array([r["G"] for r in ramps])
+        sy = np.array([r["sigma_y"] for r in ramps])
+        sye = np.array([r["sigma_y_err"] for r in ramps])
+        sigma_y = float(sy.mean())
+        progress(f"strain ramps: G = {G.mean():.4g} +- {G.std(ddof=1):.2g}, sigma_y = {sigma_y:.4g} "
+                 f"+- {sy.std(ddof=1):.2g} T/sqrt(A) ({len(specs)} samples, {time.perf_counter() - t0:.0f} s)")
+        tasks = [{**sp, "fraction": f, "sigma": f * sigma_y} for sp in specs for f in cfg.stress_fractions]
+        results = [None] * len(tasks)
+        names = [f"sample{t['sample']:03d}_stress{j:02d}.nc" for t in tasks
+                 for j in [cfg.stress_fractions.index(t["fraction"])]]
+        todo = []
+        for i, t in enumerate(tasks):
+            path = runs_dir / names[i] if runs_dir else None
+            if path is not None and path.is_file():
+                ds = read_dataset(path)
+                if abs(float(ds.imposed_stress) - t["sigma"]) < 1e-12 * max(1.0, abs(t["sigma"])):
+                    results[i] = ds
+                    continue
+            todo.append(i)
+        if len(todo) < len(tasks):
+            progress(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} creep runs found in {runs_dir}")
+        futures = {cl.submit(creep_fn, tasks[i], pure=False): i for i in todo}
+        done = 0
+        for fut in as_completed(futures):
+            i = futures[fut]
+            results[i] = ds = fut.result()
+            done += 1
+            if runs_dir is not None:
+                write_dataset(ds, runs_dir / names[i])
+            progress(f"creep {done}/{len(todo)}: sample {tasks[i]['sample']}, sigma = "
+                     f"{tasks[i]['fraction']:+.3g} sigma_y: {ds.sizes.get('t1', 0)} T1s "
+                     f"[{time.perf_counter() - t0:.0f} s]")
+    finally:
+        if cluster is not None:
+            cl.close()
+            cluster.close()
+    pooled = pool_runs(results, [t["sample"] for t in tasks], [t["fraction"] for t in tasks], G, sy, sye)
+    seeds = sample_seeds(cfg)
+    info = {"seed_entropy": str(cfg.seed), "sample_spawn_keys": str([list(s.spawn_key) for s in seeds]),
+            "ensemble_sigma_y": sigma_y, "ensemble_wall_time_s": time.perf_counter() - t0}
+    return pooled, info
