@@ -192,3 +192,18 @@ def test_stress_above_yield_is_detected(foam40, frac):
     f, sy = foam40
     with pytest.raises(YieldError, match="yield stress"):
         creep(f.copy(), frac * sy, 30)
+
+
+def test_stress_at_95_percent_of_yield_creeps_or_yields_cleanly(foam40):
+    """Close to σ_y a coarsening-driven T1 can set off flow: the run either completes with the stress
+    held and the invariants after every event (check=True), or stops with a YieldError — never NaN,
+    never another error, never an endless loop."""
+    f, sy = foam40
+    try:
+        run = creep(f.copy(), 0.95 * sy, 30, check=True)
+    except YieldError as exc:
+        assert "yield" in str(exc)
+    else:
+        assert run.foam.n_bubbles == 30
+        np.testing.assert_allclose([p.stress for p in run.series], 0.95 * sy, atol=1e-9)
+        assert np.isfinite(run.strain)
