@@ -38,6 +38,7 @@ import scipy.sparse.linalg as spla
 
 from mesofoam.errors import ConvergenceError, YieldError
 
+from . import linsolve
 from .equilibrium import EquilibriumProblem, solve
 from .geometry import bubble_areas, bubble_film_stress, foam_arcs, stress_tensor
 from .network import Foam, shear_matrix
@@ -71,6 +72,7 @@ class Response:
     film_rate: np.ndarray  # (E,) dL/dt of the chord lengths
     gamma_rate: float  # dγ/dt (0 at imposed strain)
     area_rate: np.ndarray  # (F,) imposed dA/dt
+    factor: object = None  # the factorised Jacobian at the equilibrium (reused by the next solve)
 
 
 def linear_response(prob: EquilibriumProblem, rates: np.ndarray) -> Response:
@@ -87,7 +89,11 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray) -> Response:
     rhs = np.zeros(prob.n)
     rhs[2 * V: 2 * V + F] = rates
     dX = np.zeros(prob.n)
-    dX[prob.keep] = spla.splu(J).solve(rhs[prob.keep])
+    factor = linsolve.factorize(J)
+    sol = factor.solve(rhs[prob.keep])
+    if sol is None:
+        raise ConvergenceError("singular equilibrium Jacobian in the linear response")
+    dX[prob.keep] = sol
     dpos = dX[: 2 * V].reshape(V, 2)
     dgamma = float(dX[-1]) if prob.mode == "stress" else 0.0
     dc = dpos[foam.edges[:, 1]] - dpos[foam.edges[:, 0]]
@@ -95,7 +101,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray) -> Response:
         dc = dc + dgamma * (foam.shift @ (_DS @ foam.box.H0).T)
     L = geo.L
     film_rate = np.einsum("ij,ij->i", c, dc) / np.where(L > 0, L, 1.0)
-    return Response(dX, L, film_rate, dgamma, rates)
+    return Response(dX, L, film_rate, dgamma, rates, factor)
 
 
 @dataclass
@@ -411,7 +417,8 @@ class Coarsening:
             c_pred = f.chords()
             if np.any(np.einsum("ij,ij->i", c_pred, c_old) <= 0.25 * np.einsum("ij,ij->i", c_old, c_old)):
                 prob.store(X0)  # the prediction shortens a film too much: start from the old state
-            info = solve(f, self.mode, self.sigma, tol=self.tol, prob=prob, raise_on_fail=False)
+            info = solve(f, self.mode, self.sigma, tol=self.tol, prob=prob, raise_on_fail=False,
+                         factor=resp.factor)
             ok = info.converged and np.all(np.einsum("ij,ij->i", f.chords(), c_old) > 0)
             if ok and abs(f.box.gamma - saved[2]) > self.max_strain_change:
                 raise YieldError(

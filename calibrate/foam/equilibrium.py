@@ -285,6 +285,7 @@ def solve(
     penalty: float = 100.0,
     watch_length: float | None = None,
     reuse_factor: bool = True,
+    factor: "linsolve.Factor | None" = None,
 ) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
@@ -296,7 +297,8 @@ def solve(
     stress); its time step adapts.
 
     With ``reuse_factor`` a factorisation whose full step was accepted is reused (simplified Newton)
-    as long as each step cuts the residual by 4; then a fresh one is made.
+    as long as each step cuts the residual by 4; then a fresh one is made. ``factor``, a factorised
+    Jacobian of a nearby state of the same topology (e.g. from a linear-response solve), is tried first.
 
     ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
     not reached within ``maxiter`` (unless ``raise_on_fail`` is False). In large foams the round-off
@@ -355,7 +357,7 @@ def solve(
     roundoff = False
     nrm = np.linalg.norm(R[keep])
     M = merit(geo, areas, X)
-    reuse = None  # factorisation of an earlier Jacobian, reused while it contracts well
+    reuse = factor if reuse_factor else None  # an earlier factorisation, reused while it contracts
     reused = 0
     for it in range(1, maxiter + 1):
         if max(_norms(prob, R)) < tol:
