@@ -59,7 +59,7 @@ TOP = {
     "seed": (lambda v: _int(v) and v >= 0, "a whole number >= 0", "", 0,
              "default seed of the stages (lattice.seed, calibrate.seed when absent); a sweep's SeedSequence entropy"),
 }
-TABLES = ("calibrate", "lattice", "analysis", "sweep")
+TABLES = ("calibrate", "lattice", "analysis", "sweep", "accuracy")
 
 
 @dataclass(frozen=True)
@@ -132,9 +132,11 @@ class Scene:
     lattice: object = None                # mesofoam.lattice.scene.LatticeScene (validation result)
     analysis: AnalysisConfig = AnalysisConfig()
     sweep: SweepConfig | None = None
+    accuracy: dict | None = None          # the [accuracy] study's settings (mesofoam.study.accuracy)
 
     @property
     def stages(self) -> list[str]:
+        """The pipeline's stages for this scene (the accuracy study runs with ``mesofoam study``)."""
         return [s for s, on in (("calibrate", self.calibrate is not None),
                                 ("lattice", self.lattice_table is not None),
                                 ("analysis", self.lattice_table is not None)) if on]
@@ -350,7 +352,15 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
             raise SceneError(f"{p}[analysis] needs a [lattice] table (it analyses the lattice run)")
     if "sweep" in doc:
         scene.sweep = _parse_sweep(doc["sweep"], f"{p}[sweep]", scene.lattice_table, where, base, text)
-    if not (scene.calibrate is not None or scene.lattice_table is not None):
+    if "accuracy" in doc:  # the accuracy study validates its own table (mesofoam study accuracy)
+        try:
+            from .study.accuracy import load_config
+        except ImportError:
+            raise SceneError(f"{p}[accuracy] needs the accuracy study (mesofoam.study), not installed") from None
+        if not where:
+            raise SceneError("[accuracy] is validated from a scene file")
+        scene.accuracy = load_config(where)
+    if not (scene.calibrate is not None or scene.lattice_table is not None or scene.accuracy is not None):
         raise SceneError(f"{p}nothing to run: give a [calibrate] or a [lattice] table")
     return scene
 

@@ -92,7 +92,7 @@ def _client(scene, scheduler, workers):
         except OSError as exc:
             raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     n = workers or scene.sweep.workers
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster), cluster
 
 
@@ -124,6 +124,7 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
 
         cl, cluster = (client, None) if client is not None else _client(scene, scheduler, workers)
         t0 = time.perf_counter()
+        todo.sort(key=lambda t: -_cost(scene.lattice_table, t))  # the longest first: no straggler at the end
         try:
             futs = {cl.submit(run_task, scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
                               key=f"mesofoam-sweep-{t.key}", pure=False): t for t in todo}
@@ -151,6 +152,13 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
     path = write_dataset(combined, out / "sweep.nc")
     say(f"sweep: {len(results)} of {len(all_tasks)} tasks in {path}")
     return combined, failures
+
+
+def _cost(table: dict, t: Task) -> float:
+    """A rough relative cost of a task (events × L for interactions), to submit the longest first."""
+    tab = apply_overrides(table, t.point)
+    n, L = tab.get("n_events", 10000), tab.get("L", 64)
+    return n * (L if "elastic_interactions" in tab.get("effects", []) else 0.01)
 
 
 def _label(t: Task) -> str:

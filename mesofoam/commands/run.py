@@ -24,7 +24,11 @@ def _run(args) -> int:
     from ..pipeline import run
     from ..scene import load
 
+    from ..errors import SceneError
+
     scene = load(args.scene)
+    if not scene.stages:
+        raise SceneError(f"{args.scene}: an [accuracy] study: run it with `mesofoam study accuracy {args.scene}`")
     print(f"scene {args.scene}: stages {' -> '.join(scene.stages)}", flush=True)
     run(scene, args.out, progress=not args.no_progress)
     return 0

@@ -1,0 +1,91 @@
+"""Bad scenes: each fails before any work with one line that names the key (exit status 2), and
+nothing in the output folder is created or overwritten."""
+import pytest
+
+from mesofoam.cli import main
+
+from .conftest import LATTICE
+
+CAL = """
+[calibrate]
+samples = 2
+bubbles = 30
+stress_fractions = [0.0, 0.2]
+until_bubbles = 20
+"""
+
+BAD = {
+    "unknown top key": ('nmae = "x"\n' + LATTICE, "unknown key 'nmae'; allowed: name, output, seed"),
+    "seed of wrong type": ('seed = "one"\n' + LATTICE, "seed = 'one' is not allowed; expected a whole number >= 0"),
+    "bad name": ('name = "a b"\n' + LATTICE, "name = 'a b' is not allowed"),
+    "table given as value": ("lattice = 3\n", "lattice must be a table"),
+    "nothing to run": ('name = "x"\n', "nothing to run"),
+    "not TOML": ("[lattice\nL = 3\n", "not valid TOML"),
+    "lattice L out of range": (LATTICE.replace("L = 16", "L = 2"), "L must be >= 4, got 2"),
+    "lattice n_events wrong type": (LATTICE.replace("n_events = 2000", "n_events = 1.5"),
+                                    "n_events must be an int > 0, got 1.5"),
+    "lattice unknown key": (LATTICE.replace("L = 16", "L = 16\nsize = 3"), "[lattice] unknown key 'size'"),
+    "unknown lattice effect": (LATTICE.replace('"mean_field"', '"meanfield"'),
+                               "unknown lattice effect 'meanfield'; allowed: coarsening_events"),
+    "two stress models": (LATTICE.replace('"mean_field"', '"mean_field", "elastic_interactions"'),
+                          "name exactly one of mean_field, elastic_interactions"),
+    "material out of range": (LATTICE.replace("G = 1.0", "G = -1.0"), "lattice parameter G must be a number > 0"),
+    "material unknown key": (LATTICE.replace("G = 1.0", "shear = 1.0"), "[lattice.material] unknown key 'shear'"),
+    "effect option out of range": (LATTICE.replace('"mean_field"]', '"mean_field"]\n[lattice.mean_field]\nblock = 0'),
+                                   "[lattice.mean_field] block = 0 is not allowed"),
+    "missing calibration file": (LATTICE.replace("L = 16", 'L = 16\ncalibration = "nope.nc"'),
+                                 "lattice.calibration = 'nope.nc': no such file"),
+    "calibration with [calibrate]": (CAL + LATTICE.replace("L = 16", 'L = 16\ncalibration = "x.nc"'),
+                                     "lattice.calibration is not allowed with a [calibrate] table"),
+    "calibrate out of range": (CAL.replace("bubbles = 30", "bubbles = 5"), "bubbles = 5 is not allowed"),
+    "calibrate unknown key": (CAL + "temperature = 3\n", "[calibrate] unknown key 'temperature'"),
+    "unknown bubble effect": (CAL + 'effects = ["coarsening", "imposed_stress", "t1_record"]\n',
+                              "unknown bubble-scale effect 't1_record'; allowed: coarsening"),
+    "calibration without t1_records": (CAL + 'effects = ["coarsening", "imposed_stress"]\n',
+                                       "needs coarsening, imposed_stress, t1_records; missing: t1_records"),
+    "both bubble controls": (CAL + 'effects = ["coarsening", "imposed_stress", "imposed_strain", "t1_records"]\n',
+                             "name exactly one of imposed_stress, imposed_strain"),
+    "analysis out of range": (LATTICE + "[analysis]\nstart = 1.5\n", "[analysis] start = 1.5 is not allowed; expected a number in [0, 1)"),
+    "analysis unknown key": (LATTICE + "[analysis]\nfit = 1\n", "[analysis] unknown key 'fit'"),
+    "analysis without lattice": (CAL + "[analysis]\nstart = 0.5\n", "[analysis] needs a [lattice] table"),
+    "sweep grid not lattice": (LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.bubbles" = [1, 2]\n',
+                               "grid key 'calibrate.bubbles' is not allowed"),
+    "sweep grid bad value": (LATTICE + '[sweep]\n[sweep.grid]\n"lattice.L" = [16, 3]\n', "L must be >= 4, got 3"),
+    "sweep grid unknown key": (LATTICE + '[sweep]\n[sweep.grid]\n"lattice.Q" = [1, 2]\n', "[lattice] unknown key 'Q'"),
+    "sweep seeds": (LATTICE + '[sweep]\nseeds = 0\n[sweep.grid]\n"lattice.L" = [16]\n', "seeds = 0 is not allowed"),
+    "sweep bad model": (LATTICE + '[sweep]\n[sweep.grid]\n"lattice.stress_model" = ["fft"]\n',
+                        "expected values from mean_field, elastic_interactions"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD), ids=list(BAD))
+def test_bad_scene_fails_in_one_line(case, scene_file, tmp_path, capsys):
+    text, expected = BAD[case]
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "lattice.nc").write_text("an earlier result")
+    path = scene_file(f'output = "{out}"\n' + text if not text.startswith(("nmae", "lattice =", "[lattice\n"))
+                      else text)
+    for argv in (["run", str(path)], ["sweep", str(path)]):
+        status = main(argv)
+        cap = capsys.readouterr()
+        assert status == 2, (case, argv, cap)
+        lines = cap.err.strip().splitlines()
+        assert len(lines) == 1, lines
+        assert lines[0].startswith("mesofoam: error: ")
+        if argv[0] == "run" or "sweep" in case:
+            assert expected in lines[0], lines[0]
+        assert cap.out == ""
+    assert sorted(p.name for p in out.iterdir()) == ["lattice.nc"]
+    assert (out / "lattice.nc").read_text() == "an earlier result"
+
+
+def test_missing_scene_file(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nope.toml")]) == 2
+    assert "no such scene file" in capsys.readouterr().err
+
+
+def test_sweep_without_sweep_table(scene_file, capsys):
+    assert main(["sweep", str(scene_file(LATTICE))]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no [sweep] table" in err[0]

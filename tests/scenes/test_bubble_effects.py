@@ -1,0 +1,62 @@
+"""Bubble-scale effects (mesofoam.bubble): absent, nothing of theirs is built or run."""
+import numpy as np
+import pytest
+
+pytest.importorskip("calibrate.ensemble")
+
+import calibrate.creep as creep_mod  # noqa: E402
+import calibrate.foam.coarsen as coarsen  # noqa: E402
+from mesofoam.bubble import CreepTask, build_effects  # noqa: E402
+from mesofoam.errors import SceneError  # noqa: E402
+
+SPEC = dict(bubbles=30, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
+            t2_area=1e-3, until_bubbles=25, sigma=0.02, sample=0, fraction=0.1)
+
+
+def _boom(*a, **k):
+    raise AssertionError("an absent effect was built or run")
+
+
+def test_without_t1_records_no_record_is_built(monkeypatch):
+    monkeypatch.setattr(coarsen, "T1Record", _boom)
+    monkeypatch.setattr(coarsen, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
+    ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
+    assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
+    assert ds.sizes.get("t1", 0) == 0
+    assert float(ds.time[-1]) > 0 and int(ds.bubbles[-1]) <= 25
+
+
+def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
+    built = []
+    real = coarsen.T1Record
+    monkeypatch.setattr(coarsen, "T1Record", lambda **k: built.append(1) or real(**k))
+    ds = CreepTask()(SPEC)
+    assert len(built) == ds.sizes["t1"] == ds.attrs["t1_count"] > 0
+    from calibrate.ensemble import creep_task
+
+    ref = creep_task(SPEC)
+    np.testing.assert_array_equal(ds.strain.values, ref.strain.values)
+    np.testing.assert_array_equal(ds["lambda"].values, ref["lambda"].values)
+
+
+def test_without_coarsening_no_step_is_taken(monkeypatch):
+    monkeypatch.setattr(coarsen.Coarsening, "advance", _boom)
+    ds = CreepTask(["imposed_stress", "t1_records"])(SPEC)
+    assert ds.sizes["step"] == 1 and float(ds.time[-1]) == 0.0
+
+
+def test_imposed_strain_does_not_load_to_a_stress(monkeypatch):
+    monkeypatch.setattr(creep_mod, "load", _boom)
+    ds = CreepTask(["imposed_strain", "t1_records"])(SPEC)
+    assert float(ds.imposed_stress) == 0.0 and ds.sizes["step"] == 1
+
+
+@pytest.mark.parametrize("names, match", [
+    (["coarsening"], "exactly one of imposed_stress, imposed_strain"),
+    (["coarsening", "imposed_stress", "imposed_stress"], "named twice"),
+    (["coarsening", "imposd_stress"], "unknown bubble-scale effect 'imposd_stress'"),
+    ("coarsening", "must be a list"),
+])
+def test_bad_bubble_effects(names, match):
+    with pytest.raises(SceneError, match=match):
+        build_effects(names)
