@@ -34,7 +34,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from mesofoam.errors import ConvergenceError, YieldError
 
@@ -185,6 +184,14 @@ class Coarsening:
     _prob: EquilibriumProblem | None = None
     _resp: Response | None = None
     _groups: int = 0
+
+    def __getstate__(self):
+        """Pickle (checkpoints) without the caches: the problem and the response (a factorised
+        matrix) are rebuilt from the state, deterministically."""
+        state = self.__dict__.copy()
+        state["_prob"] = None
+        state["_resp"] = None
+        return state
 
     def __post_init__(self):
         if self.mode not in ("strain", "stress"):
