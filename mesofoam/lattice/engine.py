@@ -83,7 +83,9 @@ class RunConfig:
         pos_int("n_events", self.n_events)
         pos_int("series_points", self.series_points)
         pos_int("event_table_every", self.event_table_every, zero=True)
-        if not (isinstance(self.sigma, (int, float)) and math.isfinite(self.sigma)):
+        pos_int("seed", self.seed, zero=True)
+        if not (isinstance(self.sigma, (int, float)) and not isinstance(self.sigma, bool)
+                and math.isfinite(self.sigma)):
             raise SceneError(f"[lattice] sigma must be a finite number, got {self.sigma!r}")
         if self.control not in CONTROLS:
             raise SceneError(f"[lattice] control {self.control!r} unknown; allowed: {', '.join(CONTROLS)}")

@@ -232,7 +232,11 @@ def compact_table(table: np.ndarray, rc: int) -> np.ndarray:
     L = table.shape[0]
     d = np.arange(-rc, rc + 1)
     out = table[np.ix_(d % L, d % L)].copy()
-    out[(d[:, None] ** 2 + d[None, :] ** 2) > rc * rc] = 0
+    outside = (d[:, None] ** 2 + d[None, :] ** 2) > rc * rc
+    out[outside] = 0
+    # keep the sum rule Σ_r G(r) = 0 of the full kernel (an event changes no mean stress: q = 0 is the
+    # control mode): spread what the cut removed evenly over the disc
+    out[~outside] -= out[~outside].mean(axis=0)
     return out
 
 

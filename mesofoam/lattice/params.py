@@ -71,11 +71,14 @@ class LatticeParams:
         for name in ("G", "c", "lambda_mean", "R", "site_area", "T", "sigma_y", "bulk_modulus",
                      "R_age_time"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0):
-                raise SceneError(f"lattice parameter {name} must be a number > 0, got {v!r}")
+            may_be_inf = name in ("sigma_y", "bulk_modulus")  # inf = none given / incompressible
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+                    and (may_be_inf or math.isfinite(v))):
+                raise SceneError(f"lattice parameter {name} must be a number > 0"
+                                 f"{'' if may_be_inf else ' and finite'}, got {v!r}")
         for name in ("chi", "R_age_exponent"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
                 raise SceneError(f"lattice parameter {name} must be a finite number >= 0, got {v!r}")
         if self.alpha_law not in ALPHA_LAWS:
             raise SceneError(f"alpha_law {self.alpha_law!r} unknown; allowed: {', '.join(ALPHA_LAWS)}")
@@ -153,6 +156,13 @@ class LatticeParams:
             if got != unit:
                 raise InputError(f"{path}: calibration variable {name} has units {got!r}, expected {unit!r}")
             values[name] = float(var.values)
+        given = set(values) | set(overrides or {})
+        missing = [n for n in ("G", "chi") if n not in given]
+        if "c" not in given and "k" not in given:
+            missing.append("c (or k with A_cal)")
+        if missing:
+            raise InputError(f"{path}: calibration variable(s) missing: {', '.join(missing)}; a calibration "
+                             "needs G, chi and c (or k and A_cal), with units (see mesofoam.lattice.params)")
         if "c" not in values and "k" in values:
             if "A_cal" not in values or "G" not in values:
                 raise InputError(f"{path}: k given without A_cal and G: cannot form c = 2 G A_cal k / T")
