@@ -1,0 +1,42 @@
+"""``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob."""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers):
+    p = subparsers.add_parser("study", help="studies across many runs (accuracy against time)")
+    ss = p.add_subparsers(dest="study_command", metavar="STUDY", parser_class=type(p))
+    a = ss.add_parser("accuracy", help="error of k, chi, the creep rate against wall time, per accuracy knob")
+    a.add_argument("scene", nargs="?", default=None,
+                   help="TOML file with an [accuracy] table (default: the built-in study, as runs/accuracy.toml)")
+    a.add_argument("--out", default="out/accuracy", help="output folder (accuracy.nc, accuracy.md, accuracy.png)")
+    a.add_argument("--scale", choices=["both", "bubble", "lattice"], default="both")
+    a.set_defaults(func=_accuracy)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _accuracy(args) -> int:
+    from pathlib import Path
+
+    from ..checkpoint import write_atomic
+    from ..io import provenance, write_dataset
+    from ..study.accuracy import load_config, plot, run_study, table
+
+    cfg = load_config(args.scene)
+    out = Path(args.out)
+    scales = ("bubble", "lattice") if args.scale == "both" else (args.scale,)
+
+    def log(text):
+        sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+    ds = run_study(cfg, scales, log=log)
+    ds.attrs.update(provenance(scene_file=str(args.scene or "built-in")))
+    out.mkdir(parents=True, exist_ok=True)
+    write_dataset(ds, out / "accuracy.nc")
+    write_atomic(out / "accuracy.md", table(ds).encode())
+    plot(ds, out / "accuracy.png")
+    print(f"accuracy study: {ds.sizes['run']} runs, {float(ds.wall_time.sum()):.0f} s of runs -> "
+          f"{out}/accuracy.nc, accuracy.md, accuracy.png")
+    return 0

@@ -1,0 +1,1 @@
+"""Studies across runs: what accuracy costs in time (accuracy)."""
