@@ -9,8 +9,8 @@ import calibrate.foam.coarsen as coarsen  # noqa: E402
 from mesofoam.bubble import CreepTask, build_effects  # noqa: E402
 from mesofoam.errors import SceneError  # noqa: E402
 
-SPEC = dict(bubbles=30, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
-            t2_area=1e-3, until_bubbles=25, sigma=0.02, sample=0, fraction=0.1)
+SPEC = dict(bubbles=24, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
+            t2_area=1e-3, until_bubbles=20, sigma=0.02, sample=0, fraction=0.1)
 
 
 def _boom(*a, **k):
@@ -23,7 +23,7 @@ def test_without_t1_records_no_record_is_built(monkeypatch):
     ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
     assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
     assert ds.sizes.get("t1", 0) == 0
-    assert float(ds.time[-1]) > 0 and int(ds.bubbles[-1]) <= 25
+    assert float(ds.time[-1]) > 0 and int(ds.bubbles[-1]) <= 20
 
 
 def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
