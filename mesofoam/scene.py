@@ -402,6 +402,19 @@ LATTICE_UNITS = {  # units and descriptions of the [lattice] keys (RunConfig, ta
     "R_age_time": ("time", "ageing time tau of R(t) = R (1 + t/tau)^-beta"),
     "R_age_exponent": ("1", "ageing exponent beta"), "lambda_samples": ("sqrt(A)", "measured lambdas (empirical)"),
 }
+CALIBRATE_DOC = {
+    "samples": "independent foams (Voronoi seeds spawned from calibrate.seed)",
+    "bubbles": "bubbles per foam", "stress_fractions": "imposed stresses, as fractions of the ensemble's sigma_y",
+    "until_bubbles": "each creep run coarsens until this many bubbles remain",
+    "seed": "entropy of the SeedSequence spawned once per sample", "areas": "target bubble areas",
+    "polydispersity": "std(A)/<A> with areas = polydisperse", "lc": "T1 length threshold",
+    "t2_area": "T2 area threshold", "ramp_strain": "strain of the ramp that measures G and sigma_y",
+    "ramp_step": "strain step of that ramp", "n_boot": "bootstrap draws over samples for the uncertainties",
+    "workers": "LocalCluster processes (ignored with a scheduler)", "scheduler": "a Dask scheduler address",
+    "figures": "write the calibration's PNG figures",
+}
+EFFECT_UNITS = {"dt": "time", "cutoff": "lattice spacing", "every": "events", "flush_every": "events",
+                "block": "events", "max_avalanche": "events", "fft_threads": "threads"}
 CALIBRATE_UNITS = {"lc": "sqrt(A)", "t2_area": "A", "ramp_strain": "1", "ramp_step": "1", "bubbles": "bubbles",
                    "samples": "foams", "until_bubbles": "bubbles", "stress_fractions": "sigma_y",
                    "polydispersity": "1", "n_boot": "draws", "workers": "processes"}
@@ -435,7 +448,7 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
         defaults = {f.name: f.default for f in dataclasses.fields(cscene.CalibrateConfig)}
         for k, (_, allowed) in cscene.SCHEMA.items():
             d = "the top-level seed" if k == "seed" else _fmt_default(defaults[k])
-            rows.append((f"calibrate.{k}", CALIBRATE_UNITS.get(k, ""), d, allowed, ""))
+            rows.append((f"calibrate.{k}", CALIBRATE_UNITS.get(k, ""), d, allowed, CALIBRATE_DOC.get(k, "")))
     for f in dataclasses.fields(RunConfig):
         d = "the top-level seed" if f.name == "seed" else _fmt_default(f.default)
         unit, desc = LATTICE_UNITS[f.name]
@@ -457,7 +470,7 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
         rows.append((f"lattice.material.{f.name}", unit, d, allowed, desc + " (overrides the calibration)"))
     for name, cls in EFFECTS.items():
         for k, (default, _, allowed) in cls.options.items():
-            rows.append((f"lattice.{name}.{k}", "", "(required)" if default is None else _fmt_default(default),
+            rows.append((f"lattice.{name}.{k}", EFFECT_UNITS.get(k, ""), "(required)" if default is None else _fmt_default(default),
                          allowed, f"option of the {name} effect"))
     for k, v in ANALYSIS.items():
         rows.append((f"analysis.{k}", v[2], _fmt_default(getattr(AnalysisConfig(), k)), v[1], v[3]))
@@ -478,5 +491,22 @@ def reference_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+BEGIN, END = "<!-- keys:begin (python -m mesofoam.scene --write docs/scenes.md) -->", "<!-- keys:end -->"
+
+
+def write_reference(path) -> None:
+    """Replace the table between the markers of ``path`` (docs/scenes.md) by :func:`reference_markdown`."""
+    path = Path(path)
+    text = path.read_text()
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    path.write_text(f"{head}{BEGIN}\n{reference_markdown()}{END}{tail}")
+
+
 if __name__ == "__main__":
-    print(reference_markdown(), end="")
+    import sys
+
+    if sys.argv[1:2] == ["--write"]:
+        write_reference(sys.argv[2])
+    else:
+        print(reference_markdown(), end="")
