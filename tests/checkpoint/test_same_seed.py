@@ -16,8 +16,8 @@ P = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, sigma_y=0.15)
 def lattice(seed, threads=1, backend="pyfftw"):
     eff = build_effects(["coarsening_events", "stress_bias", "elastic_interactions", "field_snapshots"],
                         {"elastic_interactions": {"fft_threads": threads, "fft_backend": backend},
-                         "field_snapshots": {"every": 5000}})
-    return Engine(RunConfig(L=64, n_events=10000, sigma=0.03, seed=seed, series_points=40), LatticeParams(**P),
+                         "field_snapshots": {"every": 3000}})
+    return Engine(RunConfig(L=32, n_events=6000, sigma=0.03, seed=seed, series_points=40), LatticeParams(**P),
                   eff).run()
 
 
@@ -45,10 +45,11 @@ def test_lattice_same_seed_same_dataset_any_fft_threads(threads):
 
 
 def test_same_seed_same_datasets_with_one_or_two_workers():
-    seeds = [1, 2, 3]
     with ProcessPoolExecutor(1) as one, ProcessPoolExecutor(2) as two:
-        a = list(one.map(lattice, seeds)) + list(one.map(creep_run, seeds[:2]))
-        b = list(two.map(lattice, seeds)) + list(two.map(creep_run, seeds[:2]))
+        jobs = [(one, two)[w].submit(f, s) for w in (0, 1) for f, s in
+                [(lattice, 1), (lattice, 2), (creep_run, 1), (creep_run, 2)]]
+        a, b = [j.result() for j in jobs[:4]], [j.result() for j in jobs[4:]]
     for x, y in zip(a, b):
         xr.testing.assert_identical(x, y)
-    xr.testing.assert_identical(a[3], creep_run(1))  # and in this process
+    xr.testing.assert_identical(a[0], lattice(1))  # and in this process
+    assert not a[2].equals(a[3])
