@@ -36,14 +36,14 @@ def _run(args):
         (["foam", "relax", "bad.fe", "--out", "x.nc"], "bad.fe"),
         (["foam", "relax", "good.fe", "--stress", "5", "--out", "x.nc"], "what the foam can hold"),
         (["foam", "relax", "good.fe", "--lc", "3", "--out", "x.nc"], "--lc must be between"),
-        (["run", "bad.toml"], "unknown key foam.bubble"),
+        (["run", "bad.toml"], "[calibrate] unknown key 'bubble'"),
     ],
 )
 def test_bad_input_one_line_exit_2(tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.fe").write_text("STRING\nVERTICES\n1 0 0\n")
     main(["foam", "generate", "--bubbles", "20", "--seed", "1", "--out", str(tmp_path / "good.fe")])
-    (tmp_path / "bad.toml").write_text("[foam]\nbubble = 10\n")
+    (tmp_path / "bad.toml").write_text("[calibrate]\nbubble = 10\n")
     (tmp_path / "x.nc").write_bytes(b"keep me")
     r = _run(args)
     assert r.returncode == 2, r.stderr
