@@ -99,3 +99,18 @@ def test_failures_reported_finished_kept_and_rerun_does_only_what_is_missing(sce
     assert len(failures2) == 9 and files[0].is_file()
     assert all(os.stat(f).st_mtime_ns == stamps[f] for f in files[1:])
     xr.testing.assert_identical(_numbers(ds2), _numbers(ds))
+
+
+def test_scaling_tables_and_figures_from_a_sweep(scene_file, tmp_path):
+    """mesofoam.scaling (docs/scaling.md) on a tiny size x model x seed sweep."""
+    from mesofoam import scaling
+
+    text = SWEEP.format(s1=0.02, s2=0.05).replace('"lattice.sigma" = [0.02, 0.05]',
+                                                  '"lattice.stress_model" = ["mean_field", "elastic_interactions"]')
+    text = text.replace('"lattice.L" = [8, 12, 16]', '"lattice.L" = [8, 16]').replace("seeds = 3", "seeds = 2")
+    ds = run_serial(load(scene_file(text)))
+    ds.attrs["sigma"] = 0.05
+    rows = scaling.table(ds).splitlines()
+    assert len(rows) == 2 + 4 and rows[2].startswith("| mean_field | 8 | 1,500 |")
+    assert set(scaling.spread_exponents(ds)) == {"mean_field", "elastic_interactions"}
+    assert [p.name for p in scaling.figures(ds, tmp_path)] == ["scaling_rate.png", "scaling_correlations.png"]
