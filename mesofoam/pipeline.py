@@ -2,7 +2,7 @@
 :class:`~mesofoam.scene.Scene`, writing into one output folder:
 
     OUT/calibration.nc        the calibration (stage ``calibrate``, if the scene has [calibrate])
-    OUT/calibrate_runs/       its creep runs, one netCDF each (a re-run resumes from them)
+    OUT/calibrate_runs/KEY/   its creep runs, one netCDF each (a re-run of the same [calibrate] resumes)
     OUT/lattice.nc            the lattice run (time series, event table, snapshots)
     OUT/analysis.nc           creep rate ± error, Eq. 7, J(t), event statistics, Q(r)
     OUT/figures/*.png         calibration figures (calibrate.figures) and the lattice's
@@ -13,6 +13,7 @@ Progress bars go to stderr, results and the Eq. 7 comparison to stdout.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import sys
 import tempfile
@@ -58,7 +59,9 @@ def stage_calibrate(scene, out: Path, *, progress: bool = True, quiet: bool = Fa
                 return
             sys.stderr.write(f"\n  {msg}\n" if bar._tty else f"  {msg}\n")
 
-        pooled, info = run_ensemble(cfg, client=client, runs_dir=out / "calibrate_runs",
+        # runs of another configuration must not be resumed from: one folder per configuration
+        key = hashlib.sha256(repr((dataclasses.asdict(cfg), scene.bubble_effects)).encode()).hexdigest()[:12]
+        pooled, info = run_ensemble(cfg, client=client, runs_dir=out / "calibrate_runs" / key,
                                     creep_fn=CreepTask(scene.bubble_effects), progress=report)
     attrs = provenance(scene=scene.text, scene_file=scene.path, command="run", stage="calibrate", **info,
                        **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
@@ -84,8 +87,8 @@ def _progress_engine(lscene, bar):
     from .lattice.engine import Engine
 
     class ProgressEngine(Engine):
-        def _draw(self, n):
-            ev = super()._draw(n)
+        def _draw(self, n, *args, **kw):
+            ev = super()._draw(n, *args, **kw)
             bar.update(n)
             return ev
 
