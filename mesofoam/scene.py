@@ -198,7 +198,11 @@ def _parse_calibrate(table, where, seed):
     if cscene is None:
         raise SceneError(f"{where}: the calibration stage (calibrate.scene) is not installed")
     table.setdefault("seed", seed)
-    return cscene.parse(table, where), tuple(names)
+    try:
+        return cscene.parse(table, where), tuple(names)
+    except SceneError as exc:  # the effects key is ours: list it among the allowed keys
+        msg = str(exc)
+        raise SceneError(msg + ", effects" if "unknown key" in msg and "allowed:" in msg else msg) from None
 
 
 def _parse_sweep(table, where, lattice_table, path, base, text):
