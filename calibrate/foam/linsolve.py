@@ -52,6 +52,14 @@ class Factor:
             except RuntimeError:
                 self._safe()
 
+    def __del__(self):
+        # MKL PARDISO keeps its factorisation until told: free it with the object (else it leaks)
+        if getattr(self, "_pardiso", None) is not None:
+            try:
+                self._pardiso.free_memory(everything=True)
+            except Exception:
+                pass
+
     def _safe(self) -> None:
         try:
             self._lu = spla.splu(self.A)
@@ -73,7 +81,9 @@ class Factor:
             _STATS[self._kind] += 1
             return x
         if self._kind != "superlu_safe":
-            self._pardiso = None
+            if self._pardiso is not None:
+                self._pardiso.free_memory(everything=True)
+                self._pardiso = None
             self._safe()
             return self.solve(b, verify, check)
         return x if np.all(np.isfinite(x)) else None
