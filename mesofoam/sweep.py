@@ -82,13 +82,16 @@ def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: A
     return out
 
 
+CONNECT_TIMEOUT = "20s"  # to reach a --scheduler address
+
+
 def _client(scene, scheduler, workers):
     from dask.distributed import Client, LocalCluster
 
     address = scheduler if scheduler is not None else scene.sweep.scheduler
     if address:
         try:
-            return Client(address, timeout="20s"), None
+            return Client(address, timeout=CONNECT_TIMEOUT), None
         except OSError as exc:
             raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     n = workers or scene.sweep.workers

@@ -4,6 +4,7 @@ import re
 import shutil
 
 import numpy as np
+import pytest
 import xarray as xr
 
 from mesofoam import pipeline
@@ -69,3 +70,33 @@ def test_mean_field_run_command_reproduces_eq7(calibration_file, scene_file, tmp
     ratio, err = float(ana.creep_rate) / float(ana.eq7_exact), float(ana.creep_rate_err) / float(ana.eq7_exact)
     assert 0 < err < 0.1 and abs(ratio - 1) < 4 * err, (ratio, err)
     assert "measured / Eq. 7 = " in out and not (tmp_path / "o" / "figures").exists()
+
+
+def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, scene_file, tmp_path, monkeypatch):
+    """stage_calibrate: the ensemble gets creep runs built from the scene's bubble-scale effects; the
+    fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
+    import calibrate.ensemble as ens
+
+    from mesofoam.bubble import CreepTask
+
+    cal = xr.open_dataset(calibration_file)
+    pooled = cal[[v for v in cal.data_vars if set(cal[v].dims) & {"t1", "run", "step", "foam", "t1_bubble"}]]
+    seen = {}
+
+    def fake_ensemble(cfg, *, client=None, runs_dir=None, creep_fn=None, progress=print, **kw):
+        seen.update(cfg=cfg, runs_dir=runs_dir, creep_fn=creep_fn)
+        progress("creep 1/1: stand-in")
+        return pooled.load(), {"ensemble_sigma_y": 0.24}
+
+    monkeypatch.setattr(ens, "run_ensemble", fake_ensemble)
+    scene = load(scene_file(CAL.replace("until_bubbles = 20", "until_bubbles = 20\nn_boot = 50\nfigures = false")
+                            + TINY_LATTICE.format(model="mean_field")))
+    path = pipeline.stage_calibrate(scene, tmp_path, progress=False, quiet=True)
+    assert isinstance(seen["creep_fn"], CreepTask)
+    assert seen["creep_fn"].names == ("coarsening", "imposed_stress", "t1_records")
+    assert seen["cfg"].bubbles == 40 and seen["cfg"].seed == 5  # calibrate.seed from the top-level seed
+    assert seen["runs_dir"].parent == tmp_path / "calibrate_runs"
+    out = xr.open_dataset(path)
+    assert out.attrs["scene"] == scene.text and out.attrs["stage"] == "calibrate"
+    assert float(out.k) == pytest.approx(float(cal.k), rel=1e-12)
+    assert not (tmp_path / "figures").exists()

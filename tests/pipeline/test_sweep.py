@@ -114,3 +114,26 @@ def test_scaling_tables_and_figures_from_a_sweep(scene_file, tmp_path):
     assert len(rows) == 2 + 4 and rows[2].startswith("| mean_field | 8 | 1,500 |")
     assert set(scaling.spread_exponents(ds)) == {"mean_field", "elastic_interactions"}
     assert [p.name for p in scaling.figures(ds, tmp_path)] == ["scaling_rate.png", "scaling_correlations.png"]
+
+
+def test_sweep_on_a_scheduler_address(scene_file, tmp_path):
+    """--scheduler: the same tasks on an existing cluster reached by its address."""
+    from dask.distributed import LocalCluster
+
+    text = SWEEP.format(s1=0.02, s2=0.05).replace('"lattice.L" = [8, 12, 16]', '"lattice.L" = [8]')
+    path = scene_file(text.replace("seeds = 3", "seeds = 2"))
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cl:
+        assert main(["sweep", str(path), "--scheduler", cl.scheduler_address, "--out", str(tmp_path / "o"),
+                     "--no-progress"]) == 0
+    got = xr.open_dataset(tmp_path / "o" / "sweep.nc")
+    xr.testing.assert_identical(_numbers(got), _numbers(run_serial(load(path))))
+
+
+def test_unreachable_scheduler_is_one_line(scene_file, tmp_path, capsys, monkeypatch):
+    import mesofoam.sweep
+
+    monkeypatch.setattr(mesofoam.sweep, "CONNECT_TIMEOUT", "1s")
+    path = scene_file(SWEEP.format(s1=0.02, s2=0.05))
+    assert main(["sweep", str(path), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err[-1]
