@@ -155,11 +155,16 @@ def _where(path, key):
     return f"{path}: {key}" if path else key
 
 
-def _lattice_parse(lscene, table, base, text, path):
+def _lattice_parse(lscene, table, base, text, path, check_yield=True):
     try:
-        return lscene.parse(table, base=base, text=text, path=str(path))
+        ls = lscene.parse(table, base=base, text=text, path=str(path))
     except MesofoamError as exc:
         raise type(exc)(_one_line(f"{path}: {exc}" if path else str(exc))) from None
+    c, p = ls.config, ls.params
+    if check_yield and c.control == "stress" and abs(c.sigma) >= p.sigma_y:
+        raise SceneError(f"{path + ': ' if path else ''}lattice.sigma = {c.sigma!r} is not allowed; creep needs "
+                         f"|sigma| < sigma_y = {p.sigma_y:g} T/sqrt(A)")
+    return ls
 
 
 def _one_line(msg: str) -> str:
@@ -342,10 +347,8 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
                                  "`mesofoam calibrate` first or add a [calibrate] table")
             table["calibration"] = str(f.resolve())
         scene.lattice_table = table
-        if scene.calibrate is not None:  # validate now with the material alone; re-read at run time
-            scene.lattice = _lattice_parse(lscene, table, base, text, where)
-        else:
-            scene.lattice = _lattice_parse(lscene, table, base, text, where)
+        # with [calibrate], validated now with the material alone (sigma_y unknown), re-read at run time
+        scene.lattice = _lattice_parse(lscene, table, base, text, where, check_yield=scene.calibrate is None)
     if "analysis" in doc:
         _check_table(doc["analysis"], ANALYSIS, f"{p}[analysis]")
         a = dict(doc["analysis"])

@@ -77,8 +77,11 @@ def test_seeds_do_not_depend_on_the_grid_order_of_finishing(scene_file):
 def test_failures_reported_finished_kept_and_rerun_does_only_what_is_missing(scene_file, tmp_path, capsys):
     from dask.distributed import Client, LocalCluster
 
-    # sigma = 0.7 is above sigma_y = 0.5: those tasks fail (YieldError) in the worker
-    scene = load(scene_file(SWEEP.format(s1=0.05, s2=0.7)))
+    # ageing with beta = 3 allows only R A tau / (beta - 1) < 1500 events: those tasks fail in the worker
+    text = SWEEP.format(s1=0.05, s2=0.7).replace('"lattice.sigma" = [0.05, 0.7]',
+                                                 '"lattice.material.R_age_exponent" = [0.5, 3.0]')
+    text = text.replace('"stress_bias", "elastic_interactions"]', '"stress_bias", "elastic_interactions", "ageing"]')
+    scene = load(scene_file(text))
     out = tmp_path / "out"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0") as cl, \
             Client(cl) as client:
@@ -86,9 +89,11 @@ def test_failures_reported_finished_kept_and_rerun_does_only_what_is_missing(sce
         assert len(failures) == 9
         err = capsys.readouterr().err.strip().splitlines()
         assert sorted(err) == sorted(failures)
-        assert all("stress=0.7" in f and "YieldError" in f and "\n" not in f for f in failures)
-        assert ds.done.sel(stress=0.05).all() and not ds.done.sel(stress=0.7).any()
-        assert np.isnan(ds.creep_rate.sel(stress=0.7)).all() and np.isfinite(ds.creep_rate.sel(stress=0.05)).all()
+        assert all("material_R_age_exponent=3.0" in f and "InputError" in f and "allows about" in f
+                   and "\n" not in f for f in failures)
+        ok, bad = ds.sel(material_R_age_exponent=0.5), ds.sel(material_R_age_exponent=3.0)
+        assert ok.done.all() and not bad.done.any()
+        assert np.isnan(bad.creep_rate).all() and np.isfinite(ok.creep_rate).all()
         files = sorted((out / "tasks").glob("*.nc"))
         assert len(files) == 9
         stamps = {f: os.stat(f).st_mtime_ns for f in files}
