@@ -78,24 +78,39 @@ def _client(cfg, client, address):
     return Client(cluster), cluster
 
 
-def _save_ramps(runs_dir, ramps):
+def _spec_key(spec) -> str:
+    """A stable text of everything that determines a task's result (seeds as their entropy and key)."""
+    import json
+
+    def plain(v):
+        if isinstance(v, np.random.SeedSequence):
+            return {"entropy": str(v.entropy), "spawn_key": list(v.spawn_key)}
+        if isinstance(v, (np.floating, np.integer)):
+            return v.item()
+        return v
+
+    return json.dumps({k: plain(v) for k, v in sorted(spec.items())}, sort_keys=True, default=str)
+
+
+def _save_ramps(runs_dir, ramps, specs):
     import xarray as xr
 
     from mesofoam.io import write_dataset
 
     ds = xr.Dataset({k: ("foam", np.array([r[k] for r in ramps], float), {"units": "T/sqrt(A)"})
-                     for k in ("G", "sigma_y", "sigma_y_err")})
+                     for k in ("G", "sigma_y", "sigma_y_err")},
+                    attrs={"task_specs": "\n".join(_spec_key(sp) for sp in specs)})
     write_dataset(ds, runs_dir / "ramps.nc")
 
 
-def _load_ramps(runs_dir, cfg):
+def _load_ramps(runs_dir, cfg, specs):
     from mesofoam.io import read_dataset
 
     if runs_dir is None or not (runs_dir / "ramps.nc").is_file():
         return None
     ds = read_dataset(runs_dir / "ramps.nc")
-    if ds.sizes["foam"] != cfg.samples:
-        return None
+    if ds.sizes["foam"] != cfg.samples or ds.attrs.get("task_specs") != "\n".join(_spec_key(sp) for sp in specs):
+        return None  # made for another configuration: redo
     return [{k: float(ds[k][i]) for k in ("G", "sigma_y", "sigma_y_err")} for i in range(cfg.samples)]
 
 
@@ -111,11 +126,11 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
     try:
         specs = _specs(cfg)
         runs_dir = Path(runs_dir) if runs_dir else None
-        ramps = _load_ramps(runs_dir, cfg)
+        ramps = _load_ramps(runs_dir, cfg, specs)
         if ramps is None:
             ramps = cl.gather(cl.map(shear_fn, specs, pure=False))
             if runs_dir is not None:
-                _save_ramps(runs_dir, ramps)
+                _save_ramps(runs_dir, ramps, specs)
         G = np.array([r["G"] for r in ramps])
         sy = np.array([r["sigma_y"] for r in ramps])
         sye = np.array([r["sigma_y_err"] for r in ramps])
@@ -131,7 +146,8 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             path = runs_dir / names[i] if runs_dir else None
             if path is not None and path.is_file():
                 ds = read_dataset(path)
-                if abs(float(ds.imposed_stress) - t["sigma"]) < 1e-12 * max(1.0, abs(t["sigma"])):
+                # resume only a run made for exactly this task (sample, seed, sizes, lengths, stress)
+                if ds.attrs.get("task_spec") == _spec_key(t):
                     results[i] = ds
                     continue
             todo.append(i)
@@ -142,6 +158,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
         for fut in as_completed(futures):
             i = futures[fut]
             results[i] = ds = fut.result()
+            ds.attrs["task_spec"] = _spec_key(tasks[i])
             done += 1
             if runs_dir is not None:
                 write_dataset(ds, runs_dir / names[i])
