@@ -70,12 +70,12 @@ def _client(cfg, client, address):
     address = address or cfg.scheduler
     if address:
         try:
-            return Client(address, timeout="20s"), None
+            return Client(address, timeout="20s", set_as_default=False), None
         except OSError as exc:
             raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
                            dashboard_address=":0")
-    return Client(cluster), cluster
+    return Client(cluster, set_as_default=False), cluster
 
 
 def _spec_key(spec) -> str:
@@ -155,7 +155,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             progress(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} creep runs found in {runs_dir}")
         futures = {cl.submit(creep_fn, tasks[i], pure=False): i for i in todo}
         done = 0
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=cl.loop):
             i = futures[fut]
             results[i] = ds = fut.result()
             ds.attrs["task_spec"] = _spec_key(tasks[i])

@@ -45,13 +45,26 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        with _local_scheduler():  # a local file: never through a (possibly stale) Dask client
+            ds.to_netcdf(tmp, engine="netcdf4")
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def _local_scheduler():
+    """xarray takes its write lock from the current Dask scheduler; a distributed client left as the
+    default (e.g. by a sweep in the same process) would make a plain local write go through it."""
+    try:
+        import dask
+    except ImportError:  # pragma: no cover - dask is a dependency of the sweeps extra only
+        import contextlib
+
+        return contextlib.nullcontext()
+    return dask.config.set(scheduler="synchronous")
 
 
 def read_dataset(path: str | os.PathLike) -> xr.Dataset:

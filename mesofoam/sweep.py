@@ -91,12 +91,12 @@ def _client(scene, scheduler, workers):
     address = scheduler if scheduler is not None else scene.sweep.scheduler
     if address:
         try:
-            return Client(address, timeout=CONNECT_TIMEOUT), None
+            return Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False), None
         except OSError as exc:
             raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     n = workers or scene.sweep.workers
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
-    return Client(cluster), cluster
+    return Client(cluster, set_as_default=False), cluster
 
 
 def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = None, workers: int | None = None,
@@ -132,7 +132,7 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
             futs = {cl.submit(run_task, scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
                               key=f"mesofoam-sweep-{t.key}", pure=False): t for t in todo}
             with Progress("sweep", len(todo), " tasks", enabled=progress) as bar:
-                for fut in as_completed(futs):
+                for fut in as_completed(futs, loop=cl.loop):
                     t = futs[fut]
                     try:
                         ds = fut.result()
