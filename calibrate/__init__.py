@@ -3,3 +3,13 @@
 ``calibrate.foam`` holds the film network on the torus, exact circular-arc geometry, the equilibrium
 solver, topological changes, foam generation and Surface Evolver interop.
 """
+
+import os as _os
+
+# The simulators' dense linear algebra is on short vectors (GMRES, norms): BLAS threads gain nothing and,
+# spinning while the other core is busy (a sweep's second worker, PARDISO), made each vector product
+# 100× slower (a 5 000-bubble creep run, 5 T1s: 106 s with two BLAS threads, 48 s with one). One thread unless the
+# user chose otherwise; takes effect when numpy is first imported after this package.
+for _v in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_v, "1")
+

@@ -3,4 +3,14 @@
 Subpackages: ``mesofoam.lattice`` (FFT force-dipole lattice), ``mesofoam.io`` (Datasets, netCDF),
 ``mesofoam.cli`` (the ``mesofoam`` command). The bubble-scale simulator is the ``calibrate`` package.
 """
+
+import os as _os
+
+# The simulators' dense linear algebra is on short vectors (GMRES, norms): BLAS threads gain nothing and,
+# spinning while the other core is busy (a sweep's second worker, PARDISO), made each vector product
+# 100× slower (a 5 000-bubble creep run, 5 T1s: 106 s with two BLAS threads, 48 s with one). One thread unless the
+# user chose otherwise; takes effect when numpy is first imported after this package.
+for _v in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_v, "1")
+
 __version__ = "0.1.0"

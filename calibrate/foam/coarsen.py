@@ -74,12 +74,21 @@ class Response:
     factor: object = None  # the factorised Jacobian at the equilibrium (reused by the next solve)
 
 
-def linear_response(prob: EquilibriumProblem, rates: np.ndarray) -> Response:
+#: relative accuracy of a linear response solved by GMRES with an earlier factorisation
+RESPONSE_RTOL = 1e-10
+
+
+def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
     Differentiating R(X, A0) = 0 in time: J dX/dt = −∂R/∂t, and the area rows are A(X) − A0, so
     ∂R/∂t = −dA0/dt on them and zero elsewhere. The rows and columns of the gauge are dropped as in
     Newton (Σ rates = 0 makes the dropped area equation consistent).
+
+    ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
+    then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
+    coarsening step), and factorised afresh only if GMRES does not converge within the factor's
+    ``krylov_budget``.
     """
     foam = prob.foam
     X = prob.pack()
@@ -88,8 +97,12 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray) -> Response:
     rhs = np.zeros(prob.n)
     rhs[2 * V: 2 * V + F] = rates
     dX = np.zeros(prob.n)
-    factor = linsolve.factorize(J)
-    sol = factor.solve(rhs[prob.keep])
+    sol = None
+    if factor is not None and factor.A.shape == J.shape:
+        sol, _ = linsolve.krylov(J, rhs[prob.keep], factor, rtol=RESPONSE_RTOL)
+    if sol is None:
+        factor = linsolve.factorize(J)
+        sol = factor.solve(rhs[prob.keep])
     if sol is None:
         raise ConvergenceError("singular equilibrium Jacobian in the linear response")
     dX[prob.keep] = sol
@@ -183,11 +196,13 @@ class Coarsening:
     _flips: dict = field(default_factory=dict)
     _prob: EquilibriumProblem | None = None
     _resp: Response | None = None
+    _anchor: object = None  # the last fresh factorisation at this topology: preconditioner of later solves
     _groups: int = 0
 
     def __getstate__(self):
-        """Pickle (checkpoints) without the caches: the problem and the response (a factorised
-        matrix) are rebuilt from the state, deterministically."""
+        """Pickle (checkpoints) without the caches: the problem and the response are rebuilt from the
+        state, deterministically; the anchor factorisation is pickled as its matrix and factorised again
+        on loading (the same factors), so a resumed run repeats the uninterrupted one exactly."""
         state = self.__dict__.copy()
         state["_prob"] = None
         state["_resp"] = None
@@ -249,12 +264,16 @@ class Coarsening:
         return self._prob
 
     def _invalidate(self):
+        """After a change of topology or box: nothing cached is valid."""
         self._prob = None
         self._resp = None
+        self._anchor = None
 
     def _response(self) -> Response:
         if self._resp is None:
-            self._resp = linear_response(self._problem(), von_neumann_rates(self.foam, self.kappa))
+            self._resp = linear_response(self._problem(), von_neumann_rates(self.foam, self.kappa),
+                                         factor=self._anchor)
+            self._anchor = self._resp.factor
         return self._resp
 
     # --- events -----------------------------------------------------------------------------------

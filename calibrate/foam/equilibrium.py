@@ -274,6 +274,11 @@ def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
     return tuple(int(e) for e in cand[np.argsort(L[cand])])
 
 
+#: Newton–Krylov: relative accuracy of the GMRES Newton step (an inexact Newton forcing term); at most
+#: the factor's ``krylov_budget`` GMRES iterations are tried before a fresh factorisation is made
+KRYLOV_RTOL = 1e-6
+
+
 def solve(
     foam: Foam,
     mode: str = "strain",
@@ -296,9 +301,12 @@ def solve(
     pressures, accepted when it lowers the merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed
     stress); its time step adapts.
 
-    With ``reuse_factor`` a factorisation whose full step was accepted is reused (simplified Newton)
-    as long as each step cuts the residual by 4; then a fresh one is made. ``factor``, a factorised
-    Jacobian of a nearby state of the same topology (e.g. from a linear-response solve), is tried first.
+    With ``reuse_factor`` the last factorisation is kept and the next Newton steps are solved by GMRES
+    preconditioned with it (Newton–Krylov, :func:`linsolve.krylov`, to ``KRYLOV_RTOL``) as long as each
+    full step halves the residual; a fresh factorisation is made when GMRES needs more than
+    its ``krylov_budget`` of iterations or the step falls short (a damped Newton step is not reused from). ``factor``, a
+    factorised Jacobian of a nearby state of the same topology (e.g. from a linear-response solve), is
+    tried first.
 
     ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
     not reached within ``maxiter`` (unless ``raise_on_fail`` is False). In large foams the round-off
@@ -357,17 +365,20 @@ def solve(
     roundoff = False
     nrm = np.linalg.norm(R[keep])
     M = merit(geo, areas, X)
-    reuse = factor if reuse_factor else None  # an earlier factorisation, reused while it contracts
+    reuse = factor if reuse_factor else None  # an earlier factorisation: the GMRES preconditioner
     reused = 0
     for it in range(1, maxiter + 1):
         if max(_norms(prob, R)) < tol:
             it -= 1
             break
         accepted = False
-        # --- simplified Newton: the last factorisation, if the full step still cuts the residual by 4 ---
+        # --- Newton–Krylov: the Newton step by GMRES preconditioned with an earlier factorisation ---
         if reuse is not None:
-            dx = reuse.solve(-R[keep], verify=False)
-            status, found = ("fail", None) if dx is None else line_search(dx, 1.0, lambda t: 0.25)
+            if J is None:
+                J = prob.evaluate(X, jacobian=True)[1]
+            dx, _ = linsolve.krylov(J, -R[keep], reuse, rtol=KRYLOV_RTOL, atol=0.01 * tol)
+            # full steps only, each halving the residual at least: else Newton proper takes over
+            status, found = ("fail", None) if dx is None else line_search(dx, 1.0, lambda t: 0.5)
             if status == "flip":
                 shrinking = found
                 break

@@ -6,9 +6,16 @@ less than the default COLAMD (measured: 5.9 against 20 ms for 400 bubbles, 60 ag
 Every solution is checked (relative residual); if the weak pivoting lost accuracy the system is
 refactorised with COLAMD and full partial pivoting. For large systems MKL PARDISO (the optional
 ``pypardiso`` package, extra ``fast``) is used when installed: 0.6 s against 1.2–7 s with SuperLU
-for 10 000 bubbles.
+for 10 000 bubbles. Above ``COLAMD_MIN_SIZE`` unknowns SuperLU orders with COLAMD instead, whose
+factorisation is faster there (10 000 bubbles: 1.2 s against 3.2 s, the same fill within 5 %).
+
+Factorisations are the cost of a solve, and consecutive Newton iterates and coarsening steps have nearby
+Jacobians: :func:`krylov` solves with GMRES preconditioned by an earlier factorisation (Newton–Krylov,
+used by ``equilibrium.solve`` and ``coarsen.linear_response``).
 """
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import scipy.sparse as sp
@@ -16,11 +23,42 @@ import scipy.sparse.linalg as spla
 
 #: systems with more unknowns than this use PARDISO when it is installed
 PARDISO_MIN_SIZE = 20_000
+#: SuperLU orders systems with more unknowns than this with COLAMD (below: MMD on AᵀA + A)
+COLAMD_MIN_SIZE = 30_000
+
+
+def _order(n: int) -> str:
+    return "COLAMD" if n > COLAMD_MIN_SIZE else "MMD_AT_PLUS_A"
 
 try:  # optional
     import pypardiso as _pypardiso
 except Exception:  # pragma: no cover - depends on the installation
     _pypardiso = None
+
+#: Newton–Krylov on (see :func:`krylov`); False: every Newton step and linear response factorises afresh
+#: (the baseline of benchmarks/bench_creep.py)
+KRYLOV = True
+
+#: MKL threads for PARDISO (env ``MESOFOAM_PARDISO_THREADS``; 1 by default: sweeps and calibrations run one
+#: process per core, and idle MKL threads spinning next to numpy's BLAS slowed small vector operations 100×)
+PARDISO_THREADS = int(os.environ.get("MESOFOAM_PARDISO_THREADS", "1"))
+_MKL_READY = False
+
+
+def _pardiso_solver():
+    """A new PyPardisoSolver. pypardiso looks for the MKL library on every construction (a recursive glob
+    over the environment: 0.2 s, more than a factorisation of 5 000 bubbles); the path found by the first
+    one is handed to the later ones."""
+    global _MKL_READY
+    s = _pypardiso.PyPardisoSolver()
+    if not _MKL_READY:
+        os.environ.setdefault("PYPARDISO_MKL_RT", s.libmkl._name)
+        try:
+            s.libmkl.MKL_Set_Num_Threads(PARDISO_THREADS)
+        except AttributeError:  # pragma: no cover - an MKL without the service function
+            pass
+        _MKL_READY = True
+    return s
 
 _STATS = {"superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
 
@@ -38,7 +76,7 @@ class Factor:
         n = A.shape[0]
         if _pypardiso is not None and n >= PARDISO_MIN_SIZE:
             try:
-                self._pardiso = _pypardiso.PyPardisoSolver()
+                self._pardiso = _pardiso_solver()
                 self._Acsr = A.tocsr()
                 self._pardiso.factorize(self._Acsr)
                 self._kind = "pardiso"
@@ -46,11 +84,25 @@ class Factor:
                 self._pardiso = None
         if self._kind is None:
             try:
-                self._lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+                self._lu = spla.splu(self.A, permc_spec=_order(n), diag_pivot_thresh=0.01,
                                      options=dict(SymmetricMode=True))
                 self._kind = "superlu_fast"
             except RuntimeError:
                 self._safe()
+
+    @property
+    def krylov_budget(self) -> int:
+        """GMRES iterations worth trying before factorising afresh: about a third of the triangular
+        solves one factorisation costs (measured: ≈ 40 for SuperLU at 2 000 bubbles and more above,
+        ≈ 15 for PARDISO). A property of the solver, not a timing, so runs stay reproducible."""
+        return 8 if self._kind == "pardiso" else 24
+
+    def __getstate__(self):
+        """Pickled as its matrix: factorised again on loading (deterministically the same factors)."""
+        return {"A": self.A}
+
+    def __setstate__(self, state):
+        self.__init__(state["A"])
 
     def __del__(self):
         # MKL PARDISO keeps its factorisation until told: free it with the object (else it leaks)
@@ -98,7 +150,11 @@ def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | No
     n = A.shape[0]
     if _pypardiso is not None and n >= PARDISO_MIN_SIZE:
         try:
-            x = _pypardiso.spsolve(A.tocsr(), b)
+            s = _pardiso_solver()
+            try:
+                x = s.solve(A.tocsr(), b)
+            finally:
+                s.free_memory(everything=True)
             if _ok(A, x, b, check):
                 _STATS["pardiso"] += 1
                 return x
@@ -106,7 +162,7 @@ def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | No
             pass
     A = A.tocsc()
     try:
-        x = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+        x = spla.splu(A, permc_spec=_order(n), diag_pivot_thresh=0.01,
                       options=dict(SymmetricMode=True)).solve(b)
         if _ok(A, x, b, check):
             _STATS["superlu_fast"] += 1
@@ -132,3 +188,46 @@ def _ok(A, x, b, check) -> bool:
 def stats() -> dict:
     """How many solves each path took (for benchmarks)."""
     return dict(_STATS)
+
+
+def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
+           maxiter: int | None = None) -> tuple[np.ndarray | None, int]:
+    """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor``, the factorisation
+    of a nearby matrix of the same structure (an earlier Newton iterate, or the state before a small
+    step): each iteration costs one triangular solve and one product with A instead of a factorisation.
+
+    Returns (x, iterations), or (None, iterations) if not converged within ``maxiter`` (default the
+    factor's ``krylov_budget``; then factorise A). Deterministic (modified Gram–Schmidt, no restarts).
+    """
+    if not KRYLOV:
+        return None, 0
+    if maxiter is None:
+        maxiter = factor.krylov_budget
+    bn = float(np.linalg.norm(b))
+    if bn == 0.0:
+        return np.zeros_like(b), 0
+    goal = rtol * bn + atol
+    Q = [b / bn]
+    Z = []
+    H = np.zeros((maxiter + 1, maxiter))
+    for k in range(maxiter):
+        z = factor.solve(Q[k], verify=False)
+        if z is None:
+            return None, k
+        Z.append(z)
+        w = A @ z
+        for i in range(k + 1):  # modified Gram–Schmidt
+            H[i, k] = w @ Q[i]
+            w = w - H[i, k] * Q[i]
+        H[k + 1, k] = np.linalg.norm(w)
+        e1 = np.zeros(k + 2)
+        e1[0] = bn
+        y = np.linalg.lstsq(H[:k + 2, :k + 1], e1, rcond=None)[0]
+        est = np.linalg.norm(H[:k + 2, :k + 1] @ y - e1)
+        if est <= goal or H[k + 1, k] <= 1e-14 * bn:
+            x = np.column_stack(Z) @ y
+            if np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= 2 * goal:
+                return x, k + 1
+            return None, k + 1
+        Q.append(w / H[k + 1, k])
+    return None, maxiter

@@ -1,0 +1,63 @@
+"""Newton–Krylov (GMRES preconditioned with an earlier factorisation) changes the cost, not the physics:
+the same run, event for event, with far fewer factorisations than a fresh one per Newton step."""
+import numpy as np
+import pytest
+from coarsen_helpers import relaxed
+
+from calibrate.foam import linsolve
+from calibrate.foam.coarsen import Coarsening
+from calibrate.foam.equilibrium import solve
+
+
+def _counting(monkeypatch):
+    calls = {"n": 0}
+    real = linsolve.factorize
+
+    def factorize(A):
+        calls["n"] += 1
+        return real(A)
+
+    monkeypatch.setattr(linsolve, "factorize", factorize)
+    return calls
+
+
+def _run(monkeypatch, krylov: bool, events: int = 12):
+    monkeypatch.setattr(linsolve, "KRYLOV", krylov)
+    calls = _counting(monkeypatch)
+    c = Coarsening(relaxed(120, 4), mode="stress", sigma=0.03).start()
+    kinds = []
+    while sum(k != "step" for k in kinds) < events:
+        kinds.append(c.advance())
+    return c, kinds, calls["n"]
+
+
+def test_newton_krylov_run_is_the_fresh_factorisation_run_with_fewer_factorisations(monkeypatch):
+    ck, kinds_k, nk = _run(monkeypatch, True)
+    cf, kinds_f, nf = _run(monkeypatch, False)
+    assert kinds_k == kinds_f  # the same steps and events, in the same order
+    assert ck.time == pytest.approx(cf.time, rel=1e-9)
+    assert ck.strain == pytest.approx(cf.strain, abs=1e-9)
+    np.testing.assert_allclose([r.time for r in ck.t1s], [r.time for r in cf.t1s], rtol=1e-9)
+    np.testing.assert_allclose([r.delta_gamma for r in ck.t1s], [r.delta_gamma for r in cf.t1s], atol=1e-9)
+    np.testing.assert_allclose(ck.foam.pos, cf.foam.pos, atol=1e-8)
+    assert nk <= 0.5 * nf, (nk, nf)
+
+
+def test_solve_from_an_old_factorisation_reaches_the_same_equilibrium(monkeypatch):
+    f = relaxed(80, 6)
+    g = f.copy()
+    old = f.copy()
+    for h in (f, g):
+        h.box.gamma += 0.01
+    from calibrate.foam.equilibrium import EquilibriumProblem
+
+    prob = EquilibriumProblem(old, "strain")
+    F = linsolve.factorize(prob.evaluate(prob.pack(), jacobian=True)[1])
+    calls = _counting(monkeypatch)
+    a = solve(f, tol=1e-12, factor=F)
+    na = calls["n"]
+    b = solve(g, tol=1e-12, reuse_factor=False)
+    assert a.converged and b.converged
+    assert na < calls["n"] - na  # fewer factorisations than fresh Newton
+    np.testing.assert_allclose(f.pos, g.pos, atol=1e-10)
+    np.testing.assert_allclose(f.pressure, g.pressure, atol=1e-10)
