@@ -471,6 +471,9 @@ class Coarsening:
                         t1_factor=self.t1_factor, max_strain_change=self.max_strain_change)
         finally:
             self._invalidate()
+        # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
+        # preconditions the linear response that follows
+        self._anchor = res.info.factor
         return res
 
     def _remap(self) -> None:

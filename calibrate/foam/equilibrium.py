@@ -19,7 +19,7 @@ block); :func:`is_stable` checks a minimum, not a saddle, from the inertia of th
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -48,6 +48,7 @@ class SolveInfo:
     converged: bool
     shrinking: tuple = ()  # films below ``watch_length`` that shrank in the last step (early stop)
     roundoff: bool = False  # stopped within 1000 tol because no step reduced the residual further
+    factor: object = field(default=None, repr=False, compare=False)  # the last factorisation used
 
 
 class EquilibriumProblem:
@@ -366,6 +367,7 @@ def solve(
     nrm = np.linalg.norm(R[keep])
     M = merit(geo, areas, X)
     reuse = factor if reuse_factor else None  # an earlier factorisation: the GMRES preconditioner
+    last_factor = factor
     reused = 0
     for it in range(1, maxiter + 1):
         if max(_norms(prob, R)) < tol:
@@ -391,7 +393,7 @@ def solve(
         if not accepted:
             if J is None:
                 J = prob.evaluate(X, jacobian=True)[1]
-            factor = linsolve.factorize(J)
+            factor = last_factor = linsolve.factorize(J)
             dx = factor.solve(-R[keep])
             status, found = ("fail", None) if dx is None else line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
             if status == "flip":
@@ -456,7 +458,8 @@ def solve(
     fr, ar, st = _norms(prob, R)
     converged = bool(max(fr, ar, st) < tol) or roundoff
     prob.store(X)
-    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking, roundoff)
+    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking, roundoff,
+                     factor=last_factor)
     if shrinking:
         return info
     if not converged and raise_on_fail:
