@@ -101,6 +101,9 @@ class ElasticInteractions(Effect):
         "flush_every": (0, _nonneg_int, "an int >= 0 (0 = automatic, 2 L)"),
         "cutoff": (0, _nonneg_int, "an int >= 0: 0 = exact; > 0 = events pending a flush act on each "
                    "other only within this radius (lattice spacings; approximate, faster)"),
+        "footprint": ("bubble", lambda v: v in ("bubble", "site"),
+                      "bubble | site: an event spread over one bubble's area (a Gaussian, when a bubble "
+                      "covers more than a site) or a point eigenstrain on one site"),
         "update": ("fast", lambda v: v in ("fast", "per_event_fft", "per_event_add"),
                    "fast | per_event_fft | per_event_add (the last two are slow references)"),
     }

@@ -30,7 +30,7 @@ from ..errors import SceneError, YieldError
 from . import fft as fftmod
 from . import kernels as K
 from .events import AgeingRate, ConstantRate, law_code, streams
-from .greens import fourier_kernel, kappa_prime, real_space_table
+from .greens import footprint_variance, fourier_kernel, kappa_prime, real_space_table
 from .params import LatticeParams
 
 CONTROLS = ("stress", "strain")
@@ -127,13 +127,17 @@ class ElasticModel:
     """The fast update: field at last flush + pending events through the real-space table."""
 
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64",
-                 fft_backend="auto", fft_threads=0, fft_effort="measure", flush_every=0, cutoff=0):
+                 fft_backend="auto", fft_threads=0, fft_effort="measure", flush_every=0, cutoff=0,
+                 footprint="bubble"):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
         self.block_size = flush_every or 2 * L
+        # the event footprint (greens module docstring): one bubble's area, or a point on one site
+        self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
-                                 deviatoric_only=True)
-        self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype)
+                                 deviatoric_only=True, footprint=self.footprint)
+        self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
+                                      footprint=self.footprint)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":
@@ -303,7 +307,8 @@ class Engine:
             if e.cutoff and e.update != "fast":
                 raise SceneError("[lattice.elastic_interactions] cutoff needs update = \"fast\"")
             self.model = MODELS[e.update](L, params, e.kernel, e.precision, e.fft_backend,
-                                          e.fft_threads, e.fft_effort, e.flush_every, e.cutoff)
+                                          e.fft_threads, e.fft_effort, e.flush_every, e.cutoff,
+                                          e.footprint)
         else:
             self.model = MeanFieldModel(self.effects["mean_field"].block)
         self.snapshots = []

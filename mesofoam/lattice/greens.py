@@ -21,6 +21,14 @@ eigenstress −C:ε* at the source site itself, so Σ_x s(x) equals the q = 0 va
 stress stays put and the box strain takes the mean eigenstrain (Eq. 3), at imposed strain the box is
 fixed and the mean stress drops by 2μ times the mean eigenstrain.
 
+**Event footprint.** A T1 is a force distribution the size of a bubble, and the stress that biases a
+T1 is the stress over its bubble. When a bubble covers several sites (``site_area`` < 1), each event's
+eigenstrain is spread over a Gaussian footprint and the stress is read through the same footprint: the
+kernel is multiplied by exp(−s² q²) (q² the lattice Laplacian's symbol for ``"fd"``), with
+s² = 1/(4π site_area) − 1/12 sites² per axis — the second moment of a disc of one bubble's area, less
+that of the site the lattice already smears over (zero, and the kernel unchanged, for site_area ≥ 3/π).
+Refining the lattice under one bubble then converges; a point eigenstrain on one site does not.
+
 Kernel variants: ``"continuum"`` samples the angle of q itself on a collocated grid (rings: ±14%
 along the axes); ``"fd"`` uses the finite-difference symbol 2 sin(q/2) per component on a staggered
 grid (shear components at the sites' corners): no ringing, G(0) = −2/π, no zone-boundary jump.
@@ -95,6 +103,21 @@ class FourierKernel:
         return s1, s2, s0
 
 
+def footprint_variance(site_area: float) -> float:
+    """Variance s² (sites² per axis) of the Gaussian that spreads an event over one bubble's area:
+    1/(4π site_area) − 1/12, at least 0 (see the module docstring; ``site_area`` in bubbles per site)."""
+    if not site_area > 0:
+        raise ValueError(f"site_area must be > 0, got {site_area}")
+    return max(0.0, 1.0 / (4.0 * np.pi * site_area) - 1.0 / 12.0)
+
+
+def footprint_filter(L: int, variance: float, variant: str = "fd", half: bool = True) -> np.ndarray:
+    """exp(−s² q²) on the (half) spectrum: the footprint applied once to the source and once to the
+    reading (real, even, 1 at q = 0, so sums and the mean stress are unchanged)."""
+    qx, qy = wavevectors(L, variant, half)
+    return np.exp(-variance * (qx**2 + qy**2))
+
+
 def stagger_phase(L: int, variant: str, half: bool = True) -> np.ndarray:
     """e^{−i q·h}, h = (½, ½) for the staggered ``"fd"`` grid (1 for ``"continuum"``)."""
     qy = 2 * np.pi * np.fft.fftfreq(L)[:, None]
@@ -105,7 +128,8 @@ def stagger_phase(L: int, variant: str, half: bool = True) -> np.ndarray:
 
 
 def fourier_kernel(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, variant: str = "fd",
-                   half: bool = True, dtype=np.float64, deviatoric_only: bool = False) -> FourierKernel:
+                   half: bool = True, dtype=np.float64, deviatoric_only: bool = False,
+                   footprint: float = 0.0) -> FourierKernel:
     """The stress-from-eigenstrain kernel on the (half) spectrum of an L×L lattice; see module doc.
 
     ``"fd"`` is a staggered (MAC) grid: e1, s1, e0, s0 live at site centres, e2, s2 at the site's
@@ -113,7 +137,8 @@ def fourier_kernel(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, varian
     which makes every entry continuous across the zone boundary. (On a collocated grid the odd
     entries −c s jump there and leave a (−1)^y / y tail along the axes.) ``"continuum"`` is the
     collocated kernel with the angle of q itself, its odd entries zeroed on the Nyquist lines.
-    ``deviatoric_only`` leaves the isotropic couplings None (saves memory: events are traceless)."""
+    ``deviatoric_only`` leaves the isotropic couplings None (saves memory: events are traceless).
+    ``footprint`` > 0: the event footprint's variance s² (sites², :func:`footprint_variance`)."""
     if L < 2:
         raise ValueError(f"L must be >= 2, got {L}")
     a = 2 * mu * kappa_prime(mu, bulk_modulus)
@@ -127,6 +152,8 @@ def fourier_kernel(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, varian
     else:
         s_odd = s
     ph = stagger_phase(L, variant, half)
+    if footprint > 0:
+        a = a * footprint_filter(L, footprint, variant, half)
     cdt = np.complex64 if np.dtype(dtype) == np.float32 else np.complex128
     arr = lambda x: np.ascontiguousarray(a * x, dtype=dtype)  # noqa: E731
     carr = lambda x: np.ascontiguousarray(a * x, dtype=cdt)  # noqa: E731
@@ -139,13 +166,13 @@ def fourier_kernel(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, varian
 
 
 def real_space_table(L: int, mu: float = 1.0, bulk_modulus: float = np.inf, variant: str = "fd",
-                     dtype=np.float64) -> np.ndarray:
+                     dtype=np.float64, footprint: float = 0.0) -> np.ndarray:
     """Real-space deviatoric kernels as one array of shape (L, L, 4): [..., 0] = s1←e1,
     [..., 1] = s1←e2, [..., 2] = s2←e1, [..., 3] = s2←e2, for a unit eigenstrain at site (0, 0),
     indexed ``[dy mod L, dx mod L]`` (on the staggered grid s2, e2 sit at the sites' corners).
     Interleaved so that one event's four values share a cache line. Units of ``mu`` per unit
     eigenstrain (site area 1). Zero mean (q = 0 removed)."""
-    k = fourier_kernel(L, mu, bulk_modulus, variant, half=True, deviatoric_only=True)
+    k = fourier_kernel(L, mu, bulk_modulus, variant, half=True, deviatoric_only=True, footprint=footprint)
     out = np.empty((L, L, 4), dtype=dtype)
     for i, m in enumerate((k.m11, k.m12, k.m21, k.m22)):
         out[..., i] = np.fft.irfft2(m, s=(L, L))

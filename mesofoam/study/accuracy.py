@@ -48,7 +48,7 @@ DEFAULTS = {
     "lattice": {
         "L": 64, "n_events": 200000, "sigma": 0.02, "seed": 1,
         "material": {"G": 0.42, "sigma_y": 0.15, "c": 1.25, "lambda_mean": 0.3, "chi": 8.3, "R": 1.0},
-        "sites_per_bubble": [0.25, 1.0, 4.0, 16.0],
+        "sites_per_bubble": [0.25, 1.0, 4.0, 16.0, 64.0],
         "kernel": ["continuum", "fd"],
         "precision": ["float32", "float64"],
         "flush_every": [16, 64, 128, 512, 2048],
@@ -59,7 +59,7 @@ DEFAULTS = {
     },
 }
 #: the reference setting of each knob (the most accurate one)
-REFERENCE = {"tol": 1e-13, "lc": 0.0125, "theta": 0.9, "sites_per_bubble": 16.0, "kernel": "fd",
+REFERENCE = {"tol": 1e-13, "lc": 0.0125, "theta": 0.9, "sites_per_bubble": 64.0, "kernel": "fd",
              "precision": "float64", "flush_every": 128, "cutoff": 0, "events_per_step": 0}
 SCALE_KEYS = {s: set(v) for s, v in DEFAULTS.items()}
 
