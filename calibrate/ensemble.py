@@ -5,7 +5,8 @@ strain ramp and all its creep runs start from that same foam, and nothing else i
 not depend on the number of workers or the order tasks finish in. Stresses are fractions of the
 ensemble's mean σ_y (one stress scale for all samples, so the T1s fall on a few stress levels).
 
-A ``LocalCluster`` of ``workers`` single-threaded processes by default, or a scheduler address. Each
+A ``LocalCluster`` of ``workers`` single-threaded processes by default, a scheduler address, a client
+given by the caller, or :class:`SerialClient` (everything in this process, no Dask). Each
 finished creep run is written to ``runs_dir`` (if given) and found there again on a re-run (resume).
 Task functions are parameters: ``shear_fn(spec) -> {"G", "sigma_y", "sigma_y_err"}`` and
 ``creep_fn(spec) -> creep Dataset`` (``calibrate.creep.creep_dataset``), so the orchestration can be
@@ -62,6 +63,45 @@ def _specs(cfg: CalibrateConfig):
     return [{**base, "sample": i, "seed": s} for i, s in enumerate(sample_seeds(cfg))]
 
 
+class _Done:
+    """A finished "future" of :class:`SerialClient`: the result, or the exception it raised."""
+
+    def __init__(self, fn, arg):
+        try:
+            self._result, self._error = fn(arg), None
+        except Exception as exc:  # raised again by result(), as a Dask future does
+            self._result, self._error = None, exc
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._result
+
+
+class SerialClient:
+    """A stand-in for a Dask client that runs every task at once in this process, in submission order
+    (``mesofoam.sweep.run_serial``: the same ensemble without Dask)."""
+
+    loop = None
+
+    def map(self, fn, items, pure=False):
+        return [_Done(fn, x) for x in items]
+
+    def submit(self, fn, arg, pure=False):
+        return _Done(fn, arg)
+
+    def gather(self, futures):
+        return [f.result() for f in futures]
+
+
+def _as_completed(futures, cl):
+    if isinstance(cl, SerialClient):
+        return iter(list(futures))
+    from dask.distributed import as_completed
+
+    return as_completed(futures, loop=cl.loop)
+
+
 def _client(cfg, client, address):
     if client is not None:
         return client, None
@@ -116,9 +156,9 @@ def _load_ramps(runs_dir, cfg, specs):
 
 def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = None, shear_fn=shear_task,
                  creep_fn=creep_task, runs_dir=None, progress=print):
-    """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance)."""
-    from dask.distributed import as_completed
+    """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance).
 
+    ``client``: a Dask client, or a :class:`SerialClient` to run everything in this process."""
     from mesofoam.io import read_dataset, write_dataset
 
     t0 = time.perf_counter()
@@ -155,7 +195,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             progress(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} creep runs found in {runs_dir}")
         futures = {cl.submit(creep_fn, tasks[i], pure=False): i for i in todo}
         done = 0
-        for fut in as_completed(futures, loop=cl.loop):
+        for fut in _as_completed(futures, cl):
             i = futures[fut]
             results[i] = ds = fut.result()
             ds.attrs["task_spec"] = _spec_key(tasks[i])

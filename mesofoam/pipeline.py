@@ -38,17 +38,31 @@ def stage_calibrate(scene, out: Path, *, progress: bool = True, quiet: bool = Fa
     The creep runs are built from the scene's bubble-scale effects (``mesofoam.bubble.CreepTask``); they
     run on Dask (``calibrate.ensemble``). Returns the path of the calibration file.
     """
+    cfg = scene.calibrate
+    # runs of another configuration must not be resumed from: one folder per configuration
+    key = hashlib.sha256(repr((dataclasses.asdict(cfg), scene.bubble_effects)).encode()).hexdigest()[:12]
+    return run_calibration(cfg, scene.bubble_effects, out, runs_dir=out / "calibrate_runs" / key, scene=scene,
+                           client=client, progress=progress, quiet=quiet)
+
+
+def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=None, client=None,
+                    progress: bool = True, quiet: bool = False, command: str = "run") -> Path:
+    """One calibration: the ensemble of ``cfg`` (creep runs saved in ``runs_dir``, resumed from there),
+    fitted, written atomically to ``out/calibration.nc`` (figures in ``out/figures`` if ``cfg.figures``).
+
+    ``client``: a Dask client (or ``calibrate.ensemble.SerialClient``) for the runs; None = a LocalCluster
+    of ``cfg.workers`` (or ``cfg.scheduler``). Shared by ``mesofoam run`` and the sweeps.
+    """
     from calibrate.calibration import build_calibration, summary, write_calibration
     from calibrate.ensemble import run_ensemble
 
     from .bubble import CreepTask
     from .io import provenance
 
-    cfg = scene.calibrate
     t0 = time.perf_counter()
     n_runs = cfg.samples * len(cfg.stress_fractions)
     _log(f"calibrate: {cfg.samples} samples of {cfg.bubbles} bubbles x {len(cfg.stress_fractions)} stresses, "
-         f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(scene.bubble_effects)}", quiet)
+         f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(bubble_effects)}", quiet)
     with Progress("calibrate", n_runs, " runs", enabled=progress) as bar:
         def report(msg: str):
             if msg.startswith("creep "):
@@ -59,23 +73,22 @@ def stage_calibrate(scene, out: Path, *, progress: bool = True, quiet: bool = Fa
                 return
             sys.stderr.write(f"\n  {msg}\n" if bar._tty else f"  {msg}\n")
 
-        # runs of another configuration must not be resumed from: one folder per configuration
-        key = hashlib.sha256(repr((dataclasses.asdict(cfg), scene.bubble_effects)).encode()).hexdigest()[:12]
-        pooled, info = run_ensemble(cfg, client=client, runs_dir=out / "calibrate_runs" / key,
-                                    creep_fn=CreepTask(scene.bubble_effects), progress=report)
-    attrs = provenance(scene=scene.text, scene_file=scene.path, command="run", stage="calibrate", **info,
-                       **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
-                          for k, v in dataclasses.asdict(cfg).items()})
+        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir,
+                                    creep_fn=CreepTask(bubble_effects), progress=report)
+    attrs = provenance(scene=scene.text if scene is not None else "",
+                       scene_file=scene.path if scene is not None else "", command=command, stage="calibrate",
+                       **info, **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
+                                  for k, v in dataclasses.asdict(cfg).items()})
     ds = build_calibration(pooled, n_boot=cfg.n_boot, seed=cfg.seed, attrs=attrs)
     ds.attrs["calibration_wall_time_s"] = time.perf_counter() - t0
-    path = write_calibration(ds, out / "calibration.nc")
+    path = write_calibration(ds, Path(out) / "calibration.nc")
     if cfg.figures:
         try:
             from calibrate.figures import write_figures
         except ImportError:
             write_figures = None
         if write_figures is not None:
-            write_figures(ds, out / "figures")
+            write_figures(ds, Path(out) / "figures")
     _log("calibration:\n  " + summary(ds).replace("\n", "\n  "), quiet)
     _log(f"calibrate: wrote {path} [{time.perf_counter() - t0:.0f} s]", quiet)
     return path

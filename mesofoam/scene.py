@@ -11,10 +11,11 @@
     ...
     [analysis]                    # creep rate, Eq. 7, compliance, event statistics, figures
     ...
-    [sweep]                       # a grid of lattice runs on Dask (mesofoam.sweep)
+    [sweep]                       # a grid of (calibrate →) lattice runs on Dask (mesofoam.sweep)
     seeds = 3
     [sweep.grid]
     "lattice.L" = [32, 64]
+    "calibrate.bubbles" = [100, 200]   # with a [calibrate] table: one calibration per distinct table
 
 Every table is checked before any work starts: an unknown key, a wrong type, a value out of range,
 an unknown effect or a missing calibration file is a :class:`~mesofoam.errors.SceneError` of one line
@@ -101,8 +102,9 @@ SWEEP = {  # key: (check, allowed, unit, description)
     "scheduler": (lambda v: isinstance(v, str), "a Dask scheduler address such as 'tcp://host:8786', or ''", "",
                   "run on this scheduler instead of a LocalCluster"),
     "grid": (lambda v: isinstance(v, dict) and len(v) > 0, "a table of dotted scene keys, each a list of values",
-             "", "the grid: e.g. \"lattice.L\" = [32, 64]; dimensions size (lattice.L), stress (lattice.sigma), "
-             "model (lattice.stress_model), others by key"),
+             "", "the grid: e.g. \"lattice.L\" = [32, 64], \"calibrate.bubbles\" = [100, 200]; dimensions size "
+             "(lattice.L), stress (lattice.sigma), model (lattice.stress_model), others by key (lattice.material.chi: "
+             "material_chi, calibrate.bubbles: calibrate_bubbles)"),
 }
 
 #: keys a sweep may set besides real [lattice] keys
@@ -110,6 +112,17 @@ SWEEP_PSEUDO = {
     "lattice.stress_model": ("mean_field | elastic_interactions",
                              "replaces the stress model in lattice.effects (dimension model)"),
     "lattice.events_per_site": ("a number > 0", "sets lattice.n_events = ceil(value * L^2)"),
+}
+#: [calibrate] keys a sweep may vary: the scalars that change the calibration. Not these: effects and
+#: stress_fractions (lists: fixed by the [calibrate] table), workers and scheduler (a sweep's calibrations
+#: run on the sweep's Dask cluster), figures (set it in [calibrate])
+SWEEP_CALIBRATE = ("samples", "bubbles", "until_bubbles", "seed", "areas", "polydispersity", "lc", "t2_area",
+                   "ramp_strain", "ramp_step", "n_boot")
+_NOT_SWEPT = {
+    "effects": "a list, fixed by the [calibrate] table", "stress_fractions": "a list, fixed by the [calibrate] table",
+    "workers": "a sweep's calibrations run on the sweep's Dask cluster (sweep.workers)",
+    "scheduler": "a sweep's calibrations run on the sweep's Dask cluster (sweep.scheduler)",
+    "figures": "set it in the [calibrate] table",
 }
 #: dimension names of the combined Dataset for well-known keys
 DIMS = {"lattice.L": "size", "lattice.sigma": "stress", "lattice.stress_model": "model"}
@@ -210,7 +223,7 @@ def _parse_calibrate(table, where, seed):
         raise SceneError(msg + ", effects" if "unknown key" in msg and "allowed:" in msg else msg) from None
 
 
-def _parse_sweep(table, where, lattice_table, path, base, text):
+def _parse_sweep(table, where, lattice_table, path, base, text, calibrate=None):
     from .lattice import scene as lscene
     from .lattice.engine import RunConfig
 
@@ -221,9 +234,19 @@ def _parse_sweep(table, where, lattice_table, path, base, text):
     if not grid:
         raise SceneError(f"{where} grid = {{}} is not allowed; expected {SWEEP['grid'][1]}")
     for key, values in grid.items():
-        if not key.startswith("lattice."):
-            raise SceneError(f"{where}.grid key {key!r} is not allowed; sweeps vary [lattice] keys "
-                             "(e.g. lattice.L, lattice.sigma, lattice.material.chi, lattice.stress_model)")
+        head, _, name = key.partition(".")
+        if head not in ("lattice", "calibrate") or not name:
+            raise SceneError(f"{where}.grid key {key!r} is not allowed; sweeps vary [lattice] and [calibrate] keys "
+                             "(e.g. lattice.L, lattice.sigma, lattice.material.chi, lattice.stress_model, "
+                             "calibrate.bubbles)")
+        if head == "calibrate":
+            if calibrate is None:
+                raise SceneError(f"{where}.grid key {key!r} needs a [calibrate] table: each grid point runs the "
+                                 "calibration of its [calibrate] table, then the lattice that reads it")
+            if name not in SWEEP_CALIBRATE:
+                why = _NOT_SWEPT.get(name, f"[calibrate] has no key {name!r}")
+                raise SceneError(f"{where}.grid key {key!r} is not allowed ({why}); calibrate keys a sweep can "
+                                 f"vary: {', '.join(SWEEP_CALIBRATE)}")
         if not (isinstance(values, list) and values):
             raise SceneError(f"{where}.grid {key} = {values!r} is not allowed; expected a non-empty list of values")
         if any(isinstance(v, (list, dict)) for v in values) or len(set(map(repr, values))) != len(values):
@@ -239,19 +262,39 @@ def _parse_sweep(table, where, lattice_table, path, base, text):
     if "lattice.events_per_site" in grid and "lattice.n_events" in grid:
         raise SceneError(f"{where}.grid: give lattice.events_per_site or lattice.n_events, not both")
     cfg = SweepConfig(grid=grid, **{k: v for k, v in table.items() if k != "grid"})
-    # every grid point must be a valid [lattice] table (checked now, before any work)
-    cache = {}
+    # every grid point must be a valid [lattice] table, and [calibrate] table (checked now, before any work)
+    cache, cal_cache = {}, set()
     for point in grid_points(cfg):
-        t = apply_overrides(lattice_table, point, seed=0)
+        lpoint = {k: v for k, v in point.items() if k.startswith("lattice.")}
+        cpoint = {k: v for k, v in point.items() if k.startswith("calibrate.")}
+        label = f"{where}.grid point " + ", ".join(f"{k}={v!r}" for k, v in point.items())
+        if cpoint and repr(cpoint) not in cal_cache:
+            cal_cache.add(repr(cpoint))
+            calibrate_overrides(calibrate, cpoint, f"{label}: [calibrate]")
+        t = apply_overrides(lattice_table, lpoint, seed=0)
         key = repr(sorted((k, repr(v)) for k, v in t.items()))
         if key not in cache:
             try:
                 RunConfig(**{k: t[k] for k in (f.name for f in dataclasses.fields(RunConfig)) if k in t})
             except TypeError as exc:
                 raise SceneError(f"{path}: {where}.grid: {exc}") from None
-            cache[key] = _lattice_parse(lscene, t, base, text, f"{path}: {where}.grid point "
-                                        + ", ".join(f"{k}={v!r}" for k, v in point.items()))
+            except MesofoamError as exc:
+                raise SceneError(_one_line(f"{label}: {exc}")) from None
+            cache[key] = _lattice_parse(lscene, t, base, text, label)  # label: names the file already
     return cfg
+
+
+def calibrate_overrides(cfg, point: dict, where: str = "[calibrate]"):
+    """The CalibrateConfig of a grid point: ``cfg`` with the point's ``calibrate.*`` keys set, validated
+    (a SceneError naming the key otherwise); ``cfg`` itself when the point sets none."""
+    values = {k.split(".", 1)[1]: v for k, v in point.items() if k.startswith("calibrate.")}
+    if cfg is None or not values:
+        return cfg
+    table = dataclasses.asdict(cfg)
+    table["stress_fractions"] = list(table["stress_fractions"])
+    table.update(values)
+    cscene = _calibrate_module()
+    return cscene.parse(table, where)
 
 
 def _flatten(table, prefix):
@@ -274,10 +317,13 @@ def grid_points(cfg: SweepConfig) -> list[dict]:
 
 
 def apply_overrides(lattice_table: dict, point: dict, seed: int | None = None) -> dict:
-    """A copy of ``lattice_table`` with the dotted ``lattice.*`` keys of ``point`` set (and the seed)."""
+    """A copy of ``lattice_table`` with the dotted ``lattice.*`` keys of ``point`` set (and the seed);
+    the point's ``calibrate.*`` keys are not the lattice's (:func:`calibrate_overrides`)."""
     t = copy.deepcopy(lattice_table)
     eps = None
     for key, value in point.items():
+        if not key.startswith("lattice."):
+            continue
         parts = key.split(".")[1:]
         if parts == ["stress_model"]:
             t["effects"] = [value if e in ("mean_field", "elastic_interactions") else e for e in t["effects"]]
@@ -358,7 +404,8 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
         if scene.lattice_table is None:
             raise SceneError(f"{p}[analysis] needs a [lattice] table (it analyses the lattice run)")
     if "sweep" in doc:
-        scene.sweep = _parse_sweep(doc["sweep"], f"{p}[sweep]", scene.lattice_table, where, base, text)
+        scene.sweep = _parse_sweep(doc["sweep"], f"{p}[sweep]", scene.lattice_table, where, base, text,
+                                   calibrate=scene.calibrate)
     if "accuracy" in doc:  # the accuracy study validates its own table (mesofoam study accuracy)
         try:
             from .study.accuracy import load_config
@@ -486,6 +533,10 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
         rows.append((f"sweep.{k}", v[2], d, v[1], v[3]))
     for k, (allowed, desc) in SWEEP_PSEUDO.items():
         rows.append((f"sweep.grid.\"{k}\"", "", "", allowed, desc))
+    rows.append(("sweep.grid.\"calibrate.KEY\"", "", "", "KEY one of " + ", ".join(SWEEP_CALIBRATE)
+                 + " (values as allowed for calibrate.KEY)",
+                 "needs [calibrate]: one calibration per distinct [calibrate] table, in OUT/calibrations/HASH/ "
+                 "(shared and reused), read by its lattice tasks; dimension calibrate_KEY"))
     return rows
 
 

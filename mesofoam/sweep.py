@@ -1,22 +1,38 @@
-"""Sweeps: a grid of lattice runs over any ``[lattice]`` keys (size, stress, stress model, …) × seeds,
-run on Dask distributed (a ``LocalCluster`` by default, or a scheduler address).
+"""Sweeps: a grid of runs over scene keys — ``[lattice]`` keys (size, stress, stress model, …) and
+``[calibrate]`` keys (bubbles, samples, …) — × seeds, run on Dask distributed (a ``LocalCluster`` by
+default, or a scheduler address).
+
+**Calibrations.** With a ``[calibrate]`` table, the lattice of every task reads the calibration of its
+grid point's [calibrate] table (the scene's, with the point's ``calibrate.*`` keys set; the same table for
+all tasks when only lattice keys vary). Tasks with the same table share one calibration, keyed by a hash
+of the table with its seed and the bubble-scale effects (not workers, scheduler or figures, which do not
+change it): ``OUT/calibrations/<key>/calibration.nc``, its creep runs in ``OUT/calibrations/<key>/runs/``
+(an interrupted calibration resumes from them), written atomically and reused by a re-run. The
+calibrations the missing tasks need run first (their strain ramps and creep runs spread over the sweep's
+workers; ``calibrate.workers`` and ``calibrate.scheduler`` are not used), then the lattice tasks, each
+given the contents of its calibration (scattered once to the workers: no shared file system needed). The
+calibration's seed is its table's ``calibrate.seed`` (default: the scene's seed), the same for every grid
+point unless ``calibrate.seed`` is itself a sweep key: it depends on the scene alone.
 
 **Seeds.** Task i (grid points in the scene's order, last key fastest, then the replica) runs with the
-seed ``SeedSequence(scene.seed).spawn(n_tasks)[i].generate_state(1)[0]``: a task's numbers depend on
-the scene alone, never on the number of workers or on the order tasks finish in.
+lattice seed ``SeedSequence(scene.seed).spawn(n_tasks)[i].generate_state(1)[0]``: a task's numbers depend
+on the scene alone, never on the number of workers or on the order tasks finish in.
 
 **Results.** Each task returns a small Dataset (creep rate ± error, Eq. 7, event statistics, Q(r), the
-time series); the client writes it atomically to ``OUT/tasks/<key>.nc`` as soon as it finishes, the
-key a hash of the task's lattice table and seed. A re-run finds those files and runs only what is
-missing; a failed task is reported in one line and the others are kept. :func:`combine` stacks the
-tasks into one Dataset over (size, stress, …, seed) with NaN where a task is missing, written to
-``OUT/sweep.nc`` (``xarray.open_dataset`` reads it back as is).
+time series, and with a calibration its parameters as ``calibration_<name>``: G, sigma_y, k, c, chi, R,
+…); the client writes it atomically to ``OUT/tasks/<key>.nc`` as soon as it finishes, the key a hash of
+the task's lattice table, seed and calibration key. A re-run finds those files and runs only what is
+missing; a failed task (or calibration) is reported in one line and the others are kept. :func:`combine`
+stacks the tasks into one Dataset over (size, stress, …, calibrate_bubbles, …, seed) with NaN where a
+task is missing, written to ``OUT/sweep.nc`` (``xarray.open_dataset`` reads it back as is).
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +41,7 @@ import numpy as np
 import xarray as xr
 
 from .errors import InputError, SceneError
-from .scene import DIMS, AnalysisConfig, apply_overrides, grid_points
+from .scene import DIMS, AnalysisConfig, apply_overrides, calibrate_overrides, grid_points
 
 
 @dataclass(frozen=True)
@@ -35,11 +51,48 @@ class Task:
     replica: int     # index along the seed dimension
     seed: int        # the lattice seed (from the spawned SeedSequence)
     key: str         # file name stem of the result
+    calibration: str = ""   # key of the task's calibration (OUT/calibrations/<key>/); "" without [calibrate]
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """What a lattice task needs of a calibration: its key, its file (named in the lattice's provenance),
+    the file's SHA-256 and the variables the lattice reads (``mesofoam.lattice.params``), in memory."""
+
+    key: str
+    path: str
+    sha256: str
+    data: xr.Dataset
+
+
+#: [calibrate] fields that do not change a calibration's numbers (left out of its key)
+_NOT_IN_KEY = ("workers", "scheduler", "figures")
 
 
 def dim_name(key: str) -> str:
-    """Dimension of a dotted sweep key: size, stress, model, else the key without ``lattice.``."""
+    """Dimension of a dotted sweep key: size, stress, model, else the key without ``lattice.`` with
+    dots as underscores (``lattice.material.chi``: material_chi, ``calibrate.bubbles``: calibrate_bubbles)."""
     return DIMS.get(key, key.removeprefix("lattice.").replace(".", "_"))
+
+
+def calibration_key(cfg, bubble_effects) -> str:
+    """The key of a calibration: a hash of its [calibrate] table (with the seed) and bubble-scale effects."""
+    table = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in _NOT_IN_KEY}
+    blob = json.dumps({"calibrate": table, "effects": list(bubble_effects)}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def calibrations(scene) -> dict:
+    """{key: (CalibrateConfig, {calibrate.* key: value})} of every calibration of the sweep, in grid order
+    (empty without a [calibrate] table)."""
+    out = {}
+    if scene.calibrate is None:
+        return out
+    for point in grid_points(scene.sweep):
+        cpoint = {k: v for k, v in point.items() if k.startswith("calibrate.")}
+        cfg = calibrate_overrides(scene.calibrate, cpoint)
+        out.setdefault(calibration_key(cfg, scene.bubble_effects), (cfg, cpoint))
+    return out
 
 
 def tasks(scene) -> list[Task]:
@@ -48,26 +101,108 @@ def tasks(scene) -> list[Task]:
     if sw is None:
         raise SceneError(f"{scene.path}: no [sweep] table (a sweep needs [sweep] with a grid)")
     points = grid_points(sw)
+    cal_keys = [""] * len(points)
+    if scene.calibrate is not None:
+        cal_keys = [calibration_key(calibrate_overrides(scene.calibrate, p), scene.bubble_effects) for p in points]
     n = len(points) * sw.seeds
     children = np.random.SeedSequence(scene.seed).spawn(n)
     out = []
     for i in range(n):
-        point, rep = points[i // sw.seeds], i % sw.seeds
+        point, rep, ckey = points[i // sw.seeds], i % sw.seeds, cal_keys[i // sw.seeds]
         seed = int(children[i].generate_state(1)[0])
         table = apply_overrides(scene.lattice_table, point, seed)
-        blob = json.dumps({"lattice": table, "analysis": scene.analysis.__dict__}, sort_keys=True, default=str)
-        out.append(Task(i, point, rep, seed, hashlib.sha256(blob.encode()).hexdigest()[:20]))
+        spec = {"lattice": table, "analysis": scene.analysis.__dict__}
+        if ckey:
+            spec["calibration"] = ckey
+        blob = json.dumps(spec, sort_keys=True, default=str)
+        out.append(Task(i, point, rep, seed, hashlib.sha256(blob.encode()).hexdigest()[:20], ckey))
     return out
 
 
-def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: AnalysisConfig) -> xr.Dataset:
-    """One lattice run of the grid and its analysis, as a small Dataset (runs on a worker)."""
-    from . import analysis as an
+def load_calibration(key: str, path) -> Calibration:
+    """A calibration file (checked by ``calibrate.calibration.read_calibration``) as a task needs it."""
+    from calibrate.calibration import read_calibration
+
+    from .lattice.params import CALIBRATION_VARIABLES
+
+    path = Path(path)
+    ds = read_calibration(path)
+    names = [v for name in CALIBRATION_VARIABLES for v in (name, f"{name}_err") if v in ds]
+    data = ds[names + (["lambda_samples"] if "lambda_samples" in ds else [])]
+    data.attrs = {k: ds.attrs[k] for k in ("alpha_law",) if k in ds.attrs}
+    return Calibration(key, str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), data)
+
+
+def _label_point(cpoint: dict) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in cpoint.items()) or "the scene's [calibrate] table"
+
+
+def run_calibrations(scene, keys, folder: Path, client, *, say=print, progress: bool = False,
+                     counts: dict | None = None):
+    """The calibrations ``keys`` of the sweep in ``folder/<key>/``: found there, else run (their creep runs on
+    ``client``) and written. Returns ({key: Calibration}, failure lines); a failed one is reported in one
+    line on stderr (``counts[key]``: its tasks, which are not run) and the others go on."""
+    from .pipeline import run_calibration
+
+    known = calibrations(scene)
+    found, failures = {}, []
+    for key in keys:
+        cfg, cpoint = known[key]
+        where = Path(folder) / key
+        f = where / "calibration.nc"
+        if f.is_file():
+            try:
+                found[key] = load_calibration(key, f)
+                say(f"sweep: calibration {key} ({_label_point(cpoint)}) found in {f}")
+                continue
+            except InputError:
+                pass  # unreadable or not a calibration: made again
+        t0 = time.perf_counter()
+        try:
+            run_calibration(cfg, scene.bubble_effects, where, runs_dir=where / "runs", scene=scene, client=client,
+                            progress=progress, quiet=True, command="sweep")
+            found[key] = cal = load_calibration(key, f)
+        except Exception as exc:  # reported; the tasks of the other calibrations go on
+            n = (counts or {}).get(key)
+            line = (f"sweep: calibration {key} ({_label_point(cpoint)}) failed: {type(exc).__name__}: "
+                    + " ".join(str(exc).split()) + (f"; its {n} tasks are not run" if n else ""))
+            failures.append(line)
+            sys.stderr.write(line + "\n")
+            continue
+        d = cal.data
+        say(f"sweep: calibration {key} ({_label_point(cpoint)}): "
+            + ", ".join(f"{v} = {float(d[v]):.4g}" for v in ("G", "sigma_y", "k", "c", "chi", "R", "lambda_mean")
+                        if v in d)
+            + f" [{time.perf_counter() - t0:.0f} s] -> {f}")
+    return found, failures
+
+
+def _lattice_scene(table: dict, base: str, calibration: Calibration | None):
+    """The LatticeScene of a task's table, its parameters from ``calibration`` (then the table's
+    [lattice.material]) when given; creep at or above the calibrated sigma_y is a SceneError."""
     from .lattice import scene as lscene
+    from .lattice.params import LatticeParams
+
+    sc = lscene.parse(table, base=Path(base))
+    if calibration is not None:
+        sc.params = LatticeParams.from_calibration(calibration.path, LatticeParams.clean(table.get("material", {})),
+                                                   dataset=calibration.data, sha256=calibration.sha256)
+        c = sc.config
+        if c.control == "stress" and abs(c.sigma) >= sc.params.sigma_y:
+            raise SceneError(f"lattice.sigma = {c.sigma!r} is not allowed with calibration {calibration.key}: "
+                             f"creep needs |sigma| < sigma_y = {sc.params.sigma_y:g} T/sqrt(A)")
+    return sc
+
+
+def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: AnalysisConfig,
+             calibration: Calibration | None = None) -> xr.Dataset:
+    """One lattice run of the grid (reading ``calibration`` if given) and its analysis, as a small
+    Dataset (runs on a worker)."""
+    from . import analysis as an
     from .pipeline import run_lattice
 
     t = apply_overrides(lattice_table, point, seed)
-    sc = lscene.parse(t, base=Path(base))
+    sc = _lattice_scene(t, base, calibration)
     ds, wall = run_lattice(sc, progress=False)
     summ = an.summary_dataset(ds, start=analysis.start, batches=analysis.batches,
                               window=analysis.correlation_window if "alpha" in ds else 0)
@@ -79,6 +214,16 @@ def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: A
     out["task_seed"] = ((), np.int64(seed), {"units": "1", "long_name": "lattice seed of the task"})
     out["wall_time"] = ((), wall, {"units": "s", "long_name": "wall time of the lattice run"})
     out.attrs = {"effects": ds.attrs["effects"], "point": json.dumps(point)}
+    if calibration is not None:  # what the calibration of the task gave the lattice
+        from .lattice.params import CALIBRATION_VARIABLES
+
+        for v in (v for name in CALIBRATION_VARIABLES for v in (name, f"{name}_err")):
+            if v in calibration.data:
+                var = calibration.data[v]
+                out[f"calibration_{v}"] = ((), float(var.values), {
+                    "units": var.attrs.get("units", ""),
+                    "long_name": f"calibration of the task: {var.attrs.get('long_name', v)}"})
+        out.attrs["calibration"] = calibration.key
     return out
 
 
@@ -127,10 +272,20 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
 
         cl, cluster = (client, None) if client is not None else _client(scene, scheduler, workers)
         t0 = time.perf_counter()
-        todo.sort(key=lambda t: -_cost(scene.lattice_table, t))  # the longest first: no straggler at the end
         try:
+            need = list(dict.fromkeys(t.calibration for t in todo if t.calibration))
+            cals = {}
+            if need:
+                counts = {k: sum(t.calibration == k for t in todo) for k in need}
+                say(f"sweep: {len(need)} calibrations needed by the tasks to run")
+                cals, failures = run_calibrations(scene, need, out / "calibrations", cl, say=say,
+                                                  progress=progress, counts=counts)
+            todo = [t for t in todo if not t.calibration or t.calibration in cals]
+            shared = {k: cl.scatter(c, hash=False) for k, c in cals.items()}  # shipped once per worker
+            todo.sort(key=lambda t: -_cost(scene.lattice_table, t))  # the longest first: no straggler at the end
             futs = {cl.submit(run_task, scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
-                              key=f"mesofoam-sweep-{t.key}", pure=False): t for t in todo}
+                              shared.get(t.calibration), key=f"mesofoam-sweep-{t.key}", pure=False): t
+                    for t in todo}
             with Progress("sweep", len(todo), " tasks", enabled=progress) as bar:
                 for fut in as_completed(futs, loop=cl.loop):
                     t = futs[fut]
@@ -149,7 +304,8 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
             if cluster is not None:
                 cl.close()
                 cluster.close()
-        say(f"sweep: ran {len(todo) - len(failures)} tasks in {time.perf_counter() - t0:.0f} s"
+        n_ok = sum(t.index in results for t in todo)
+        say(f"sweep: ran {n_ok} tasks in {time.perf_counter() - t0:.0f} s"
             + (f", {len(failures)} failed (kept the others; a re-run retries them)" if failures else ""))
     combined = combine(scene, all_tasks, results)
     path = write_dataset(combined, out / "sweep.nc")
@@ -168,11 +324,24 @@ def _label(t: Task) -> str:
     return ", ".join(f"{dim_name(k)}={v}" for k, v in t.point.items()) + f", seed={t.replica}"
 
 
-def run_serial(scene) -> xr.Dataset:
-    """The same tasks one by one in this process (no Dask): the reference a sweep must reproduce."""
+def run_serial(scene, out: str | Path | None = None) -> xr.Dataset:
+    """The same tasks one by one in this process (no Dask): the reference a sweep must reproduce.
+
+    Calibrations (a scene with [calibrate]) are made in ``out/calibrations/`` (found there if present),
+    or in a temporary folder that is removed; a failed one is an InputError."""
     all_tasks = tasks(scene)
-    res = {t.index: run_task(scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis)
-           for t in all_tasks}
+    need = list(dict.fromkeys(t.calibration for t in all_tasks if t.calibration))
+    with tempfile.TemporaryDirectory(prefix="mesofoam-serial-") as tmp:
+        cals = {}
+        if need:
+            from calibrate.ensemble import SerialClient
+
+            cals, failures = run_calibrations(scene, need, Path(out if out is not None else tmp) / "calibrations",
+                                              SerialClient(), say=lambda m: None)
+            if failures:
+                raise InputError(failures[0].removeprefix("sweep: "))
+        res = {t.index: run_task(scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
+                                 cals.get(t.calibration)) for t in all_tasks}
     return combine(scene, all_tasks, res)
 
 
@@ -213,4 +382,7 @@ def combine(scene, all_tasks: list[Task], results: dict) -> xr.Dataset:
 
     ds.attrs.update(provenance(scene=scene.text, scene_file=scene.path, seed_entropy=scene.seed,
                                seeds_note="task i uses SeedSequence(seed_entropy).spawn(n_tasks)[i]"))
+    if scene.calibrate is not None:
+        ds.attrs["calibrations"] = json.dumps({k: {"folder": f"calibrations/{k}", **cp}
+                                               for k, (_, cp) in calibrations(scene).items()})
     return ds

@@ -1,8 +1,10 @@
-"""``mesofoam sweep SCENE [--scheduler ADDRESS] [--workers N]``: a grid of lattice runs on Dask.
+"""``mesofoam sweep SCENE [--scheduler ADDRESS] [--workers N]``: a grid of (calibrate →) lattice runs on Dask.
 
-The scene's ``[sweep]`` table gives the grid (``[sweep.grid]``, dotted ``lattice.*`` keys) and the
-number of seeds; results go to ``OUT/tasks/`` (one file per finished task, kept across re-runs) and
-``OUT/sweep.nc`` (one Dataset over size, stress, …, seed). Exit status 1 if a task failed.
+The scene's ``[sweep]`` table gives the grid (``[sweep.grid]``, dotted ``lattice.*`` and ``calibrate.*``
+keys) and the number of seeds; with a ``[calibrate]`` table the calibrations run first
+(``OUT/calibrations/<key>/``, shared by the tasks with the same [calibrate] table). Results go to
+``OUT/tasks/`` (one file per finished task, kept across re-runs) and ``OUT/sweep.nc`` (one Dataset over
+size, stress, …, calibrate_bubbles, …, seed). Exit status 1 if a task or a calibration failed.
 """
 from __future__ import annotations
 
@@ -10,9 +12,9 @@ from ..errors import InputError
 
 
 def register(sub):
-    p = sub.add_parser("sweep", help="run a scene's [sweep] grid of lattice runs on Dask",
+    p = sub.add_parser("sweep", help="run a scene's [sweep] grid of (calibrate ->) lattice runs on Dask",
                        description=__doc__.splitlines()[0])
-    p.add_argument("scene", help="scene file (TOML) with [lattice] and [sweep] tables")
+    p.add_argument("scene", help="scene file (TOML) with [lattice] and [sweep] tables (and [calibrate])")
     p.add_argument("--out", default=None, help="output folder (default: the scene's output)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: sweep.workers)")
@@ -29,7 +31,7 @@ def _sweep(args) -> int:
         raise InputError(f"--workers must be from 1 to 1024, got {args.workers}")
     scene = load(args.scene)
     if scene.sweep is None:
-        raise SceneError(f"{args.scene}: no [sweep] table; add [sweep] with a [sweep.grid] of lattice keys")
+        raise SceneError(f"{args.scene}: no [sweep] table; add [sweep] with a [sweep.grid] of lattice or calibrate keys")
     _, failures = run_sweep(scene, args.out, scheduler=args.scheduler, workers=args.workers,
                             progress=not args.no_progress)
     return 1 if failures else 0

@@ -139,12 +139,17 @@ class LatticeParams:
         return out
 
     @classmethod
-    def from_calibration(cls, path, overrides: dict | None = None) -> "LatticeParams":
-        """Read the variables listed in the module doc from ``path``; ``overrides`` win."""
+    def from_calibration(cls, path, overrides: dict | None = None, *, dataset=None,
+                         sha256: str | None = None) -> "LatticeParams":
+        """Read the variables listed in the module doc from ``path``; ``overrides`` win.
+
+        ``dataset`` (with ``sha256``, the file's digest): the file's contents already in memory (a sweep's
+        task on a worker that may not see the file); ``path`` then only names it in messages and provenance.
+        """
         from ..io import read_dataset
 
         path = Path(path)
-        ds = read_dataset(path)
+        ds = dataset if dataset is not None else read_dataset(path)
         values = {}
         for name, unit in CALIBRATION_VARIABLES.items():
             if name not in ds:
@@ -178,6 +183,6 @@ class LatticeParams:
             values["lambda_mean"] = math.fsum(values["lambda_samples"]) / var.size
         if "alpha_law" in ds.attrs:
             values["alpha_law"] = str(ds.attrs["alpha_law"])
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        digest = sha256 if sha256 is not None else hashlib.sha256(path.read_bytes()).hexdigest()
         values.update(overrides or {})
         return cls(**values, source={"calibration_file": str(path), "calibration_sha256": digest})

@@ -52,8 +52,33 @@ BAD = {
     "analysis out of range": (LATTICE + "[analysis]\nstart = 1.5\n", "[analysis] start = 1.5 is not allowed; expected a number in [0, 1)"),
     "analysis unknown key": (LATTICE + "[analysis]\nfit = 1\n", "[analysis] unknown key 'fit'"),
     "analysis without lattice": (CAL + "[analysis]\nstart = 0.5\n", "[analysis] needs a [lattice] table"),
-    "sweep grid not lattice": (LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.bubbles" = [1, 2]\n',
-                               "grid key 'calibrate.bubbles' is not allowed"),
+    "sweep grid not lattice or calibrate": (LATTICE + '[sweep]\n[sweep.grid]\n"foam.bubbles" = [1, 2]\n',
+                                            "grid key 'foam.bubbles' is not allowed; sweeps vary [lattice] and "
+                                            "[calibrate] keys"),
+    "sweep calibrate key without [calibrate]": (LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.bubbles" = [30, 40]\n',
+                                                "grid key 'calibrate.bubbles' needs a [calibrate] table"),
+    "sweep calibrate unknown key": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.temperature" = [1, 2]\n',
+                                    "grid key 'calibrate.temperature' is not allowed ([calibrate] has no key "
+                                    "'temperature'); calibrate keys a sweep can vary: samples, bubbles,"),
+    "sweep calibrate list key": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.stress_fractions" = [[0.1, 0.2]]\n',
+                                 "grid key 'calibrate.stress_fractions' is not allowed (a list, fixed by the "
+                                 "[calibrate] table)"),
+    "sweep calibrate workers": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.workers" = [1, 2]\n',
+                                "grid key 'calibrate.workers' is not allowed (a sweep's calibrations run on the "
+                                "sweep's Dask cluster (sweep.workers))"),
+    "sweep calibrate wrong type": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.bubbles" = [30, 40.5]\n',
+                                   "grid point calibrate.bubbles=40.5: [calibrate] bubbles = 40.5 is not allowed; "
+                                   "expected a whole number from 10 to 100000"),
+    "sweep calibrate out of range": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.bubbles" = [30, 5]\n',
+                                     "grid point calibrate.bubbles=5: [calibrate] bubbles = 5 is not allowed"),
+    "sweep calibrate bad string": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.areas" = ["equal", "hex"]\n',
+                                   "[calibrate] areas = 'hex' is not allowed; expected 'voronoi', 'equal' or "
+                                   "'polydisperse'"),
+    "sweep calibrate points that do not fit": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.until_bubbles" = [10, 30]\n',
+                                               "grid point calibrate.until_bubbles=30: [calibrate] until_bubbles = 30 "
+                                               "must be below bubbles = 30"),
+    "sweep calibrate values not distinct": (CAL + LATTICE + '[sweep]\n[sweep.grid]\n"calibrate.samples" = [2, 2]\n',
+                                            "calibrate.samples: values must be distinct scalars"),
     "sweep grid bad value": (LATTICE + '[sweep]\n[sweep.grid]\n"lattice.L" = [16, 3]\n', "L must be >= 4, got 3"),
     "sweep grid unknown key": (LATTICE + '[sweep]\n[sweep.grid]\n"lattice.Q" = [1, 2]\n', "[lattice] unknown key 'Q'"),
     "sweep seeds": (LATTICE + '[sweep]\nseeds = 0\n[sweep.grid]\n"lattice.L" = [16]\n', "seeds = 0 is not allowed"),
