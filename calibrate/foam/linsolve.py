@@ -30,8 +30,10 @@ COLAMD_MIN_SIZE = 30_000
 def _order(n: int) -> str:
     return "COLAMD" if n > COLAMD_MIN_SIZE else "MMD_AT_PLUS_A"
 
-try:  # optional
+try:  # optional; MESOFOAM_NO_PARDISO=1 runs without it (benchmarks of the default install)
     import pypardiso as _pypardiso
+    if os.environ.get("MESOFOAM_NO_PARDISO") == "1":
+        _pypardiso = None
 except Exception:  # pragma: no cover - depends on the installation
     _pypardiso = None
 
