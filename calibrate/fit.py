@@ -428,16 +428,19 @@ def rate_per_bubble(t1_time, series_time, series_bubbles, *, bins: int = 10, tma
 # ---------------------------------------------------------------- Eq. 7
 
 
-def mean_step_by_alpha(alpha, delta_gamma, *, bins_per_half: int = 6) -> dict:
-    """⟨δγ(α)⟩ on equal α bins in each half, and its integrals over each half (rad)."""
+def mean_step_by_alpha(alpha, delta_gamma, *, bins_per_half: int = 6, strict: bool = True) -> dict:
+    """⟨δγ(α)⟩ on equal α bins in each half, and its integrals over each half (rad).
+
+    An empty bin raises :class:`InputError` (``strict``) or makes its mean and its half's integral NaN."""
     alpha, dg = _arrays(alpha, delta_gamma)
     edges = np.linspace(-np.pi / 2, np.pi / 2, 2 * bins_per_half + 1)
     which = np.clip(np.searchsorted(edges, alpha, side="right") - 1, 0, 2 * bins_per_half - 1)
     cnt = np.bincount(which, minlength=2 * bins_per_half)
-    if (cnt == 0).any():
+    if strict and (cnt == 0).any():
         raise InputError(f"calibration: Eq. 7 needs T1s in every alpha bin ({2 * bins_per_half} bins); "
                          f"{int((cnt == 0).sum())} are empty: fewer bins or more T1s")
-    mean = np.bincount(which, dg, 2 * bins_per_half) / cnt
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.bincount(which, dg, 2 * bins_per_half) / np.where(cnt > 0, cnt, np.nan)
     w = edges[1] - edges[0]
     return {"edges": edges, "mean": mean, "count": cnt, "int_minus": float(mean[:bins_per_half].sum() * w),
             "int_plus": float(mean[bins_per_half:].sum() * w)}
@@ -453,6 +456,9 @@ def eq7_check(alpha, delta_gamma, stress, single, sample, run_stress, run_strain
     (exact under 'halves'; 8/π² of the truth under 'two_state'). Scaling form: s₂(σ) = σ χ T ⟨λ⟩ / (G A);
     the O(1) factor is the slope of s against σ over χ T ⟨λ⟩ / (G A) (halves: c/π, two-state: π c / 8).
     Errors of ``ratio_first`` (s₁/s at σ ≠ 0) and ``factor`` (at fixed χ, ⟨λ⟩, G): bootstrap over samples.
+    The first equality needs single T1s in every α bin at that stress: where a bin is empty (small
+    calibrations) it is NaN, and so is its error when fewer than half the bootstrap draws have every
+    bin; the factor does not need the bins.
     """
     alpha, dg, stress = _arrays(alpha, delta_gamma, stress)
     single, sample = np.asarray(single, bool), np.asarray(sample)
@@ -469,7 +475,7 @@ def eq7_check(alpha, delta_gamma, stress, single, sample, run_stress, run_strain
             at = t1_idx[w == i]
             sel = at[single[at]]
             pp = float(np.mean(alpha[at] > 0))
-            st = mean_step_by_alpha(alpha[sel], dg[sel], bins_per_half=bins_per_half)
+            st = mean_step_by_alpha(alpha[sel], dg[sel], bins_per_half=bins_per_half, strict=False)
             first[i] = (2 / np.pi) * ((1 - pp) * st["int_minus"] + pp * st["int_plus"])
             meas[i] = run_strain[run_idx[rl == i]].sum() / run_t1s[run_idx[rl == i]].sum()
         return meas, first, _line(levels, meas)[0] / norm
@@ -488,8 +494,12 @@ def eq7_check(alpha, delta_gamma, stress, single, sample, run_stress, run_strain
             continue
         draws.append(np.concatenate([f[nz] / m[nz], [fa]]))
     if len(labels) < 2 or len(draws) < 0.9 * n_boot:
-        raise InputError("calibration: the Eq. 7 check needs at least 2 samples with T1s in every alpha bin")
-    err = np.std(np.array(draws), axis=0, ddof=1)
+        raise InputError("calibration: the Eq. 7 check needs at least 2 samples with T1s")
+    draws = np.array(draws)
+    ok = np.isfinite(draws)
+    err = np.full(draws.shape[1], np.nan)
+    enough = ok.sum(axis=0) >= 0.5 * n_boot
+    err[enough] = np.nanstd(np.where(ok, draws, np.nan)[:, enough], axis=0, ddof=1)
     ratio = np.full(len(levels), np.nan)
     ratio_err = np.full(len(levels), np.nan)
     ratio[nz], ratio_err[nz] = first[nz] / meas[nz], err[:-1]

@@ -154,3 +154,21 @@ def test_fits_refuse_what_they_cannot_fit():
         fit.slope_k([], [], [], [])
     with pytest.raises(InputError, match="at least 2 independent samples"):
         fit.slope_k([0.1, 0.2, 0.3, 0.4], [0.3, 0.5, -0.2, 0.6], [1e-3, 2e-3, -1e-3, 3e-3], [0, 0, 0, 0])
+
+
+def test_eq7_check_with_empty_alpha_bins_gives_nan_first_equality_not_an_error():
+    """Few T1s (a small calibration): the first equality needs every α bin filled; where one is empty it
+    is NaN, while the scaling factor (no bins) is still measured and equals the full data's estimate."""
+    kw = dict(samples=4, stresses=(-0.15, 0.0, 0.15), law="halves", R0=0.1, corrupt=0.0)
+    p = pooled(13, **kw)
+    G, A = float(p.foam_G.mean()), float(p.run_area.mean())
+    args = (p.alpha.values, p.delta_gamma.values, p.t1_stress.values, single(p), p.sample.values,
+            p.run_stress.values, p.run_strain.values, p.run_t1s.values, p.run_sample.values)
+    full = fit.eq7_check(*args, G=G, A=A, chi=TRUE["chi"], lambda_mean=TRUE["lam"], bins_per_half=2)
+    many = fit.eq7_check(*args, G=G, A=A, chi=TRUE["chi"], lambda_mean=TRUE["lam"], bins_per_half=400)
+    nz = full["stress"] != 0
+    assert np.isfinite(full["ratio_first"][nz]).all()
+    assert np.isnan(many["ratio_first"][nz]).all() and np.isnan(many["ratio_first_err"][nz]).all()
+    assert many["factor"] == full["factor"] and np.isfinite(many["factor_err"])
+    with pytest.raises(InputError, match="every alpha bin"):
+        fit.mean_step_by_alpha(p.alpha.values[:3], p.delta_gamma.values[:3], bins_per_half=4)
