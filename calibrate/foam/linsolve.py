@@ -94,10 +94,10 @@ class Factor:
 
     @property
     def krylov_budget(self) -> int:
-        """GMRES iterations worth trying before factorising afresh: about a third of the triangular
-        solves one factorisation costs (measured: ≈ 40 for SuperLU at 2 000 bubbles and more above,
-        ≈ 15 for PARDISO). A property of the solver, not a timing, so runs stay reproducible."""
-        return 8 if self._kind == "pardiso" else 24
+        """GMRES iterations worth trying before factorising afresh. Measured (5 000 bubbles, PARDISO, 8
+        T1s: 58.5 / 52.7 / 48.9 / 51.4 s for 8 / 16 / 30 / 50; 2 000 bubbles, SuperLU: 14.9 s at 24, 14.7 s
+        at 50): 30 for both. A constant, not a timing, so runs stay reproducible."""
+        return 30
 
     def __getstate__(self):
         """Pickled as its matrix: factorised again on loading (deterministically the same factors)."""
