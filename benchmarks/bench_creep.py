@@ -11,7 +11,8 @@ Newton step and linear response (``--baseline``; ``--no-baseline`` skips it) —
 of its bubbles remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (event
 times and strain to 1e-8). Reported: wall time of the coarsening (not the initial relaxation), T1s, T2s,
 steps, factorisations, T1s per second, the ratio of wall times, the linear solver (SuperLU or MKL
-PARDISO, `pip install -e .[fast]`) and the process's peak resident memory.
+PARDISO, `pip install -e .[fast]`) and the peak resident memory after the start and the Newton–Krylov
+run, and of the whole process (which also holds the baseline's copy).
 """
 from __future__ import annotations
 
@@ -73,7 +74,8 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     solver = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
     ck, rk = _coarsen(c0, until_fraction, t1_events, True)
-    out = dict(n=n, start=start, solver=solver, krylov=rk)
+    out = dict(n=n, start=start, solver=solver, krylov=rk,
+               peak_rss_krylov_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     if baseline:
         cf, rf = _coarsen(c0, until_fraction, t1_events, False)
         same = (len(ck.t1s) == len(cf.t1s) and abs(ck.time - cf.time) <= 1e-8 * max(ck.time, 1e-300)
@@ -98,7 +100,7 @@ def main(argv=None) -> int:
         print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline)))
         return 0
     print("| N | solver | start | wall (Newton–Krylov) | T1s | T2s | steps | factorisations | T1s per s "
-          "| wall (fresh LU) | factorisations | speed-up | same run | peak RSS |")
+          "| wall (fresh LU) | factorisations | speed-up | same run | peak RSS (start + Newton–Krylov run / process) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for n in (int(x) for x in a.sizes.split(",")):
@@ -116,7 +118,8 @@ def main(argv=None) -> int:
         base = (f"{r['fresh']['wall']:.1f} s | {r['fresh']['factorisations']} | {r['speedup']:.2f}× | "
                 f"{'yes' if r['same_run'] else 'NO'}") if "fresh" in r else "– | – | – | –"
         print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['t1']} | {k['t2']} | {k['steps']} | "
-              f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_mib']:.0f} MiB |", flush=True)
+              f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_krylov_mib']:.0f} / "
+              f"{r['peak_rss_mib']:.0f} MiB |", flush=True)
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -4,9 +4,9 @@ The KKT matrix is symmetric indefinite with a foam's sparsity. SuperLU with the 
 ``MMD_AT_PLUS_A`` and weak diagonal pivoting (``diag_pivot_thresh=0.01``, SymmetricMode) fills in 2–4×
 less than the default COLAMD (measured: 5.9 against 20 ms for 400 bubbles, 60 against 114 ms for 2000).
 Every solution is checked (relative residual); if the weak pivoting lost accuracy the system is
-refactorised with COLAMD and full partial pivoting. For large systems MKL PARDISO (the optional
-``pypardiso`` package, extra ``fast``) is used when installed: 0.6 s against 1.2–7 s with SuperLU
-for 10 000 bubbles. Above ``COLAMD_MIN_SIZE`` unknowns SuperLU orders with COLAMD instead, whose
+refactorised with COLAMD and full partial pivoting. For large systems (above ``PARDISO_MIN_SIZE``) MKL
+PARDISO (the optional ``pypardiso`` package, extra ``fast``) is used when installed: one factorisation
+0.4 s against 1.2 s with SuperLU for 10 000 bubbles. Above ``COLAMD_MIN_SIZE`` unknowns SuperLU orders with COLAMD instead, whose
 factorisation is faster there (10 000 bubbles: 1.2 s against 3.2 s, the same fill within 5 %).
 
 Factorisations are the cost of a solve, and consecutive Newton iterates and coarsening steps have nearby
@@ -21,8 +21,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-#: systems with more unknowns than this use PARDISO when it is installed
-PARDISO_MIN_SIZE = 20_000
+#: systems with more unknowns than this use PARDISO when it is installed. With Newton–Krylov most solves
+#: are triangular solves, where SuperLU is quicker: a 5 000-bubble creep run (25 000 unknowns, 30 T1s)
+#: took 78 s with SuperLU against 137 s with PARDISO, a 10 000-bubble one 269 s against 212 s
+PARDISO_MIN_SIZE = 35_000
 #: SuperLU orders systems with more unknowns than this with COLAMD (below: MMD on AᵀA + A)
 COLAMD_MIN_SIZE = 30_000
 
