@@ -393,6 +393,7 @@ def solve(
         if not accepted:
             if J is None:
                 J = prob.evaluate(X, jacobian=True)[1]
+            factor = last_factor = None  # free the old factors first: one factorisation alive at a time
             factor = last_factor = linsolve.factorize(J)
             dx = factor.solve(-R[keep])
             status, found = ("fail", None) if dx is None else line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
