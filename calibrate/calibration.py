@@ -30,7 +30,7 @@ OTHER_VARIABLES = {
     "k_binned_R0": "1", "chi_intercept": "1", "chi_sigma_y": "1", "chi_halves_mle": "sqrt(A)/T",
     "chi_two_state_mle": "sqrt(A)/T", "alpha_b_slope": "1", "alpha_b_intercept": "rad", "alpha_b_cos2": "1",
     "fraction_4_to_3": "1", "R_mean": "1/(A time)", "eq7_factor": "1", "loglik_halves": "1",
-    "loglik_two_state": "1",
+    "loglik_two_state": "1", "c_tangent": "1", "G_t1_mean": "T/sqrt(A)",
 }
 _RUN_KEYS = ("time", "strain", "bubbles", "mean_area", "stress")
 
@@ -48,7 +48,9 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
     """
     if len(datasets) == 0:
         raise InputError("calibration: no creep runs to pool")
-    t1_vars = [v for v in datasets[0].data_vars if datasets[0][v].dims[:1] == ("t1",)]
+    # the T1 variables every run has (runs written before a variable was added lack it)
+    t1_vars = [v for v in datasets[0].data_vars if datasets[0][v].dims[:1] == ("t1",)
+               and all(v in ds for ds in datasets)]
     parts, run_rows, series = [], [], {k: [] for k in _RUN_KEYS + ("step_run",)}
     for r, (ds, s, f) in enumerate(zip(datasets, samples, stress_fractions)):
         t = ds[t1_vars]
@@ -193,6 +195,15 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
     kb, kbins = fit.binned_slope(lam[s1], alpha[s1], dg[s1], sample[s1], **kw)
     c = fit.dipole_strength(G, A, k0.value)
     c_err = abs(c) * np.hypot(k0.err / k0.value, G_err / G)
+    # the same with the G each T1 answers to: δγ = c T λ sin 2α / (2 G(t) A) and G falls as bubbles grow
+    Gt = pooled.t1_shear_modulus.values if "t1_shear_modulus" in pooled else np.full(nt1, np.nan)
+    if np.all(np.isfinite(Gt[s1])):
+        kt = fit.slope_k(lam[s1], alpha[s1], dg[s1] * Gt[s1] / G, sample[s1], **kw)
+        c_t = fit.dipole_strength(G, A, kt.value)
+        c_t_err = abs(c_t) * np.hypot(kt.err / kt.value, G_err / G)
+        g_t1 = (float(np.mean(Gt[s1])), float(np.std(Gt[s1], ddof=1) / np.sqrt(s1.sum())))
+    else:
+        c_t, c_t_err, g_t1 = np.nan, np.nan, (np.nan, np.nan)
     chi, pm = fit.fit_chi(alpha, stress, sample, **kw)
     shift = fit.alpha_shift(alpha, stress, sample, **kw)
     hist = fit.alpha_histogram(alpha, stress)
@@ -220,6 +231,9 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "k_binned_R0": (*kb.extra["k_R0"], "same slope with lambda in R0"),
         "A_cal": (A, 0.0, "area of the calibration cell"),
         "c": (c, c_err, "dipole strength p1 - p2 = c T lambda, c = 2 G A_cal k / T"),
+        "c_tangent": (c_t, c_t_err, "dipole strength with each T1's own G: slope of 2 G(t) A_cal delta_gamma / T "
+                                    "against lambda sin 2alpha (G(t) the tangent modulus just before)"),
+        "G_t1_mean": (*g_t1, "mean tangent shear modulus of the foams at their single T1s"),
         "chi": (chi.value, chi.err, "susceptibility: P+ - P- = chi sigma (weighted linear fit)"),
         "chi_intercept": (*chi.extra["intercept"], "intercept of the P+ - P- fit (0 if isotropic at rest)"),
         "chi_sigma_y": (chi.value * sy, chi.err * sy, "chi sigma_y: P+ - P- per unit sigma/sigma_y"),

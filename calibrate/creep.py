@@ -123,6 +123,8 @@ def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
         "t1_group": v("t1", col(t1, "group", np.int32), "1", "event index (T1s of one event share their strain jump)"),
         "t1_group_size": v("t1", col(t1, "group_size", np.int32), "1", "number of T1s in the event"),
         "t1_after_t2": v("t1", col(t1, "after_t2", np.int8), "1", "1 if the T1 came in the relaxation after a T2"),
+        "t1_shear_modulus": v("t1", col(t1, "shear_modulus"), "T/sqrt(<A>_0)",
+                              "tangent shear modulus G of the foam just before the T1's event (exact linear response)"),
         "t2_time": v("t2", col(t2, "time"), "1/(kappa T)", "time of the T2"),
         "t2_x": v("t2", col(t2, "x"), "sqrt(<A>_0)", "x1 of the vanished bubble's centre (in the cell)"),
         "t2_y": v("t2", col(t2, "y"), "sqrt(<A>_0)", "x2 of the vanished bubble's centre (in the cell)"),

@@ -38,7 +38,7 @@ import numpy as np
 from mesofoam.errors import ConvergenceError, YieldError
 
 from . import linsolve
-from .equilibrium import EquilibriumProblem, solve
+from .equilibrium import EquilibriumProblem, shear_modulus, solve
 from .geometry import bubble_areas, bubble_film_stress, foam_arcs, stress_tensor
 from .network import Foam, shear_matrix
 try:  # the T1 loop without relax()'s continuations: events here are small, local and already at
@@ -134,6 +134,7 @@ class T1Record:
     group_size: int
     after_t2: bool  # part of the relaxation after a T2
     bubble_ids: tuple  # bubble_id of (small, other, gain_a, gain_b)
+    shear_modulus: float = float("nan")  # tangent G of the foam just before the event, T/sqrt<A>_0
 
 
 @dataclass
@@ -368,6 +369,7 @@ class Coarsening:
         pre_pairs, post_pairs = _neighbour_pairs(pre), _neighbour_pairs(f)
         pre_area = bubble_areas(pre)
         pre_sides = pre.sides()
+        g_pre = shear_modulus(pre)  # the G this event's strain jump answers to (G falls as bubbles grow)
         recs, seen = [], set()
         for r in results:
             ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
@@ -392,7 +394,8 @@ class Coarsening:
                 alpha=float(fold_angle(np.arctan2(c[1], c[0]))), delta_gamma=float(dgamma),
                 alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
                 sides_after=tuple(int(sides[now_index[i]]) for i in order),
-                stress=float(s0), group=group, group_size=0, after_t2=after_t2, bubble_ids=tuple(order)))
+                stress=float(s0), group=group, group_size=0, after_t2=after_t2, bubble_ids=tuple(order),
+                shear_modulus=g_pre))
         for rec in recs:
             rec.group_size = len(recs)
         self.t1s.extend(recs)

@@ -490,7 +490,10 @@ def shear_modulus(foam: Foam) -> float:
     b = Js[:n, n].toarray().ravel()
     c = Js[n, :n].toarray().ravel()
     d = Js[n, n]
-    return float(d - c @ spla.splu(J).solve(b))
+    x = linsolve.solve(J.tocsc(), b)
+    if x is None:
+        raise ConvergenceError("singular equilibrium Jacobian in the shear modulus")
+    return float(d - c @ x)
 
 
 #: largest reduced system for which the dense inertia check runs (about 300 bubbles)

@@ -27,8 +27,11 @@ def fold(a):
 
 def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], chi=TRUE["chi"], R0=TRUE["R0"],
               tau=TRUE["tau"], beta=TRUE["beta"], lam=TRUE["lam"], G=TRUE["G"], f43=TRUE["f43"], noise=2e-4,
-              corrupt=0.1, ab_noise=0.05):
-    """One synthetic creep Dataset at imposed stress ``sigma`` with slope ``k`` (already per sample)."""
+              corrupt=0.1, ab_noise=0.05, g_decay=0.0):
+    """One synthetic creep Dataset at imposed stress ``sigma`` with slope ``k`` (already per sample).
+
+    ``g_decay`` > 0: the foam's modulus falls as G(t) = G (1 + g_decay t)^(−1/2) (bubbles growing as t)
+    and each step is δγ = k (G / G(t)) λ sin 2α (the dipole strength fixed, the modulus softer)."""
     area = float(n0)
     big = area * R0 * tau * ((1 + duration / tau) ** (1 - beta) - 1) / (1 - beta)
     n = rng.poisson(big)
@@ -36,7 +39,8 @@ def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], c
     t = tau * ((1 + u * (1 - beta) / (area * R0 * tau)) ** (1 / (1 - beta)) - 1)
     lamv = rng.gamma(3.0, lam / 3.0, n)
     alpha = alpha_law(rng, n, law, chi, sigma)
-    dg = k * lamv * np.sin(2 * alpha) + noise * rng.standard_normal(n)
+    Gt = G * (1 + g_decay * t) ** -0.5
+    dg = k * (G / Gt) * lamv * np.sin(2 * alpha) + noise * rng.standard_normal(n)
     bad = rng.random(n) < corrupt  # T1s after a T2: their δγ is the event's, not theirs
     dg[bad] *= 3.0
     ab = fold(alpha + ab_noise * rng.standard_normal(n))
@@ -63,6 +67,7 @@ def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], c
         "t1_group": v("t1", np.arange(n, dtype=np.int32), "1"),
         "t1_group_size": v("t1", np.ones(n, np.int32), "1"),
         "t1_after_t2": v("t1", bad.astype(np.int8), "1"),
+        "t1_shear_modulus": v("t1", Gt, "T/sqrt(<A>_0)"),
         "imposed_stress": ((), float(sigma), {"units": "T/sqrt(<A>_0)"}),
         "shear_modulus": ((), float(G), {"units": "T/sqrt(<A>_0)"}),
     }, coords={"t1_bubble": ("t1_bubble", ["small", "other", "gain_a", "gain_b"])})

@@ -61,6 +61,26 @@ def test_fitted_values_of_a_known_table(calib):
         assert abs(float(calib[name]) - true) < 3 * float(calib[f"{name}_err"]), name
 
 
+def test_c_tangent_removes_the_softening_of_the_foam():
+    """Synthetic foams whose modulus halves over the run (G(t) = G (1 + t/10)^(-1/2) to t = 40) with a
+    fixed dipole strength: δγ grows as G falls. c (the starting G) is biased high by the mean of G/G(t);
+    c_tangent, with each T1's G, recovers 2 G A k within 3 of its sigmas. Without softening both agree."""
+    soft = build_calibration(pool_runs(*ensemble(23, samples=6, R0=0.08, g_decay=0.1)), n_boot=100)
+    true_c = 2 * TRUE["G"] * float(soft.A_cal) * TRUE["k"]
+    assert abs(float(soft.c_tangent) - true_c) < 3 * float(soft.c_tangent_err)
+    assert float(soft.c) > true_c + 5 * float(soft.c_err)  # the bias c_tangent removes
+    assert float(soft.G_t1_mean) < 0.8 * float(soft.G)
+    stiff = build_calibration(pool_runs(*ensemble(23, samples=6, R0=0.08)), n_boot=100)
+    assert float(stiff.c_tangent) == pytest.approx(float(stiff.c), rel=0.02)
+
+
+def test_runs_without_t1_modulus_pool_and_calibrate_without_c_tangent():
+    dss, *rest = ensemble(24, samples=3, R0=0.08)
+    dss = [ds.drop_vars("t1_shear_modulus") for ds in dss[:-1]] + dss[-1:]  # older runs lack it
+    out = build_calibration(pool_runs(dss, *rest), n_boot=50)
+    assert "t1_shear_modulus" not in out and np.isnan(float(out.c_tangent)) and np.isfinite(float(out.c))
+
+
 def test_wrong_units_or_missing_variable_refused(calib, tmp_path):
     bad = calib.copy()
     bad["chi"] = bad.chi.assign_attrs(units="1/T")

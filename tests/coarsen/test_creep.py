@@ -82,6 +82,24 @@ def test_t1_statistics_follow_eq6(creep_runs):
     assert 0.4 < st["frac_small_4_to_3"] <= 1
 
 
+def test_t1s_record_the_modulus_that_softens_as_bubbles_grow(creep_runs, foam100):
+    """Each T1 records the tangent G of the foam just before its event (exact linear response). While the
+    mean area grows 2.5× (100 → 40 bubbles) G falls, and G sqrt<A> stays constant — the dry-foam scaling
+    G ∝ T / sqrt<A> of a self-similar foam — within 15 % (measured: 0.94–1.08, sd 0.03–0.04)."""
+    from calibrate.foam.equilibrium import shear_modulus
+
+    runs, _ = creep_runs
+    G0 = shear_modulus(foam100[0])
+    for run in runs.values():
+        ds = creep_dataset(run)
+        G = ds.t1_shear_modulus.values
+        assert ds.t1_shear_modulus.attrs["units"] == "T/sqrt(<A>_0)" and np.all(np.isfinite(G))
+        idx = np.searchsorted(ds.time.values, ds.t1_time.values, side="right") - 1
+        x = G * np.sqrt(ds.mean_area.values[idx]) / G0
+        assert G[-5:].mean() < 0.8 * G[:5].mean()
+        assert np.all(np.abs(x - 1) < 0.15), (x.min(), x.max())
+
+
 def test_stress_biases_the_outcome(creep_runs):
     runs, _ = creep_runs
     assert runs[0.25].strain - runs[0.25].series[0].strain > runs[-0.25].strain - runs[-0.25].series[0].strain
