@@ -95,8 +95,9 @@ def _counting_coarsening():
 
     class CountingCoarsening(Base):
         t1_count = 0
+        records_t1s = False
 
-        def _record_t1s(self, pre, results, g0, s0, group, after_t2):
+        def _record_t1s(self, pre, results, g0, s0, group, after_t2, modulus=None):
             self.t1_count += len(results)
 
     return CountingCoarsening

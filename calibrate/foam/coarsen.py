@@ -199,6 +199,8 @@ class Coarsening:
     _resp: Response | None = None
     _anchor: object = None  # the last fresh factorisation at this topology: preconditioner of later solves
     _groups: int = 0
+    #: T1 records are made (a subclass that only counts T1s sets False: no per-event geometry or modulus)
+    records_t1s = True
 
     def __getstate__(self):
         """Pickle (checkpoints) without the caches: the problem and the response are rebuilt from the
@@ -277,6 +279,21 @@ class Coarsening:
             self._anchor = self._resp.factor
         return self._resp
 
+    def _modulus(self) -> float:
+        """Tangent shear modulus G of the foam now (T/sqrt<A>_0): 1 / (J_s⁻¹)_γγ of the imposed-stress
+        Jacobian J_s (the Schur complement G = d − cᵀJ⁻¹b of ``equilibrium.shear_modulus``), by GMRES with
+        the factorisation in hand when there is one of this state's topology."""
+        prob = EquilibriumProblem(self.foam, "stress", 0.0)
+        J = prob.evaluate(prob.pack(), jacobian=True)[1]
+        a = self._anchor
+        if self.mode == "stress" and a is not None and a.A.shape == J.shape:
+            e = np.zeros(J.shape[0])
+            e[-1] = 1.0
+            x, _ = linsolve.krylov(J, e, a, rtol=RESPONSE_RTOL)
+            if x is not None and x[-1] > 0:
+                return float(1.0 / x[-1])
+        return shear_modulus(self.foam)
+
     # --- events -----------------------------------------------------------------------------------
     def _t2_due(self, resp: Response):
         f = self.foam
@@ -307,6 +324,7 @@ class Coarsening:
     def _do_t2(self, b: int) -> None:
         f = self.foam
         pre = f.copy()
+        g_pre = self._modulus() if self.records_t1s else np.nan  # the G this event's δγ answers to
         g0, s0 = self.strain, self._stress_now()
         x = wrap_points(f, _bubble_centre(f, b))[0]
         rec = dict(time=self.time, x=float(x[0]), y=float(x[1]), area=float(f.target_area[b]),
@@ -316,7 +334,7 @@ class Coarsening:
         res = self._relax()
         group = self._next_group()
         self.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))
-        self._record_t1s(pre, res.t1s, g0, s0, group, after_t2=True)
+        self._record_t1s(pre, res.t1s, g0, s0, group, after_t2=True, modulus=g_pre)
         self._after_event("t2")
 
     def _do_t1(self, cand: list[int]) -> bool:
@@ -324,6 +342,7 @@ class Coarsening:
         tried again from the state before with a shorter new film (``t1_retry`` factors of lc)."""
         f = self.foam
         pre = f.copy()
+        g_pre = self._modulus() if self.records_t1s else np.nan
         g0, s0 = self.strain, self._stress_now()
         for e in cand:
             try:
@@ -348,7 +367,8 @@ class Coarsening:
                 _adopt(f, trial)
                 self._flips[quad] = nflip + 1
                 # one T1 per event, so each has its own strain jump; others due follow at once
-                self._record_t1s(pre, [done] + res.t1s, g0, s0, self._next_group(), after_t2=False)
+                self._record_t1s(pre, [done] + res.t1s, g0, s0, self._next_group(), after_t2=False,
+                                 modulus=g_pre)
                 self._after_event("t1")
                 return True
             if err is not None:
@@ -356,7 +376,7 @@ class Coarsening:
                                        f"for new film lengths {', '.join(f'{x:.3g}' for x in lengths)}: {err}")
         return False
 
-    def _record_t1s(self, pre: Foam, results, g0, s0, group, after_t2):
+    def _record_t1s(self, pre: Foam, results, g0, s0, group, after_t2, modulus=float("nan")):
         """Record the T1s of one event whose net effect survived the relaxation (not swapped back)."""
         if not results:
             return
@@ -369,7 +389,6 @@ class Coarsening:
         pre_pairs, post_pairs = _neighbour_pairs(pre), _neighbour_pairs(f)
         pre_area = bubble_areas(pre)
         pre_sides = pre.sides()
-        g_pre = shear_modulus(pre)  # the G this event's strain jump answers to (G falls as bubbles grow)
         recs, seen = [], set()
         for r in results:
             ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
@@ -395,7 +414,7 @@ class Coarsening:
                 alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
                 sides_after=tuple(int(sides[now_index[i]]) for i in order),
                 stress=float(s0), group=group, group_size=0, after_t2=after_t2, bubble_ids=tuple(order),
-                shear_modulus=g_pre))
+                shear_modulus=float(modulus)))
         for rec in recs:
             rec.group_size = len(recs)
         self.t1s.extend(recs)

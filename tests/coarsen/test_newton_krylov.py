@@ -61,3 +61,16 @@ def test_solve_from_an_old_factorisation_reaches_the_same_equilibrium(monkeypatc
     assert na < calls["n"] - na  # fewer factorisations than fresh Newton
     np.testing.assert_allclose(f.pos, g.pos, atol=1e-10)
     np.testing.assert_allclose(f.pressure, g.pressure, atol=1e-10)
+
+
+def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement():
+    """G recorded at events: 1/(J_s⁻¹)_γγ by GMRES with the response's factorisation equals
+    equilibrium.shear_modulus (d − cᵀJ⁻¹b, a fresh solve) to 1e-9, at imposed stress away from 0."""
+    from calibrate.foam.equilibrium import shear_modulus
+
+    c = Coarsening(relaxed(60, 2), mode="stress", sigma=0.04).start()
+    c._response()
+    assert c._anchor is not None
+    assert c._modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
+    c._anchor = None  # without one: the fresh solve itself
+    assert c._modulus() == shear_modulus(c.foam)

@@ -20,6 +20,7 @@ def _boom(*a, **k):
 def test_without_t1_records_no_record_is_built(monkeypatch):
     monkeypatch.setattr(coarsen, "T1Record", _boom)
     monkeypatch.setattr(coarsen, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
+    monkeypatch.setattr(coarsen.Coarsening, "_modulus", _boom)  # the per-T1 tangent shear modulus
     ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
     assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
     assert ds.sizes.get("t1", 0) == 0
