@@ -341,7 +341,8 @@ def summary(ds: xr.Dataset) -> str:
     """A few lines: the main parameters with their uncertainties."""
     def pm(name, fmt=".4g"):
         return f"{name} = {float(ds[name]):{fmt}} ± {float(ds[name + '_err']):.2g} {ds[name].attrs['units']}"
-    lines = [pm("G"), pm("sigma_y"), pm("k"), pm("k_R0"), pm("k_binned_R0"), pm("c"), pm("chi"), pm("chi_sigma_y"),
+    lines = [pm("G"), pm("sigma_y"), pm("k"), pm("k_R0"), pm("k_binned_R0"), pm("c"),
+             *([pm("c_tangent")] if "c_tangent" in ds and np.isfinite(float(ds.c_tangent)) else []), pm("chi"), pm("chi_sigma_y"),
              pm("alpha_b_slope"), pm("fraction_4_to_3"), pm("lambda_mean"), pm("R"), pm("R_age_time"),
              pm("R_age_exponent"), f"eq7_factor = {float(ds.eq7_factor):.4g}",
              f"alpha_law = {ds.attrs['alpha_law']} (delta loglik {ds.attrs['alpha_law_delta_loglik']:.3g})",
