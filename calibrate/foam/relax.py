@@ -121,6 +121,7 @@ def _ramp(foam, set_stage, run_stage, t1s, what, stress=None, min_step=1.0 / 102
     s, ds = 0.0, 0.25
     while s < 1.0:
         s_new = min(1.0, s + ds)
+        res = None  # drop the last stage's result (and its factorisation) before the next one
         trial = foam.copy()
         try:
             if stress is None:
@@ -174,6 +175,7 @@ def relax_topology(
     rounds = 0
     while True:
         rounds += 1
+        info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
