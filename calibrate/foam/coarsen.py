@@ -72,6 +72,7 @@ class Response:
     gamma_rate: float  # dγ/dt (0 at imposed strain)
     area_rate: np.ndarray  # (F,) imposed dA/dt
     factor: object = None  # the factorised Jacobian at the equilibrium (reused by the next solve)
+    J: object = None  # the (reduced) Jacobian at the equilibrium, of the problem's mode
 
 
 #: relative accuracy of a linear response solved by GMRES with an earlier factorisation
@@ -87,8 +88,8 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
 
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
     then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
-    coarsening step), and factorised afresh only if GMRES does not converge within the factor's
-    ``krylov_budget``.
+    coarsening step), and factorised afresh only if GMRES does not converge within
+    ``linsolve.KRYLOV_MAXITER`` iterations.
     """
     foam = prob.foam
     X = prob.pack()
@@ -113,7 +114,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
         dc = dc + dgamma * (foam.shift @ (_DS @ foam.box.H0).T)
     L = geo.L
     film_rate = np.einsum("ij,ij->i", c, dc) / np.where(L > 0, L, 1.0)
-    return Response(dX, L, film_rate, dgamma, rates, factor)
+    return Response(dX, L, film_rate, dgamma, rates, factor, J)
 
 
 @dataclass
@@ -282,11 +283,10 @@ class Coarsening:
     def _modulus(self) -> float:
         """Tangent shear modulus G of the foam now (T/sqrt<A>_0): 1 / (J_s⁻¹)_γγ of the imposed-stress
         Jacobian J_s (the Schur complement G = d − cᵀJ⁻¹b of ``equilibrium.shear_modulus``), by GMRES with
-        the factorisation in hand when there is one of this state's topology."""
-        prob = EquilibriumProblem(self.foam, "stress", 0.0)
-        J = prob.evaluate(prob.pack(), jacobian=True)[1]
-        a = self._anchor
-        if self.mode == "stress" and a is not None and a.A.shape == J.shape:
+        the factorisation in hand on the Jacobian of this state's linear response, when there are both."""
+        a, r = self._anchor, self._resp
+        if self.mode == "stress" and a is not None and r is not None and a.A.shape == r.J.shape:
+            J = r.J  # the imposed-stress Jacobian of this state, from its linear response
             e = np.zeros(J.shape[0])
             e[-1] = 1.0
             x, _ = linsolve.krylov(J, e, a, rtol=RESPONSE_RTOL)

@@ -276,7 +276,7 @@ def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
 
 
 #: Newton–Krylov: relative accuracy of the GMRES Newton step (an inexact Newton forcing term); at most
-#: the factor's ``krylov_budget`` GMRES iterations are tried before a fresh factorisation is made
+#: ``linsolve.KRYLOV_MAXITER`` GMRES iterations are tried before a fresh factorisation is made
 KRYLOV_RTOL = 1e-6
 
 
@@ -305,7 +305,7 @@ def solve(
     With ``reuse_factor`` the last factorisation is kept and the next Newton steps are solved by GMRES
     preconditioned with it (Newton–Krylov, :func:`linsolve.krylov`, to ``KRYLOV_RTOL``) as long as each
     full step halves the residual; a fresh factorisation is made when GMRES needs more than
-    its ``krylov_budget`` of iterations or the step falls short (a damped Newton step is not reused from). ``factor``, a
+    ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused from). ``factor``, a
     factorised Jacobian of a nearby state of the same topology (e.g. from a linear-response solve), is
     tried first.
 

@@ -42,26 +42,17 @@ except Exception:  # pragma: no cover - depends on the installation
 #: Newton–Krylov on (see :func:`krylov`); False: every Newton step and linear response factorises afresh
 #: (the baseline of benchmarks/bench_creep.py)
 KRYLOV = True
-
-#: MKL threads for PARDISO (env ``MESOFOAM_PARDISO_THREADS``; 1 by default: sweeps and calibrations run one
-#: process per core, and idle MKL threads spinning next to numpy's BLAS slowed small vector operations 100×)
-PARDISO_THREADS = int(os.environ.get("MESOFOAM_PARDISO_THREADS", "1"))
-_MKL_READY = False
-
+#: GMRES iterations tried before factorising afresh. Measured (5 000 bubbles, PARDISO, 8 T1s: 58.5 / 52.7 /
+#: 48.9 / 51.4 s for 8 / 16 / 30 / 50; 2 000 bubbles, SuperLU: 14.9 s at 24, 14.7 s at 50): 30 for both.
+#: A constant, not a timing, so runs stay reproducible.
+KRYLOV_MAXITER = 30
 
 def _pardiso_solver():
     """A new PyPardisoSolver. pypardiso looks for the MKL library on every construction (a recursive glob
     over the environment: 0.2 s, more than a factorisation of 5 000 bubbles); the path found by the first
-    one is handed to the later ones."""
-    global _MKL_READY
+    one is handed to the later ones. (MKL's threads: ``MKL_NUM_THREADS``, 1 unless set, see the package.)"""
     s = _pypardiso.PyPardisoSolver()
-    if not _MKL_READY:
-        os.environ.setdefault("PYPARDISO_MKL_RT", s.libmkl._name)
-        try:
-            s.libmkl.MKL_Set_Num_Threads(PARDISO_THREADS)
-        except AttributeError:  # pragma: no cover - an MKL without the service function
-            pass
-        _MKL_READY = True
+    os.environ.setdefault("PYPARDISO_MKL_RT", s.libmkl._name)
     return s
 
 _STATS = {"superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
@@ -93,13 +84,6 @@ class Factor:
                 self._kind = "superlu_fast"
             except RuntimeError:
                 self._safe()
-
-    @property
-    def krylov_budget(self) -> int:
-        """GMRES iterations worth trying before factorising afresh. Measured (5 000 bubbles, PARDISO, 8
-        T1s: 58.5 / 52.7 / 48.9 / 51.4 s for 8 / 16 / 30 / 50; 2 000 bubbles, SuperLU: 14.9 s at 24, 14.7 s
-        at 50): 30 for both. A constant, not a timing, so runs stay reproducible."""
-        return 30
 
     def __getstate__(self):
         """Pickled as its matrix: factorised again on loading (deterministically the same factors)."""
@@ -195,18 +179,16 @@ def stats() -> dict:
 
 
 def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
-           maxiter: int | None = None) -> tuple[np.ndarray | None, int]:
+           maxiter: int = KRYLOV_MAXITER) -> tuple[np.ndarray | None, int]:
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor``, the factorisation
     of a nearby matrix of the same structure (an earlier Newton iterate, or the state before a small
     step): each iteration costs one triangular solve and one product with A instead of a factorisation.
 
-    Returns (x, iterations), or (None, iterations) if not converged within ``maxiter`` (default the
-    factor's ``krylov_budget``; then factorise A). Deterministic (modified Gram–Schmidt, no restarts).
+    Returns (x, iterations), or (None, iterations) if not converged within ``maxiter`` (then factorise
+    A). Deterministic (modified Gram–Schmidt, no restarts).
     """
     if not KRYLOV:
         return None, 0
-    if maxiter is None:
-        maxiter = factor.krylov_budget
     bn = float(np.linalg.norm(b))
     if bn == 0.0:
         return np.zeros_like(b), 0
