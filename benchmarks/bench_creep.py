@@ -25,7 +25,7 @@ import time
 
 
 def _coarsen(c0, until_fraction, t1_events, krylov):
-    from calibrate.foam import linsolve
+    from mesofoam.calibrate.foam import linsolve
 
     linsolve.KRYLOV = krylov
     c = copy.deepcopy(c0)
@@ -56,13 +56,13 @@ def _coarsen(c0, until_fraction, t1_events, krylov):
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True) -> dict:
     import resource
 
-    from calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
+    from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
 
     import numpy as np
 
-    from calibrate.foam.coarsen import Coarsening
-    from calibrate.foam.generate import voronoi_foam
-    from calibrate.foam.relax import relax
+    from mesofoam.calibrate.foam.coarsen import Coarsening
+    from mesofoam.calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.foam.relax import relax
 
     f = voronoi_foam(n, seed, areas="voronoi")
     t = time.perf_counter()

@@ -28,18 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
-REF = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "evolver"
+REF = Path(__file__).resolve().parents[1] / "tests" / "data" / "evolver"
 
 
 def exact_areas(foam, dt):
-    from calibrate.foam.geometry import bubble_areas
+    from mesofoam.calibrate.foam.geometry import bubble_areas
 
     return bubble_areas(foam) + np.pi / 3 * (foam.sides() - 6) * dt
 
 
 def mesofoam_interval(foam, dt):
-    from calibrate.foam.equilibrium import solve
-    from calibrate.foam.geometry import bubble_areas
+    from mesofoam.calibrate.foam.equilibrium import solve
+    from mesofoam.calibrate.foam.geometry import bubble_areas
 
     f = foam.copy()
     t = time.perf_counter()
@@ -49,7 +49,7 @@ def mesofoam_interval(foam, dt):
 
 
 def evolver_interval(foam, dt, step, workdir):
-    from calibrate.foam.evolver_io import write_datafile
+    from mesofoam.calibrate.foam.evolver_io import write_datafile
 
     exe = shutil.which("evolver-nox-d")
     path = write_datafile(foam, Path(workdir) / "diff.fe")
@@ -73,13 +73,13 @@ def evolver_interval(foam, dt, step, workdir):
 
 
 def main(argv=None):
-    from calibrate.foam.evolver_io import read_dump
+    from mesofoam.calibrate.foam.evolver_io import read_dump
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--dt", type=float, default=0.01)
     a = ap.parse_args(argv)
     foam = read_dump(REF / "voronoi_N100_s424242.relaxed.dmp")
-    from calibrate.foam.equilibrium import solve
+    from mesofoam.calibrate.foam.equilibrium import solve
 
     solve(foam)
     exact = exact_areas(foam, a.dt)

@@ -3,7 +3,7 @@
     .venv/bin/python -m benchmarks.bench_foam [--sizes 100,400,1000,2000]
 
 1. Relax the 400-bubble reference foam from its raw datafile: mesofoam (Newton, exact arcs, T1s) and
-   evolver-nox-d with the reference recipe (../shared/reference/evolver/README.md), same input file,
+   evolver-nox-d with the reference recipe (tests/data/evolver/README.md), same input file,
    wall time and final energy of each, ratio of times.
 2. Time and peak resident memory of relaxing equal-area Voronoi foams of N bubbles from the raw
    Voronoi start, each in a fresh subprocess (ru_maxrss).
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-REF = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "evolver"
+REF = Path(__file__).resolve().parents[1] / "tests" / "data" / "evolver"
 RECIPE = ['read "relax_t1.cmd"', 'read "dump_state.cmd"', "run_all", "quadratic", "quiet on", "relax_t1",
           "hessian_seek", "g 500", "hessian_seek", "hessian_seek", "quiet off", "dump_state", "q", "q"]
 
@@ -37,9 +37,9 @@ def evolver_relax(datafile: Path) -> tuple[float, float]:
 
 
 def mesofoam_relax(datafile: Path, repeat: int = 3) -> tuple[float, float]:
-    from calibrate.foam.evolver_io import read_datafile
-    from calibrate.foam.geometry import energy
-    from calibrate.foam.relax import relax
+    from mesofoam.calibrate.foam.evolver_io import read_datafile
+    from mesofoam.calibrate.foam.geometry import energy
+    from mesofoam.calibrate.foam.relax import relax
 
     best = float("inf")
     for _ in range(repeat):
@@ -52,8 +52,8 @@ def mesofoam_relax(datafile: Path, repeat: int = 3) -> tuple[float, float]:
 
 _CHILD = """
 import json, resource, sys, time
-from calibrate.foam.generate import voronoi_foam
-from calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.generate import voronoi_foam
+from mesofoam.calibrate.foam.relax import relax
 n = int(sys.argv[1])
 f = voronoi_foam(n, 1)
 t = time.perf_counter()

@@ -1,9 +1,9 @@
 """The calibration Dataset (``calibration.nc``): bubble-scale creep runs → parameters of the lattice.
 
-:func:`pool_runs` puts the creep Datasets of an ensemble (``calibrate.creep.creep_dataset``) into one
+:func:`pool_runs` puts the creep Datasets of an ensemble (``mesofoam.calibrate.creep.creep_dataset``) into one
 Dataset: the T1 table over ``t1`` (with the ``sample`` and ``t1_run`` of each T1), one row per run over
 ``run``, the time series over ``step`` (``step_run``), and per sample (``foam``) G and σ_y.
-:func:`build_calibration` fits it (``calibrate.fit``) and adds every parameter as a scalar with
+:func:`build_calibration` fits it (``mesofoam.calibrate.fit``) and adds every parameter as a scalar with
 ``units``, ``long_name`` and an uncertainty ``<name>_err`` (bootstrap over samples), the binned curves
 of the figures, and the orientation law the data prefer (global attribute ``alpha_law``). The lattice
 reads the scalars listed in ``mesofoam.lattice.params`` (names and unit strings are those).
@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from calibrate import fit
-from mesofoam.errors import InputError
-from mesofoam.io import read_dataset, write_dataset
+from mesofoam.calibrate import fit
+from mesofoam.core.errors import InputError
+from mesofoam.core.io import read_dataset, write_dataset
 
 #: what the lattice reads (mesofoam.lattice.params), with the exact unit strings
 LATTICE_VARIABLES = {
@@ -107,7 +107,7 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
 def pool_directory(runs_dir) -> xr.Dataset:
     """Pool the saved creep runs of a (possibly unfinished) ensemble: the samples with every stress done.
 
-    Reads ``sample###_stress##.nc`` (``calibrate.ensemble``) and ``ramps.nc`` if present; without it
+    Reads ``sample###_stress##.nc`` (``mesofoam.calibrate.ensemble``) and ``ramps.nc`` if present; without it
     σ_y of each sample is the ensemble's (imposed stress / fraction, error 0) and G the runs' own.
     """
     from pathlib import Path
@@ -307,7 +307,7 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
 
 
 def write_calibration(ds: xr.Dataset, path):
-    """Write atomically (``mesofoam.io.write_dataset``) after checking the Dataset."""
+    """Write atomically (``mesofoam.core.io.write_dataset``) after checking the Dataset."""
     check(ds, str(path))
     return write_dataset(ds, path)
 

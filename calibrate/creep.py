@@ -1,12 +1,12 @@
 """Creep of a coarsening foam at imposed shear stress (the seed paper's simulation), and its T1 statistics.
 
 A run: relax the foam, load it to σ12 = σ in small stress increments (each an equilibrium at imposed
-stress, with T1s: a stress above the yield stress raises :class:`~mesofoam.errors.YieldError` here),
-then coarsen at imposed stress (``calibrate.foam.coarsen.Coarsening`` in ``"stress"`` mode) until
+stress, with T1s: a stress above the yield stress raises :class:`~mesofoam.core.errors.YieldError` here),
+then coarsen at imposed stress (``mesofoam.calibrate.foam.coarsen.Coarsening`` in ``"stress"`` mode) until
 ``until_bubbles`` remain. The box strain follows so that σ12 = σ at every step; the cell is re-mapped
 when |γ| > 1/2, and ``strain`` is the accumulated strain.
 
-Units (DESIGN.md §3): T = 1, <A>_0 = 1 (lengths sqrt<A>_0, the paper's R0 = sqrt(<A>_0/π)),
+Units (docs/design.md §3): T = 1, <A>_0 = 1 (lengths sqrt<A>_0, the paper's R0 = sqrt(<A>_0/π)),
 time 1/(κ T), stress T/sqrt<A>_0.
 """
 from __future__ import annotations
@@ -16,11 +16,11 @@ from dataclasses import asdict
 import numpy as np
 import xarray as xr
 
-from calibrate.foam.coarsen import Coarsening
-from calibrate.foam.equilibrium import shear_modulus
-from calibrate.foam.network import Foam
-from calibrate.foam.relax import relax
-from mesofoam.errors import YieldError
+from mesofoam.calibrate.foam.coarsen import Coarsening
+from mesofoam.calibrate.foam.equilibrium import shear_modulus
+from mesofoam.calibrate.foam.network import Foam
+from mesofoam.calibrate.foam.relax import relax
+from mesofoam.core.errors import YieldError
 
 #: the four bubbles of a T1 in the ``sides_before`` / ``sides_after`` tables
 T1_BUBBLES = ("small", "other", "gain_a", "gain_b")
@@ -51,7 +51,7 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
           **coarsening) -> Coarsening:
     """A coarsening run at imposed stress ``sigma`` on ``foam`` (edited in place); returns the run.
 
-    ``control`` (a :class:`mesofoam.checkpoint.RunControl`) checkpoints the run at its cadence, counted
+    ``control`` (a :class:`mesofoam.core.checkpoint.RunControl`) checkpoints the run at its cadence, counted
     in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
     is a run loaded from such a checkpoint (``foam`` is then not used). A stop request (Ctrl-C) ends the
     run after the current step with a final checkpoint; the run is then short of ``until_bubbles``.

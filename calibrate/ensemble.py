@@ -9,7 +9,7 @@ A ``LocalCluster`` of ``workers`` single-threaded processes by default, a schedu
 given by the caller, or :class:`SerialClient` (everything in this process, no Dask). Each
 finished creep run is written to ``runs_dir`` (if given) and found there again on a re-run (resume).
 Task functions are parameters: ``shear_fn(spec) -> {"G", "sigma_y", "sigma_y_err"}`` and
-``creep_fn(spec) -> creep Dataset`` (``calibrate.creep.creep_dataset``), so the orchestration can be
+``creep_fn(spec) -> creep Dataset`` (``mesofoam.calibrate.creep.creep_dataset``), so the orchestration can be
 tested with stand-ins.
 """
 from __future__ import annotations
@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate.calibration import pool_runs
-from calibrate.scene import CalibrateConfig
-from mesofoam.errors import InputError
+from mesofoam.calibrate.calibration import pool_runs
+from mesofoam.calibrate.scene import CalibrateConfig
+from mesofoam.core.errors import InputError
 
 
 def sample_seeds(cfg: CalibrateConfig):
@@ -31,8 +31,8 @@ def sample_seeds(cfg: CalibrateConfig):
 
 def make_foam(spec: dict):
     """The relaxed starting foam of a sample (deterministic in ``spec['seed']``, a SeedSequence)."""
-    from calibrate.foam.generate import voronoi_foam
-    from calibrate.foam.relax import relax
+    from mesofoam.calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.foam.relax import relax
 
     foam = voronoi_foam(spec["bubbles"], spec["seed"], areas=spec["areas"], polydispersity=spec["polydispersity"])
     relax(foam, "strain", lc=spec["lc"], tol=1e-11)
@@ -41,7 +41,7 @@ def make_foam(spec: dict):
 
 def shear_task(spec: dict) -> dict:
     """Strain ramp of the sample's foam: G and σ_y (T/sqrt(A))."""
-    from calibrate.shear import strain_ramp
+    from mesofoam.calibrate.shear import strain_ramp
 
     res = strain_ramp(make_foam(spec), spec["ramp_strain"], spec["ramp_step"], lc=spec["lc"])
     return {"G": res.G, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err}
@@ -49,7 +49,7 @@ def shear_task(spec: dict) -> dict:
 
 def creep_task(spec: dict):
     """Creep of the sample's foam at ``spec['sigma']`` until ``spec['until_bubbles']``: the creep Dataset."""
-    from calibrate.creep import creep, creep_dataset
+    from mesofoam.calibrate.creep import creep, creep_dataset
 
     t0 = time.perf_counter()
     run = creep(make_foam(spec), spec["sigma"], spec["until_bubbles"], lc=spec["lc"], a_min=spec["t2_area"])
@@ -135,7 +135,7 @@ def _spec_key(spec) -> str:
 def _save_ramps(runs_dir, ramps, specs):
     import xarray as xr
 
-    from mesofoam.io import write_dataset
+    from mesofoam.core.io import write_dataset
 
     ds = xr.Dataset({k: ("foam", np.array([r[k] for r in ramps], float), {"units": "T/sqrt(A)"})
                      for k in ("G", "sigma_y", "sigma_y_err")},
@@ -144,7 +144,7 @@ def _save_ramps(runs_dir, ramps, specs):
 
 
 def _load_ramps(runs_dir, cfg, specs):
-    from mesofoam.io import read_dataset
+    from mesofoam.core.io import read_dataset
 
     if runs_dir is None or not (runs_dir / "ramps.nc").is_file():
         return None
@@ -159,7 +159,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
     """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance).
 
     ``client``: a Dask client, or a :class:`SerialClient` to run everything in this process."""
-    from mesofoam.io import read_dataset, write_dataset
+    from mesofoam.core.io import read_dataset, write_dataset
 
     t0 = time.perf_counter()
     cl, cluster = _client(cfg, client, address)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate.fit import LAMBDA_TO_R0, fold
+from mesofoam.calibrate.fit import LAMBDA_TO_R0, fold
 
 
 def _plt():

@@ -1,13 +1,13 @@
 """Fits of the calibration: pure functions on the arrays of a pooled T1 table (the seed paper's analysis).
 
-Units (DESIGN.md §3): T = 1, ⟨A⟩_0 = 1 (lengths in √⟨A⟩_0 = "sqrt(A)"; the paper's R0 = √(⟨A⟩_0/π), so
+Units (docs/design.md §3): T = 1, ⟨A⟩_0 = 1 (lengths in √⟨A⟩_0 = "sqrt(A)"; the paper's R0 = √(⟨A⟩_0/π), so
 λ/R0 = λ √π), stress in T/√⟨A⟩_0, time in 1/(κT). Angles α, α_B in (−π/2, π/2] from x1 (axial: α and
 α + π are the same direction).
 
 Uncertainties are bootstrap standard deviations over *samples* (independent foams, the ``sample`` index
 of every T1): the T1s of one foam are correlated (same structure, same G), so resampling T1s would
 understate the error. Every fit that cannot be made from its data (no T1s, one stress only, one sample)
-raises :class:`~mesofoam.errors.InputError` with a one-line message instead of returning a bad number.
+raises :class:`~mesofoam.core.errors.InputError` with a one-line message instead of returning a bad number.
 
 Conventions of the strain statistics: δγ of a T1 that shares its relaxation with others (``group_size``
 > 1, or after a T2) is the strain jump of the whole event, so the δγ fits use the *single* T1s only
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from mesofoam.errors import InputError
+from mesofoam.core.errors import InputError
 
 #: λ in units of the paper's mean bubble radius R0 = √(⟨A⟩_0/π): λ/R0 = λ · LAMBDA_TO_R0
 LAMBDA_TO_R0 = float(np.sqrt(np.pi))

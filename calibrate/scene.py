@@ -27,7 +27,7 @@ import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from mesofoam.errors import SceneError
+from mesofoam.core.errors import SceneError
 
 
 def _num(v):

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from calibrate.foam.equilibrium import shear_modulus
-from calibrate.foam.geometry import energy, stress_tensor
-from calibrate.foam.network import Foam
-from calibrate.foam.relax import relax
-from calibrate.foam.remap import remap_box
+from mesofoam.calibrate.foam.equilibrium import shear_modulus
+from mesofoam.calibrate.foam.geometry import energy, stress_tensor
+from mesofoam.calibrate.foam.network import Foam
+from mesofoam.calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.remap import remap_box
 
 
 @dataclass

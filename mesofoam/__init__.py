@@ -1,6 +1,6 @@
 """mesofoam: creep of coarsening liquid foams, from T1 force dipoles to a mesoscale lattice.
 
-Subpackages: ``mesofoam.lattice`` (FFT force-dipole lattice), ``mesofoam.io`` (Datasets, netCDF),
+Subpackages: ``mesofoam.lattice`` (FFT force-dipole lattice), ``mesofoam.core.io`` (Datasets, netCDF),
 ``mesofoam.cli`` (the ``mesofoam`` command). The bubble-scale simulator is the ``calibrate`` package.
 """
 

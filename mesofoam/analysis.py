@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .errors import InputError
+from .core.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 
-from .errors import SceneError
+from .core.errors import SceneError
 
 
 class BubbleEffect:
@@ -91,7 +91,7 @@ def check_for_calibration(effects, where: str = "[calibrate] effects") -> None:
 
 def _counting_coarsening():
     """A Coarsening that counts T1s and records none (built only when ``t1_records`` is absent)."""
-    from calibrate.foam.coarsen import Coarsening as Base
+    from mesofoam.calibrate.foam.coarsen import Coarsening as Base
 
     class CountingCoarsening(Base):
         t1_count = 0
@@ -106,9 +106,9 @@ def _counting_coarsening():
 class CreepTask:
     """``CreepTask(names)(spec) -> creep Dataset``: one run with the named effects (picklable for Dask).
 
-    ``spec`` is a sample spec of ``calibrate.ensemble`` (bubbles, seed, areas, polydispersity, lc,
+    ``spec`` is a sample spec of ``mesofoam.calibrate.ensemble`` (bubbles, seed, areas, polydispersity, lc,
     t2_area, until_bubbles, sigma, sample, fraction). With the default effects this is exactly
-    ``calibrate.creep.creep`` + ``creep_dataset``.
+    ``mesofoam.calibrate.creep.creep`` + ``creep_dataset``.
     """
 
     def __init__(self, names=DEFAULT):
@@ -116,11 +116,11 @@ class CreepTask:
         self.effects = build_effects(list(self.names))
 
     def __call__(self, spec: dict):
-        from calibrate.creep import creep_dataset, load
-        from calibrate.ensemble import make_foam
-        from calibrate.foam.coarsen import Coarsening as Base
-        from calibrate.foam.equilibrium import shear_modulus
-        from calibrate.foam.relax import relax
+        from mesofoam.calibrate.creep import creep_dataset, load
+        from mesofoam.calibrate.ensemble import make_foam
+        from mesofoam.calibrate.foam.coarsen import Coarsening as Base
+        from mesofoam.calibrate.foam.equilibrium import shear_modulus
+        from mesofoam.calibrate.foam.relax import relax
 
         t0 = time.perf_counter()
         names = set(self.names)

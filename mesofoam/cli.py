@@ -1,7 +1,7 @@
 """The ``mesofoam`` command line.
 
 Each module in ``mesofoam.commands`` defines ``register(subparsers)``, adding its subcommand(s) with a
-``func(args) -> int`` default. Errors meant for users are :class:`mesofoam.errors.MesofoamError`: they are
+``func(args) -> int`` default. Errors meant for users are :class:`mesofoam.core.errors.MesofoamError`: they are
 printed as one line ``mesofoam: error: ...`` and the exit status is 2, with no traceback.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pkgutil
 import sys
 
 from . import __version__
-from .errors import MesofoamError
+from .core.errors import MesofoamError
 
 
 class _Parser(argparse.ArgumentParser):

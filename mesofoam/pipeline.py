@@ -5,9 +5,9 @@
     OUT/calibrate_runs/KEY/   its creep runs, one netCDF each (a re-run of the same [calibrate] resumes)
     OUT/lattice.nc            the lattice run (time series, event table, snapshots)
     OUT/analysis.nc           creep rate ± error, Eq. 7, J(t), event statistics, Q(r)
-    OUT/figures/*.png         calibration figures (calibrate.figures) and the lattice's
+    OUT/figures/*.png         calibration figures (mesofoam.calibrate.figures) and the lattice's
 
-Every file is written atomically (``mesofoam.io.write_dataset``, PNGs through a temporary file).
+Every file is written atomically (``mesofoam.core.io.write_dataset``, PNGs through a temporary file).
 Progress bars go to stderr, results and the Eq. 7 comparison to stdout.
 """
 from __future__ import annotations
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .progress import Progress
+from .core.errors import InputError
+from .core.progress import Progress
 
 
 def _log(msg: str, quiet: bool = False):
@@ -36,7 +36,7 @@ def stage_calibrate(scene, out: Path, *, progress: bool = True, quiet: bool = Fa
     """Run the bubble-scale ensemble of ``scene.calibrate``, fit it, write ``out/calibration.nc``.
 
     The creep runs are built from the scene's bubble-scale effects (``mesofoam.bubble.CreepTask``); they
-    run on Dask (``calibrate.ensemble``). Returns the path of the calibration file.
+    run on Dask (``mesofoam.calibrate.ensemble``). Returns the path of the calibration file.
     """
     cfg = scene.calibrate
     # runs of another configuration must not be resumed from: one folder per configuration
@@ -50,14 +50,14 @@ def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=Non
     """One calibration: the ensemble of ``cfg`` (creep runs saved in ``runs_dir``, resumed from there),
     fitted, written atomically to ``out/calibration.nc`` (figures in ``out/figures`` if ``cfg.figures``).
 
-    ``client``: a Dask client (or ``calibrate.ensemble.SerialClient``) for the runs; None = a LocalCluster
+    ``client``: a Dask client (or ``mesofoam.calibrate.ensemble.SerialClient``) for the runs; None = a LocalCluster
     of ``cfg.workers`` (or ``cfg.scheduler``). Shared by ``mesofoam run`` and the sweeps.
     """
-    from calibrate.calibration import build_calibration, summary, write_calibration
-    from calibrate.ensemble import run_ensemble
+    from mesofoam.calibrate.calibration import build_calibration, summary, write_calibration
+    from mesofoam.calibrate.ensemble import run_ensemble
 
     from .bubble import CreepTask
-    from .io import provenance
+    from .core.io import provenance
 
     t0 = time.perf_counter()
     n_runs = cfg.samples * len(cfg.stress_fractions)
@@ -84,7 +84,7 @@ def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=Non
     path = write_calibration(ds, Path(out) / "calibration.nc")
     if cfg.figures:
         try:
-            from calibrate.figures import write_figures
+            from mesofoam.calibrate.figures import write_figures
         except ImportError:
             write_figures = None
         if write_figures is not None:
@@ -119,7 +119,7 @@ def run_lattice(lscene, *, progress: bool = False, label: str = "lattice"):
 def stage_lattice(scene, out: Path, calibration: Path | None = None, *, progress: bool = True,
                   quiet: bool = False):
     """Run the scene's lattice (reading ``calibration`` if given), write ``out/lattice.nc``."""
-    from .io import provenance, write_dataset
+    from .core.io import provenance, write_dataset
 
     lscene = scene.lattice_scene(calibration)
     c = lscene.config
@@ -214,7 +214,7 @@ def eq7_report(summary, calibration_path: Path | None = None) -> str:
         f"{summary.attrs['eq7_factor']:.4g}: pi c/8 for the two_state law, c/pi for halves)",
     ]
     if calibration_path is not None:
-        from .io import read_dataset
+        from .core.io import read_dataset
 
         cal = read_dataset(calibration_path)
         if "eq7_factor" in cal:
@@ -226,7 +226,7 @@ def eq7_report(summary, calibration_path: Path | None = None) -> str:
 def stage_analysis(scene, out: Path, ds, *, calibration: Path | None = None, quiet: bool = False):
     """Creep rate, Eq. 7, J(t), event statistics of the lattice Dataset → ``out/analysis.nc`` (+ figures)."""
     from . import analysis
-    from .io import provenance, write_dataset
+    from .core.io import provenance, write_dataset
 
     a = scene.analysis
     summ = analysis.summary_dataset(ds, start=a.start, batches=a.batches, window=a.correlation_window)

@@ -18,9 +18,9 @@
     "calibrate.bubbles" = [100, 200]   # with a [calibrate] table: one calibration per distinct table
 
 Every table is checked before any work starts: an unknown key, a wrong type, a value out of range,
-an unknown effect or a missing calibration file is a :class:`~mesofoam.errors.SceneError` of one line
+an unknown effect or a missing calibration file is a :class:`~mesofoam.core.errors.SceneError` of one line
 that names the key and says what is allowed (exit status 2). The ``[calibrate]`` and ``[lattice]``
-tables are validated by their own modules (``calibrate.scene``, ``mesofoam.lattice.scene``); this
+tables are validated by their own modules (``mesofoam.calibrate.scene``, ``mesofoam.lattice.scene``); this
 module adds the top-level keys, ``[analysis]``, ``[sweep]``, the bubble-scale ``effects`` list and the
 links between stages (with a ``[calibrate]`` table the lattice reads the calibration the pipeline
 writes). ``python -m mesofoam.scene`` prints the reference of every key (``docs/scenes.md``).
@@ -36,7 +36,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError, MesofoamError, SceneError
+from .core.errors import InputError, MesofoamError, SceneError
 
 # ------------------------------------------------------------------------------ small validators
 
@@ -139,7 +139,7 @@ class Scene:
     path: str = ""
     text: str = ""
     base: Path = Path(".")
-    calibrate: object = None              # calibrate.scene.CalibrateConfig, or None
+    calibrate: object = None              # mesofoam.calibrate.scene.CalibrateConfig, or None
     bubble_effects: tuple = ()            # names (mesofoam.bubble) of the calibration's creep runs
     lattice_table: dict | None = None
     lattice: object = None                # mesofoam.lattice.scene.LatticeScene (validation result)
@@ -197,7 +197,7 @@ def _check_table(table, schema, where):
 
 def _calibrate_module():
     try:
-        from calibrate import scene as cscene
+        from mesofoam.calibrate import scene as cscene
     except ImportError:
         return None
     return cscene if hasattr(cscene, "parse") else None
@@ -214,7 +214,7 @@ def _parse_calibrate(table, where, seed):
     bubble.check_for_calibration(effects, f"{where} effects")
     cscene = _calibrate_module()
     if cscene is None:
-        raise SceneError(f"{where}: the calibration stage (calibrate.scene) is not installed")
+        raise SceneError(f"{where}: the calibration stage (mesofoam.calibrate.scene) is not installed")
     table.setdefault("seed", seed)
     try:
         return cscene.parse(table, where), tuple(names)

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .errors import InputError, SceneError
+from .core.errors import InputError, SceneError
 from .scene import DIMS, AnalysisConfig, apply_overrides, calibrate_overrides, grid_points
 
 
@@ -120,8 +120,8 @@ def tasks(scene) -> list[Task]:
 
 
 def load_calibration(key: str, path) -> Calibration:
-    """A calibration file (checked by ``calibrate.calibration.read_calibration``) as a task needs it."""
-    from calibrate.calibration import read_calibration
+    """A calibration file (checked by ``mesofoam.calibrate.calibration.read_calibration``) as a task needs it."""
+    from mesofoam.calibrate.calibration import read_calibration
 
     from .lattice.params import CALIBRATION_VARIABLES
 
@@ -247,8 +247,8 @@ def _client(scene, scheduler, workers):
 def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = None, workers: int | None = None,
               client=None, progress: bool = True, quiet: bool = False):
     """Run the missing tasks of the sweep; returns (combined Dataset, list of failure lines)."""
-    from .io import read_dataset, write_dataset
-    from .progress import Progress
+    from .core.io import read_dataset, write_dataset
+    from .core.progress import Progress
 
     out = Path(out if out is not None else scene.output)
     folder = out / "tasks"
@@ -334,7 +334,7 @@ def run_serial(scene, out: str | Path | None = None) -> xr.Dataset:
     with tempfile.TemporaryDirectory(prefix="mesofoam-serial-") as tmp:
         cals = {}
         if need:
-            from calibrate.ensemble import SerialClient
+            from mesofoam.calibrate.ensemble import SerialClient
 
             cals, failures = run_calibrations(scene, need, Path(out if out is not None else tmp) / "calibrations",
                                               SerialClient(), say=lambda m: None)
@@ -378,7 +378,7 @@ def combine(scene, all_tasks: list[Task], results: dict) -> xr.Dataset:
         for c, v in extra_coords.items():
             coords[c] = (v.dims, v.values, dict(v.attrs))
     ds = xr.Dataset(data, coords=coords)
-    from .io import provenance
+    from .core.io import provenance
 
     ds.attrs.update(provenance(scene=scene.text, scene_file=scene.path, seed_entropy=scene.seed,
                                seeds_note="task i uses SeedSequence(seed_entropy).spawn(n_tasks)[i]"))

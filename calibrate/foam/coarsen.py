@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mesofoam.errors import ConvergenceError, YieldError
+from mesofoam.core.errors import ConvergenceError, YieldError
 
 from . import linsolve
 from .equilibrium import EquilibriumProblem, shear_modulus, solve

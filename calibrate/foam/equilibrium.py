@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from mesofoam.errors import ConvergenceError
+from mesofoam.core.errors import ConvergenceError
 
 from . import linsolve
 from .arcs import arc_geometry, arc_valid

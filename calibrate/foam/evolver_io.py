@@ -1,6 +1,6 @@
 """Surface Evolver interop: the 2D ``STRING`` / ``TORUS_FILLED`` datafile subset and Evolver dumps.
 
-Evolver conventions, as checked against the reference foams in ``shared/reference/evolver``:
+Evolver conventions, as checked against the reference foams in ``tests/data/evolver``:
 
 * ``PERIODS`` lists the period vectors as rows: the first row is a1, the second a2 (``H`` has them
   as columns). Entries are expressions of the ``parameter``s (e.g. ``shear 10``).
@@ -16,7 +16,7 @@ Evolver conventions, as checked against the reference foams in ``shared/referenc
   edge line); midpoints are not network vertices and are dropped (kept in ``EvolverFoam.midpoint``).
 
 Bubble order is body order; ``Foam.bubble_id`` holds the Evolver body numbers. Every error on a bad
-file is a one-line :class:`mesofoam.errors.InputError` naming the file, the line, the problem and what
+file is a one-line :class:`mesofoam.core.errors.InputError` naming the file, the line, the problem and what
 is expected.
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mesofoam.errors import InputError
+from mesofoam.core.errors import InputError
 
 from .network import Box, Foam, polygon_areas
 

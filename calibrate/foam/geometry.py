@@ -1,6 +1,6 @@
 """Exact circular-arc geometry of a whole foam: areas, energy, forces, stress (Eq. 5), von Neumann.
 
-All functions take a :class:`~calibrate.foam.network.Foam` at its current positions, box strain and
+All functions take a :class:`~mesofoam.calibrate.foam.network.Foam` at its current positions, box strain and
 pressures (films are arcs of curvature Δp/T, T = 1). Units: lengths sqrt<A>, stress T/sqrt<A>.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The film network of a periodic 2D dry foam: vertices, films and bubbles on a sheared torus.
 
-Conventions (see docs/physics.md and DESIGN.md §3):
+Conventions (see docs/physics.md and docs/design.md §3):
 
 * Line tension T = 1; lengths in units of sqrt(<A>) of the foam as built.
 * The periodic cell has columns ``a1, a2`` of ``Box.H`` (2×2). The simple shear γ of the box is
@@ -16,7 +16,7 @@ Conventions (see docs/physics.md and DESIGN.md §3):
   ``(p_left − p_right)/T``: it bulges into the lower-pressure bubble.
 
 The structure is plain numpy arrays, so numba kernels can take it apart; all topology edits go through
-``calibrate.foam.topology`` and keep it consistent (``check_invariants``).
+``mesofoam.calibrate.foam.topology`` and keep it consistent (``check_invariants``).
 """
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mesofoam.errors import ConvergenceError, YieldError
+from mesofoam.core.errors import ConvergenceError, YieldError
 
 from .equilibrium import SolveInfo, solve
 from .topology import T1Result, TopologyError, t1

@@ -1,6 +1,6 @@
 """Topological changes of the film network: T1 (neighbour swap) and T2 (a small bubble vanishes).
 
-Every function edits a :class:`~calibrate.foam.network.Foam` in place and keeps it a valid network
+Every function edits a :class:`~mesofoam.calibrate.foam.network.Foam` in place and keeps it a valid network
 (three films per vertex, V − E + F = 0, closed loops, total target area = cell area). Film and vertex
 indices may be renumbered by a T2; a T1 keeps every index (the swapped film keeps its number).
 

@@ -1,6 +1,6 @@
 """``mesofoam calibrate SCENE --out DIR``: bubble-scale creep ensemble → ``DIR/calibration.nc`` (+ figures).
 
-The scene's ``[calibrate]`` table (``calibrate.scene``) sets the ensemble: samples × stress fractions of
+The scene's ``[calibrate]`` table (``mesofoam.calibrate.scene``) sets the ensemble: samples × stress fractions of
 σ_y, run on Dask (a LocalCluster by default, or ``--scheduler``). Each creep run is kept in
 ``DIR/runs/`` so an interrupted calibration resumes where it stopped.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 
 def register(sub):
@@ -24,10 +24,10 @@ def register(sub):
 def _calibrate(args) -> int:
     import dataclasses
 
-    from calibrate import scene as cscene
-    from calibrate.calibration import build_calibration, summary, write_calibration
-    from calibrate.ensemble import run_ensemble
-    from mesofoam.io import provenance
+    from mesofoam.calibrate import scene as cscene
+    from mesofoam.calibrate.calibration import build_calibration, summary, write_calibration
+    from mesofoam.calibrate.ensemble import run_ensemble
+    from mesofoam.core.io import provenance
 
     cfg, _, text = cscene.load(args.scene)
     if args.workers is not None:
@@ -49,7 +49,7 @@ def _calibrate(args) -> int:
     ds.attrs["calibration_wall_time_s"] = time.perf_counter() - t0
     path = write_calibration(ds, out / "calibration.nc")
     if cfg.figures:
-        from calibrate.figures import write_figures
+        from mesofoam.calibrate.figures import write_figures
 
         figs = write_figures(ds, out / "figures")
         print(f"figures: {len(figs)} PNG files in {out / 'figures'}")

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import InputError, YieldError
+from ..core.errors import InputError, YieldError
 
 
 def _positive_int(text):
@@ -76,8 +76,8 @@ def register(sub):
 
 
 def _generate(args) -> int:
-    from calibrate.foam.evolver_io import write_datafile
-    from calibrate.foam.generate import honeycomb, voronoi_foam
+    from mesofoam.calibrate.foam.evolver_io import write_datafile
+    from mesofoam.calibrate.foam.generate import honeycomb, voronoi_foam
 
     if args.honeycomb:
         n = int(round(math.sqrt(args.bubbles)))
@@ -96,7 +96,7 @@ def _generate(args) -> int:
 
 def load_foam(path):
     """Read an Evolver datafile or dump (by content), with one-line errors."""
-    from calibrate.foam.evolver_io import read_evolver
+    from mesofoam.calibrate.foam.evolver_io import read_evolver
 
     path = Path(path)
     if not path.is_file():
@@ -105,10 +105,10 @@ def load_foam(path):
 
 
 def _relax(args) -> int:
-    from calibrate.foam.dataset import foam_dataset
-    from calibrate.foam.relax import relax
-    from mesofoam.errors import ConvergenceError
-    from mesofoam.io import provenance, write_dataset
+    from mesofoam.calibrate.foam.dataset import foam_dataset
+    from mesofoam.calibrate.foam.relax import relax
+    from mesofoam.core.errors import ConvergenceError
+    from mesofoam.core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     if not 0 < args.lc < 1:
@@ -158,7 +158,7 @@ def _check_lc(lc):
 
 
 def _yield_stress(foam, lc, report):
-    from calibrate.shear import strain_ramp
+    from mesofoam.calibrate.shear import strain_ramp
 
     report("measuring the yield stress: strain ramp to 1.0", final=True)
     res = strain_ramp(foam.copy(), 1.0, 0.02, lc=lc)
@@ -167,8 +167,8 @@ def _yield_stress(foam, lc, report):
 
 
 def _creep(args) -> int:
-    from calibrate.creep import creep, creep_dataset, t1_statistics
-    from mesofoam.io import provenance, write_dataset
+    from mesofoam.calibrate.creep import creep, creep_dataset, t1_statistics
+    from mesofoam.core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     _check_lc(args.lc)
@@ -177,7 +177,7 @@ def _creep(args) -> int:
     if not 3 <= args.until_bubbles < foam.n_bubbles:
         raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
                          f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
-    from mesofoam.checkpoint import fingerprint, interrupts
+    from mesofoam.core.checkpoint import fingerprint, interrupts
 
     from .lattice import interrupted_message, make_control
 
@@ -233,8 +233,8 @@ def _creep(args) -> int:
 
 
 def _shear(args) -> int:
-    from calibrate.shear import shear_dataset, strain_ramp
-    from mesofoam.io import provenance, write_dataset
+    from mesofoam.calibrate.shear import shear_dataset, strain_ramp
+    from mesofoam.core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     _check_lc(args.lc)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 import time
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 
 def _count(text):
@@ -43,7 +43,7 @@ def add_checkpoint_options(p, unit: str):
 
 
 def make_control(args, kind: str, fingerprint: str):
-    from ..checkpoint import RunControl
+    from ..core.checkpoint import RunControl
 
     if args.checkpoint is None and (args.checkpoint_every or args.checkpoint_seconds):
         raise InputError("--checkpoint-every/--checkpoint-seconds need --checkpoint FILE")
@@ -75,8 +75,8 @@ def register(subparsers):
 def run(args) -> int:
     import dataclasses
 
-    from ..checkpoint import interrupts
-    from ..io import provenance, write_dataset
+    from ..core.checkpoint import interrupts
+    from ..core.io import provenance, write_dataset
     from ..lattice.scene import load
 
     scene = load(args.scene)

@@ -24,7 +24,7 @@ def _run(args) -> int:
     from ..pipeline import run
     from ..scene import load
 
-    from ..errors import SceneError
+    from ..core.errors import SceneError
 
     scene = load(args.scene)
     if not scene.stages:

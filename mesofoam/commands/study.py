@@ -19,8 +19,8 @@ def register(subparsers):
 def _accuracy(args) -> int:
     from pathlib import Path
 
-    from ..checkpoint import write_atomic
-    from ..io import provenance, write_dataset
+    from ..core.checkpoint import write_atomic
+    from ..core.io import provenance, write_dataset
     from ..study.accuracy import load_config, plot, run_study, table
 
     cfg = load_config(args.scene)

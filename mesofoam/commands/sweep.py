@@ -8,7 +8,7 @@ size, stress, …, calibrate_bubbles, …, seed). Exit status 1 if a task or a c
 """
 from __future__ import annotations
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 
 def register(sub):
@@ -23,7 +23,7 @@ def register(sub):
 
 
 def _sweep(args) -> int:
-    from ..errors import SceneError
+    from ..core.errors import SceneError
     from ..scene import load
     from ..sweep import run_sweep
 

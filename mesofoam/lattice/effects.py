@@ -1,7 +1,6 @@
 """Lattice effects: small objects composed in a list; each declares its parameters and what it needs.
 
-The engine builds only the union of the needs of the effects it is given (STYLE.md: HOOMD's
-operation lists, OpenMM's reporters). Needs:
+The engine builds only the union of the needs of the effects it is given (docs/design.md §7: HOOMD'soperation lists, OpenMM's reporters). Needs:
 
     ``stress_model``   exactly one of :class:`MeanField` (local stress = the uniform stress; no field,
                        no FFT plan, nothing of size L²) or :class:`ElasticInteractions` (needs
@@ -16,7 +15,7 @@ the local stress with χ; without it α is unbiased), ``mean_field`` | ``elastic
 """
 from __future__ import annotations
 
-from ..errors import SceneError
+from ..core.errors import SceneError
 from . import fft as fftmod
 from .greens import VARIANTS
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ..errors import SceneError, YieldError
+from ..core.errors import SceneError, YieldError
 from . import fft as fftmod
 from . import kernels as K
 from .events import AgeingRate, ConstantRate, law_code, streams
@@ -398,7 +398,7 @@ class Engine:
     # -- checkpoints
     def fingerprint(self) -> str:
         """A hash of everything that defines the run (config, parameters, effects)."""
-        from ..checkpoint import fingerprint
+        from ..core.checkpoint import fingerprint
 
         return fingerprint(self.cfg, sorted(self.p.as_attrs().items()), self.p.lambda_samples,
                            [e.describe() for e in self.effects.values()])
@@ -428,7 +428,7 @@ class Engine:
 
     # -- the run
     def run(self, control=None) -> xr.Dataset:
-        """Run to ``n_events``. ``control`` (a :class:`mesofoam.checkpoint.RunControl`): resume from
+        """Run to ``n_events``. ``control`` (a :class:`mesofoam.core.checkpoint.RunControl`): resume from
         its checkpoint if there is one, checkpoint at its cadence (at block boundaries), and stop early
         when it asks (Ctrl-C): the Dataset then has ``complete = 0`` in its attributes."""
         cfg = self.cfg

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .kernels import HALVES, TWO_STATE
 
 STREAMS = ("times", "sites", "orientations", "lengths")

@@ -1,6 +1,6 @@
 """Fourier-space Green's functions of Navier's equation on an L×L periodic lattice.
 
-Conventions (DESIGN.md §6). numpy FFT convention f(q) = Σ_x f(x) e^{-iq·x}, so ∂_k → +i q_k. Arrays
+Conventions (docs/design.md §6). numpy FFT convention f(q) = Σ_x f(x) e^{-iq·x}, so ∂_k → +i q_k. Arrays
 are indexed ``[y, x]``; the real FFT runs over the last axis (x), so a half spectrum has shape
 ``(L, L//2 + 1)`` with q_y = 2π fftfreq(L) along axis 0 and q_x = 2π rfftfreq(L) along axis 1.
 Lengths are in lattice spacings (one site has area 1); stresses come out in the units of ``mu``.

@@ -8,7 +8,7 @@ zero-mean stress (s1, s2) indexed ``[component, y, x]``; the real-space table is
 (s1←e1, s1←e2, s2←e1, s2←e2), see :func:`mesofoam.lattice.greens.real_space_table` (on the staggered
 grid the s2, e2 of site (x, y) sit at its corner (x + ½, y + ½)).
 
-The orientation rule of one event (``law`` 0 = two-state, 1 = halves; DESIGN.md §6): with a0 uniform
+The orientation rule of one event (``law`` 0 = two-state, 1 = halves; docs/design.md §6): with a0 uniform
 in [0, π/2) the event takes α = a0 with probability P and α = a0 − π/2 otherwise, where
 
     two-state: P = ½ [1 + χ̃ (s1 cos 2a0 + s2 sin 2a0)],   halves: P = ½ [1 + χ s2]   (clipped to [0, 1]),

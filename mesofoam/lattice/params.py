@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, SceneError
+from ..core.errors import InputError, SceneError
 
 ALPHA_LAWS = ("two_state", "halves")
 LAMBDA_LAWS = ("fixed", "exponential", "empirical")
@@ -60,7 +60,7 @@ class LatticeParams:
     T: float = 1.0                      # line tension
     sigma_y: float = math.inf           # yield stress, T/sqrt(A) (inf = none given)
     bulk_modulus: float = math.inf      # 2D bulk modulus, T/sqrt(A) (inf = incompressible)
-    alpha_law: str = "two_state"        # "two_state" or "halves" (DESIGN.md §6)
+    alpha_law: str = "two_state"        # "two_state" or "halves" (docs/design.md §6)
     lambda_law: str = "fixed"           # "fixed" (λ = ⟨λ⟩), "exponential" (mean ⟨λ⟩), "empirical"
     R_age_time: float = 1.0             # ageing τ, time (used only with ageing)
     R_age_exponent: float = 1.0         # ageing β (used only with ageing)
@@ -146,7 +146,7 @@ class LatticeParams:
         ``dataset`` (with ``sha256``, the file's digest): the file's contents already in memory (a sweep's
         task on a worker that may not see the file); ``path`` then only names it in messages and provenance.
         """
-        from ..io import read_dataset
+        from ..core.io import read_dataset
 
         path = Path(path)
         ds = dataset if dataset is not None else read_dataset(path)

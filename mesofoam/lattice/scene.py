@@ -26,7 +26,7 @@ import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from ..errors import InputError, SceneError
+from ..core.errors import InputError, SceneError
 from .effects import EFFECTS, Effect, build_effects
 from .engine import Engine, RunConfig
 from .params import LatticeParams

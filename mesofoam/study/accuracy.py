@@ -3,7 +3,7 @@
 For each knob, runs at several settings (everything else at the base setting) give the quantities users
 care about, their error against the knob's reference setting, and the wall time:
 
-* bubble scale (a creep run of a small Voronoi foam at imposed stress, ``calibrate.creep``): the slope
+* bubble scale (a creep run of a small Voronoi foam at imposed stress, ``mesofoam.calibrate.creep``): the slope
   k of δγ = k λ sin 2α (1/sqrt<A>_0), the accumulated creep strain Δγ and P+ − P−. Knobs: Newton
   tolerance ``tol``, T1 length ``lc`` (sqrt<A>_0), the coarsening step (``theta``: no shrinking film
   may pass below θ l_c in one step, so θ → 1 is the finest stepping near a T1); the statistical knobs ``bubbles`` and ``samples`` (seeds)
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..errors import SceneError
+from ..core.errors import SceneError
 
 #: the default study (``runs/accuracy.toml`` repeats it); every key is checked
 DEFAULTS = {
@@ -103,8 +103,8 @@ def load_config(path=None) -> dict:
 
 # ------------------------------------------------------------------------------------ bubble scale
 def _creep_run(n, seed, sigma, until_fraction, tol, lc, theta):
-    from calibrate.creep import creep, creep_dataset, t1_statistics
-    from calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.creep import creep, creep_dataset, t1_statistics
+    from mesofoam.calibrate.foam.generate import voronoi_foam
 
     foam = voronoi_foam(int(n), int(seed), areas="voronoi")
     t0 = time.perf_counter()
@@ -121,7 +121,7 @@ def _creep_run(n, seed, sigma, until_fraction, tol, lc, theta):
 
 def _pooled(runs):
     """k ± err from the pooled T1 tables and P+ − P− ± its binomial error, over runs."""
-    from calibrate.creep import _linfit
+    from mesofoam.calibrate.creep import _linfit
 
     x = np.concatenate([r["x"][r["sel"]] for r in runs])
     y = np.concatenate([r["dg"][r["sel"]] for r in runs])

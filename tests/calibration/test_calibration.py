@@ -2,27 +2,28 @@
 from dataclasses import replace
 from pathlib import Path
 
+import functools
+
 import numpy as np
 import pytest
 import xarray as xr
-from synth import TRUE, creep_run, ensemble
 
-from calibrate import scene as cscene
-from calibrate.calibration import (LATTICE_VARIABLES, build_calibration, convergence, pool_directory, pool_runs,
+from mesofoam.calibrate import scene as cscene
+from mesofoam.calibrate.calibration import (LATTICE_VARIABLES, build_calibration, convergence, pool_directory, pool_runs,
                                    read_calibration, write_calibration)
-from calibrate.ensemble import run_ensemble, sample_seeds
-from calibrate.figures import write_figures
+from mesofoam.calibrate.ensemble import run_ensemble, sample_seeds
+from mesofoam.calibrate.figures import write_figures
 from mesofoam.cli import main
-from mesofoam.errors import InputError, SceneError
-from mesofoam.io import provenance, write_dataset
+from mesofoam.core.errors import InputError, SceneError
+from mesofoam.core.io import provenance, write_dataset
 from mesofoam.lattice.params import LatticeParams
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def calib():
-    pooled = pool_runs(*ensemble(21, samples=6, R0=0.08))
+def calib(synth):
+    pooled = pool_runs(*synth.ensemble(21, samples=6, R0=0.08))
     return build_calibration(pooled, n_boot=100, attrs=provenance(scene="[calibrate]\nsamples = 6\n", seed=21))
 
 
@@ -54,28 +55,28 @@ def test_lattice_reads_the_file(calib, tmp_path):
     assert p.source["calibration_sha256"]
 
 
-def test_fitted_values_of_a_known_table(calib):
+def test_fitted_values_of_a_known_table(synth, calib):
     """The assembled file carries the recovered parameters (within 3 of its own sigmas)."""
-    for name, true in (("k", TRUE["k"]), ("chi", TRUE["chi"]), ("lambda_mean", TRUE["lam"]),
-                       ("fraction_4_to_3", TRUE["f43"])):
+    for name, true in (("k", synth.TRUE["k"]), ("chi", synth.TRUE["chi"]), ("lambda_mean", synth.TRUE["lam"]),
+                       ("fraction_4_to_3", synth.TRUE["f43"])):
         assert abs(float(calib[name]) - true) < 3 * float(calib[f"{name}_err"]), name
 
 
-def test_c_tangent_removes_the_softening_of_the_foam():
+def test_c_tangent_removes_the_softening_of_the_foam(synth):
     """Synthetic foams whose modulus halves over the run (G(t) = G (1 + t/10)^(-1/2) to t = 40) with a
     fixed dipole strength: δγ grows as G falls. c (the starting G) is biased high by the mean of G/G(t);
     c_tangent, with each T1's G, recovers 2 G A k within 3 of its sigmas. Without softening both agree."""
-    soft = build_calibration(pool_runs(*ensemble(23, samples=6, R0=0.08, g_decay=0.1)), n_boot=100)
-    true_c = 2 * TRUE["G"] * float(soft.A_cal) * TRUE["k"]
+    soft = build_calibration(pool_runs(*synth.ensemble(23, samples=6, R0=0.08, g_decay=0.1)), n_boot=100)
+    true_c = 2 * synth.TRUE["G"] * float(soft.A_cal) * synth.TRUE["k"]
     assert abs(float(soft.c_tangent) - true_c) < 3 * float(soft.c_tangent_err)
     assert float(soft.c) > true_c + 5 * float(soft.c_err)  # the bias c_tangent removes
     assert float(soft.G_t1_mean) < 0.8 * float(soft.G)
-    stiff = build_calibration(pool_runs(*ensemble(23, samples=6, R0=0.08)), n_boot=100)
+    stiff = build_calibration(pool_runs(*synth.ensemble(23, samples=6, R0=0.08)), n_boot=100)
     assert float(stiff.c_tangent) == pytest.approx(float(stiff.c), rel=0.02)
 
 
-def test_runs_without_t1_modulus_pool_and_calibrate_without_c_tangent():
-    dss, *rest = ensemble(24, samples=3, R0=0.08)
+def test_runs_without_t1_modulus_pool_and_calibrate_without_c_tangent(synth):
+    dss, *rest = synth.ensemble(24, samples=3, R0=0.08)
     dss = [ds.drop_vars("t1_shear_modulus") for ds in dss[:-1]] + dss[-1:]  # older runs lack it
     out = build_calibration(pool_runs(dss, *rest), n_boot=50)
     assert "t1_shear_modulus" not in out and np.isnan(float(out.c_tangent)) and np.isfinite(float(out.c))
@@ -92,12 +93,12 @@ def test_wrong_units_or_missing_variable_refused(calib, tmp_path):
         read_calibration(tmp_path / "missing.nc")
 
 
-def test_one_stress_or_no_t1s_fails_clearly():
-    one = pool_runs(*ensemble(3, samples=3, stresses=(0.05,)))
+def test_one_stress_or_no_t1s_fails_clearly(synth):
+    one = pool_runs(*synth.ensemble(3, samples=3, stresses=(0.05,)))
     with pytest.raises(InputError, match="two or more stresses"):
         build_calibration(one)
     rng = np.random.default_rng(0)
-    empty = [creep_run(rng, s, R0=1e-9) for s in (-0.1, 0.1) for _ in range(2)]
+    empty = [synth.creep_run(rng, s, R0=1e-9) for s in (-0.1, 0.1) for _ in range(2)]
     none = pool_runs(empty, [0, 0, 1, 1], [-0.4, 0.4, -0.4, 0.4], [0.4, 0.4], [0.24, 0.24], [0.0, 0.0])
     assert none.sizes["t1"] == 0
     with pytest.raises(InputError, match="produced no T1s"):
@@ -153,11 +154,11 @@ def fake_shear(spec):
             "sigma_y_err": 0.003}
 
 
-def fake_creep(spec):
+def fake_creep(spec, synth=None):
     """A synthetic run drawn from the sample's seed and the stress: deterministic per task."""
     ss = spec["seed"]
     rng = np.random.default_rng(np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, int(1e6 * (1 + spec["fraction"])))))
-    ds = creep_run(rng, spec["sigma"], n0=spec["bubbles"], R0=0.05)
+    ds = synth.creep_run(rng, spec["sigma"], n0=spec["bubbles"], R0=0.05)
     return ds.assign_attrs(sample=spec["sample"], stress_fraction=spec["fraction"])
 
 
@@ -170,14 +171,15 @@ def local_client():
         yield client
 
 
-def test_ensemble_independent_of_workers(local_client, tmp_path):
+def test_ensemble_independent_of_workers(local_client, tmp_path, synth):
+    fake_creep_ = functools.partial(fake_creep, synth=synth)
     cfg = cscene.parse({"samples": 4, "bubbles": 50, "until_bubbles": 25, "stress_fractions": [-0.2, 0.0, 0.2]})
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cl, \
             Client(cl) as one:
-        a, info = run_ensemble(cfg, client=one, shear_fn=fake_shear, creep_fn=fake_creep, progress=lambda s: None)
-    b, _ = run_ensemble(cfg, client=local_client, shear_fn=fake_shear, creep_fn=fake_creep,
+        a, info = run_ensemble(cfg, client=one, shear_fn=fake_shear, creep_fn=fake_creep_, progress=lambda s: None)
+    b, _ = run_ensemble(cfg, client=local_client, shear_fn=fake_shear, creep_fn=fake_creep_,
                         runs_dir=tmp_path / "runs", progress=lambda s: None)
     xr.testing.assert_identical(a, b)
     assert a.sizes["run"] == 12 and sorted(set(a.run_sample.values)) == [0, 1, 2, 3]
@@ -200,7 +202,7 @@ def test_ensemble_independent_of_workers(local_client, tmp_path):
     rows = convergence(b, [2, 4], n_boot=200)
     assert rows[1]["t1s"] == b.sizes["t1"] and rows[0]["t1s"] < rows[1]["t1s"]
     # a different seed gives a different ensemble
-    d, _ = run_ensemble(replace(cfg, seed=2), client=local_client, shear_fn=fake_shear, creep_fn=fake_creep,
+    d, _ = run_ensemble(replace(cfg, seed=2), client=local_client, shear_fn=fake_shear, creep_fn=fake_creep_,
                         progress=lambda s: None)
     assert not np.array_equal(d.foam_G.values, a.foam_G.values)
 

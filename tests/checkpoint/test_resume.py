@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mesofoam.checkpoint import RunControl
+from mesofoam.core.checkpoint import RunControl
 from mesofoam.cli import main
 
 LATTICE = """

@@ -22,8 +22,8 @@ def lattice(seed, threads=1, backend="pyfftw"):
 
 
 def creep_run(seed):
-    from calibrate.creep import creep, creep_dataset
-    from calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.creep import creep, creep_dataset
+    from mesofoam.calibrate.foam.generate import voronoi_foam
 
     return creep_dataset(creep(voronoi_foam(20, seed, areas="voronoi"), 0.02, 12))
 

@@ -1,12 +1,11 @@
 """Coarsening as dynamics: von Neumann's law from the film network, runs with invariants after every event."""
 import numpy as np
 import pytest
-from coarsen_helpers import relaxed
 
-from calibrate.foam.coarsen import Coarsening, linear_response, von_neumann_rates
-from calibrate.foam.equilibrium import EquilibriumProblem
-from calibrate.foam.geometry import area_rates, bubble_areas, film_lengths
-from calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.coarsen import Coarsening, linear_response, von_neumann_rates
+from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
+from mesofoam.calibrate.foam.geometry import area_rates, bubble_areas, film_lengths
+from mesofoam.calibrate.foam.network import check_invariants
 
 
 def _quiet_stretch(c, n_points):
@@ -32,10 +31,10 @@ def _quiet_stretch(c, n_points):
 
 
 @pytest.mark.parametrize("mode,sigma", [("strain", 0.0), ("stress", 0.0), ("stress", 0.05)])
-def test_von_neumann_law_as_dynamics(mode, sigma):
+def test_von_neumann_law_as_dynamics(foams, mode, sigma):
     """Between topological changes every solved area is linear in time with slope (π/3)(n − 6), and
     the gas flux −Σ_j (p_i − p_j) l_ij of the relaxed films equals it at every step, to 1e-8."""
-    f = relaxed(40, 2)
+    f = foams.relaxed(40, 2)
     c = Coarsening(f, mode=mode, sigma=sigma, dt_max=0.01, tol=1e-12)
     t, A, r, n = _quiet_stretch(c, 5)
     vn = np.pi / 3 * (n - 6)
@@ -49,9 +48,9 @@ def test_von_neumann_law_as_dynamics(mode, sigma):
     assert np.abs(np.diff(A, axis=0)).max() > 1e-3
 
 
-def test_linear_response_predicts_film_rates():
+def test_linear_response_predicts_film_rates(foams):
     """dL/dt of the chords from one linear solve matches the change over a small solved step."""
-    f = relaxed(40, 3)
+    f = foams.relaxed(40, 3)
     c = Coarsening(f, mode="stress", sigma=0.02, dt_max=1e-4, tol=1e-12)
     c.start()
     prob = EquilibriumProblem(f, "stress", 0.02)
@@ -80,8 +79,8 @@ def _run_checked(c, until):
 
 
 @pytest.mark.parametrize("mode,n", [("stress", 100), ("strain", 60)])
-def test_coarsening_to_20(mode, n):
-    f = relaxed(n, 1)
+def test_coarsening_to_20(foams, mode, n):
+    f = foams.relaxed(n, 1)
     c = Coarsening(f, mode=mode, sigma=0.0)
     kinds = _run_checked(c, 20)
     assert c.foam.n_bubbles == 20
@@ -106,9 +105,9 @@ def test_coarsening_to_20(mode, n):
         assert c.strain == 0.0
 
 
-def test_no_film_passes_below_theta_lc_in_a_step():
+def test_no_film_passes_below_theta_lc_in_a_step(foams):
     """The step bound: a shrinking film lands between theta*lc and lc, where it is swapped."""
-    f = relaxed(60, 4)
+    f = foams.relaxed(60, 4)
     c = Coarsening(f, mode="stress", sigma=0.0)
     c.start()
     shortest = []
@@ -127,12 +126,12 @@ def test_no_film_passes_below_theta_lc_in_a_step():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("frac", [0.0, 0.25, -0.25])
-def test_coarsening_400_to_40_at_imposed_stress(frac):
+def test_coarsening_400_to_40_at_imposed_stress(foams, frac):
     """The issue's run: 400 bubbles to 40 at σ = 0 and ±0.25 σ_y, invariants after every event."""
-    from calibrate.creep import creep
-    from calibrate.shear import strain_ramp
+    from mesofoam.calibrate.creep import creep
+    from mesofoam.calibrate.shear import strain_ramp
 
-    f = relaxed(400, 1)
+    f = foams.relaxed(400, 1)
     sy = strain_ramp(f.copy(), 1.0, 0.02).sigma_y if frac else 0.0
     run = creep(f, frac * sy, 40, check=True)
     assert run.foam.n_bubbles == 40 and len(run.t2s) == 360

@@ -5,18 +5,17 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
-from coarsen_helpers import relaxed
 
-from calibrate.creep import creep, creep_dataset, t1_statistics, t1_table
-from calibrate.foam.evolver_io import write_datafile
-from calibrate.shear import shear_dataset, strain_ramp
+from mesofoam.calibrate.creep import creep, creep_dataset, t1_statistics, t1_table
+from mesofoam.calibrate.foam.evolver_io import write_datafile
+from mesofoam.calibrate.shear import shear_dataset, strain_ramp
 from mesofoam.cli import main
-from mesofoam.io import provenance, read_dataset, write_dataset
+from mesofoam.core.io import provenance, read_dataset, write_dataset
 
 
 @pytest.fixture(scope="module")
-def foam100():
-    f = relaxed(100, 1)
+def foam100(foams):
+    f = foams.relaxed(100, 1)
     r = strain_ramp(f.copy(), 1.0, 0.02)
     return f, r
 
@@ -86,7 +85,7 @@ def test_t1s_record_the_modulus_that_softens_as_bubbles_grow(creep_runs, foam100
     """Each T1 records the tangent G of the foam just before its event (exact linear response). While the
     mean area grows 2.5× (100 → 40 bubbles) G falls, and G sqrt<A> stays constant — the dry-foam scaling
     G ∝ T / sqrt<A> of a self-similar foam — within 15 % (measured: 0.94–1.08, sd 0.03–0.04)."""
-    from calibrate.foam.equilibrium import shear_modulus
+    from mesofoam.calibrate.foam.equilibrium import shear_modulus
 
     runs, _ = creep_runs
     G0 = shear_modulus(foam100[0])
@@ -125,9 +124,9 @@ def test_creep_dataset_round_trip(creep_runs, tmp_path):
     xr.testing.assert_identical(back, ds)
 
 
-def test_cli_creep_and_shear(tmp_path):
+def test_cli_creep_and_shear(foams, tmp_path):
     fe = tmp_path / "f.fe"
-    write_datafile(relaxed(30, 4), fe)
+    write_datafile(foams.relaxed(30, 4), fe)
     out = tmp_path / "c.nc"
     assert main(["foam", "creep", str(fe), "--stress-fraction", "0.2", "--yield-stress", "0.25",
                  "--until-bubbles", "24", "--out", str(out)]) == 0
@@ -144,9 +143,9 @@ def test_cli_creep_and_shear(tmp_path):
     (["--stress-fraction", "1.5", "--until-bubbles", "20"], "between -1 and 1"),
     (["--stress", "0.01", "--until-bubbles", "50"], "--until-bubbles"),
 ])
-def test_cli_creep_errors_are_one_line(tmp_path, args, msg):
+def test_cli_creep_errors_are_one_line(foams, tmp_path, args, msg):
     fe = tmp_path / "f.fe"
-    write_datafile(relaxed(30, 4), fe)
+    write_datafile(foams.relaxed(30, 4), fe)
     p = subprocess.run([sys.executable, "-m", "mesofoam", "foam", "creep", str(fe), *args, "--out",
                         str(tmp_path / "o.nc")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2

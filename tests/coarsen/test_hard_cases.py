@@ -1,17 +1,16 @@
 """Hard cases of coarsening: each runs to completion without NaN and with the invariants after every event."""
 import numpy as np
 import pytest
-from coarsen_helpers import insert_lens, insert_triangle, neighbours, relaxed
 
-from calibrate.creep import creep
-from calibrate.foam.coarsen import Coarsening
-from calibrate.foam.geometry import bubble_areas, energy, stress_tensor, vertex_forces
-from calibrate.foam.network import check_invariants
-from calibrate.foam.relax import relax
-from calibrate.foam.remap import remap_box
-from calibrate.foam.topology import rebase_vertex
-from calibrate.shear import strain_ramp
-from mesofoam.errors import YieldError
+from mesofoam.calibrate.creep import creep
+from mesofoam.calibrate.foam.coarsen import Coarsening
+from mesofoam.calibrate.foam.geometry import bubble_areas, energy, stress_tensor, vertex_forces
+from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.remap import remap_box
+from mesofoam.calibrate.foam.topology import rebase_vertex
+from mesofoam.calibrate.shear import strain_ramp
+from mesofoam.core.errors import YieldError
 
 
 def _finite(f):
@@ -28,9 +27,9 @@ def _advance_checked(c, n_events=None, until=None):
     return kinds
 
 
-def test_film_of_exactly_zero_length():
+def test_film_of_exactly_zero_length(foams):
     """A 4-fold vertex (a film of length exactly 0) is swapped before any solve, then the run goes on."""
-    f = relaxed(40, 5)
+    f = foams.relaxed(40, 5)
     e = int(np.argmax(np.hypot(*f.chords().T) < 1))  # any film
     a, b = f.edges[e]
     rebase_vertex(f, b, f.shift[e])
@@ -42,18 +41,18 @@ def test_film_of_exactly_zero_length():
     _advance_checked(c, n_events=10)
 
 
-def test_step_that_would_land_a_film_at_exactly_zero():
+def test_step_that_would_land_a_film_at_exactly_zero(foams):
     """theta close to 0: the linear prediction puts a film at (almost) zero length; the step falls back."""
-    f = relaxed(40, 6)
+    f = foams.relaxed(40, 6)
     c = Coarsening(f, mode="stress", sigma=0.0, theta=1e-9, check=True).start()
     _advance_checked(c, n_events=10)
     assert len(c.t1s) > 0
 
 
-def test_two_t1s_on_adjacent_films_at_once():
+def test_two_t1s_on_adjacent_films_at_once(foams):
     """With a large lc many short films are due together, some sharing a vertex: they are done one per
     event at the same time, each with its own strain jump."""
-    f = relaxed(40, 7)
+    f = foams.relaxed(40, 7)
     c = Coarsening(f, mode="stress", sigma=0.0, lc=0.25, check=True).start()
     found = 0
     for _ in range(200):
@@ -76,20 +75,20 @@ def test_two_t1s_on_adjacent_films_at_once():
     assert found >= 1
 
 
-def test_triangle_vanishing_next_to_a_t1():
+def test_triangle_vanishing_next_to_a_t1(foams):
     """A tiny triangle at the end of a short, shrinking film: the triangle goes by T2, the film by T1,
     and no T1 ever takes a side from the triangle."""
-    f = relaxed(60, 8)
+    f = foams.relaxed(60, 8)
     c0 = Coarsening(f, mode="stress", sigma=0.0).start()
     while not c0._t1_due(c0._response()):  # coarsen until a film is due for a T1
         c0.advance()
     e = c0._t1_due(c0._response())[0]
     lc = c0.lc
     assert np.hypot(*f.chords()[e]) < lc
-    tri = insert_triangle(f, int(f.edges[e, 0]), 0.8 * lc)
+    tri = foams.insert_triangle(f, int(f.edges[e, 0]), 0.8 * lc)
     relax(f, tol=1e-11, lc=1e-3)
     tri_id = f.bubble_id[tri]
-    near = set(f.bubble_id[neighbours(f, tri)].tolist())
+    near = set(f.bubble_id[foams.neighbours(f, tri)].tolist())
     assert f.sides()[tri] == 3
     c = Coarsening(f, mode="stress", sigma=0.0, lc=lc, check=True).start()
     kinds = _advance_checked(c, n_events=6)
@@ -99,9 +98,9 @@ def test_triangle_vanishing_next_to_a_t1():
     assert "t1" in kinds and "t2" in kinds
 
 
-def test_two_sided_bubble_coarsens_away():
-    f = relaxed(40, 9)
-    lens = insert_lens(f, 11, frac=0.5)
+def test_two_sided_bubble_coarsens_away(foams):
+    f = foams.relaxed(40, 9)
+    lens = foams.insert_lens(f, 11, frac=0.5)
     relax(f, tol=1e-11, lc=0.02)
     assert f.sides()[lens] == 2
     lens_id = f.bubble_id[lens]
@@ -120,23 +119,8 @@ def test_two_sided_bubble_coarsens_away():
     _advance_checked(c, n_events=5)
 
 
-def _polydisperse(n, ratio, seed):
-    """Relaxed foam with log-uniform target areas spanning ``ratio`` (reached by area continuation)."""
-    f = relaxed(n, seed)
-    rng = np.random.default_rng(seed)
-    target = np.exp(rng.uniform(0, np.log(ratio), n))
-    target[np.argmin(target)], target[np.argmax(target)] = 1.0, ratio  # the full ratio exactly
-    target *= f.box.area / target.sum()
-    start = f.target_area.copy()
-    for s in np.linspace(0, 1, 21)[1:]:
-        A = start ** (1 - s) * target**s
-        f.target_area = A * f.box.area / A.sum()
-        relax(f, tol=1e-11)
-    return f
-
-
-def test_very_polydisperse_foam():
-    f = _polydisperse(60, 1e3, 10)
+def test_very_polydisperse_foam(foams):
+    f = foams.polydisperse(60, 1e3, 10)
     A = bubble_areas(f)
     assert A.max() / A.min() == pytest.approx(1e3, rel=1e-6)
     c = Coarsening(f, mode="stress", sigma=0.0, check=True).start()
@@ -145,8 +129,8 @@ def test_very_polydisperse_foam():
     assert np.abs(vertex_forces(f)).max() < 1e-9
 
 
-def test_remap_keeps_the_foam():
-    f = relaxed(40, 11)
+def test_remap_keeps_the_foam(foams):
+    f = foams.relaxed(40, 11)
     f.pos[:, 1] += 0.8 * f.pos[:, 0]
     f.box.gamma = 0.8
     relax(f, tol=1e-12)
@@ -161,8 +145,8 @@ def test_remap_keeps_the_foam():
     assert remap_box(f) == 0.0
 
 
-def test_strain_beyond_one_with_remapping():
-    f = relaxed(30, 12)
+def test_strain_beyond_one_with_remapping(foams):
+    f = foams.relaxed(30, 12)
     r = strain_ramp(f, 1.6, 0.02)
     assert r.strain[-1] == pytest.approx(1.6, abs=1e-9)
     assert abs(f.box.gamma) <= 0.5 + 1e-12  # re-mapped twice
@@ -173,8 +157,8 @@ def test_strain_beyond_one_with_remapping():
 
 
 @pytest.fixture(scope="module")
-def foam40():
-    f = relaxed(40, 1)
+def foam40(foams):
+    f = foams.relaxed(40, 1)
     r = strain_ramp(f.copy(), 1.0, 0.02)
     return f, r.sigma_y
 

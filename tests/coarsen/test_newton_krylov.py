@@ -2,11 +2,10 @@
 the same run, event for event, with far fewer factorisations than a fresh one per Newton step."""
 import numpy as np
 import pytest
-from coarsen_helpers import relaxed
 
-from calibrate.foam import linsolve
-from calibrate.foam.coarsen import Coarsening
-from calibrate.foam.equilibrium import solve
+from mesofoam.calibrate.foam import linsolve
+from mesofoam.calibrate.foam.coarsen import Coarsening
+from mesofoam.calibrate.foam.equilibrium import solve
 
 
 def _counting(monkeypatch):
@@ -21,19 +20,19 @@ def _counting(monkeypatch):
     return calls
 
 
-def _run(monkeypatch, krylov: bool, events: int = 12):
+def _run(foams, monkeypatch, krylov: bool, events: int = 12):
     monkeypatch.setattr(linsolve, "KRYLOV", krylov)
     calls = _counting(monkeypatch)
-    c = Coarsening(relaxed(120, 4), mode="stress", sigma=0.03).start()
+    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
     kinds = []
     while sum(k != "step" for k in kinds) < events:
         kinds.append(c.advance())
     return c, kinds, calls["n"]
 
 
-def test_newton_krylov_run_is_the_fresh_factorisation_run_with_fewer_factorisations(monkeypatch):
-    ck, kinds_k, nk = _run(monkeypatch, True)
-    cf, kinds_f, nf = _run(monkeypatch, False)
+def test_newton_krylov_run_is_the_fresh_factorisation_run_with_fewer_factorisations(foams, monkeypatch):
+    ck, kinds_k, nk = _run(foams, monkeypatch, True)
+    cf, kinds_f, nf = _run(foams, monkeypatch, False)
     assert kinds_k == kinds_f  # the same steps and events, in the same order
     assert ck.time == pytest.approx(cf.time, rel=1e-9)
     assert ck.strain == pytest.approx(cf.strain, abs=1e-9)
@@ -43,13 +42,13 @@ def test_newton_krylov_run_is_the_fresh_factorisation_run_with_fewer_factorisati
     assert nk <= 0.5 * nf, (nk, nf)
 
 
-def test_solve_from_an_old_factorisation_reaches_the_same_equilibrium(monkeypatch):
-    f = relaxed(80, 6)
+def test_solve_from_an_old_factorisation_reaches_the_same_equilibrium(foams, monkeypatch):
+    f = foams.relaxed(80, 6)
     g = f.copy()
     old = f.copy()
     for h in (f, g):
         h.box.gamma += 0.01
-    from calibrate.foam.equilibrium import EquilibriumProblem
+    from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
 
     prob = EquilibriumProblem(old, "strain")
     F = linsolve.factorize(prob.evaluate(prob.pack(), jacobian=True)[1])
@@ -63,12 +62,12 @@ def test_solve_from_an_old_factorisation_reaches_the_same_equilibrium(monkeypatc
     np.testing.assert_allclose(f.pressure, g.pressure, atol=1e-10)
 
 
-def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement():
+def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement(foams):
     """G recorded at events: 1/(J_s⁻¹)_γγ by GMRES with the response's factorisation equals
     equilibrium.shear_modulus (d − cᵀJ⁻¹b, a fresh solve) to 1e-9, at imposed stress away from 0."""
-    from calibrate.foam.equilibrium import shear_modulus
+    from mesofoam.calibrate.foam.equilibrium import shear_modulus
 
-    c = Coarsening(relaxed(60, 2), mode="stress", sigma=0.04).start()
+    c = Coarsening(foams.relaxed(60, 2), mode="stress", sigma=0.04).start()
     c._response()
     assert c._anchor is not None
     assert c._modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)

@@ -3,17 +3,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from calibrate.foam.equilibrium import EquilibriumProblem, shear_modulus, solve
-from calibrate.foam.generate import honeycomb, voronoi_foam
-from calibrate.foam.geometry import (
+from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem, shear_modulus, solve
+from mesofoam.calibrate.foam.generate import honeycomb, voronoi_foam
+from mesofoam.calibrate.foam.geometry import (
     bubble_areas,
     energy,
     stress_tensor,
     vertex_forces,
     von_neumann_residual,
 )
-from calibrate.foam.network import check_invariants
-from calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.relax import relax
 
 E_HEX = np.sqrt(2 * np.sqrt(3))  # energy per bubble of the honeycomb, T sqrt(A)
 
@@ -155,7 +155,7 @@ def test_honeycomb_imposed_stress_just_below_yield():
 
 
 def test_stress_above_yield_is_a_clear_error():
-    from mesofoam.errors import YieldError
+    from mesofoam.core.errors import YieldError
 
     G = 1 / (2 * np.sqrt(3) * np.sqrt(2 / (3 * np.sqrt(3))))
     f = honeycomb(4, 6)
@@ -166,7 +166,7 @@ def test_stress_above_yield_is_a_clear_error():
 @pytest.mark.parametrize("seed,poly", [(1, 0.0), (2, 0.5), (3, 1.2)])
 def test_relaxed_foams_are_minima_not_saddles(seed, poly):
     """−J has exactly F − 1 negative eigenvalues (the area constraints) at a minimum."""
-    from calibrate.foam.equilibrium import is_stable, kkt_inertia
+    from mesofoam.calibrate.foam.equilibrium import is_stable, kkt_inertia
 
     f = voronoi_foam(60, seed, areas="polydisperse" if poly else "equal", polydispersity=poly)
     relax(f)
@@ -179,7 +179,7 @@ def test_relaxed_foams_are_minima_not_saddles(seed, poly):
 def test_forced_t1s_relax_without_ping_pong():
     """T1s forced into a honeycomb: the relaxation swaps back what must go back, a bounded number of
     times, and ends at an equilibrium with the invariants."""
-    from calibrate.foam.topology import t1
+    from mesofoam.calibrate.foam.topology import t1
 
     f = honeycomb(6, 6)
     solve(f)

@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibrate.foam.arcs import arc_geometry
-from calibrate.foam.evolver_io import read_datafile, read_dump, read_evolver, write_datafile
-from calibrate.foam.generate import voronoi_foam
-from calibrate.foam.geometry import bubble_areas, energy, film_curvatures
-from calibrate.foam.network import check_invariants, polygon_areas
-from mesofoam.errors import InputError
+from mesofoam.calibrate.foam.arcs import arc_geometry
+from mesofoam.calibrate.foam.evolver_io import read_datafile, read_dump, read_evolver, write_datafile
+from mesofoam.calibrate.foam.generate import voronoi_foam
+from mesofoam.calibrate.foam.geometry import bubble_areas, energy, film_curvatures
+from mesofoam.calibrate.foam.network import check_invariants, polygon_areas
+from mesofoam.core.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
-REF = REPO / ".." / "shared" / "reference" / "evolver"
+REF = REPO / "tests" / "data" / "evolver"  # tests/data/evolver/README.md: how they were made
 FOAMS = {"voronoi_N100_s424242": (100, 182.31060986233), "voronoi_N400_s777": (400, 738.983222933804)}
 EVOLVER = shutil.which("evolver-nox-d")
 

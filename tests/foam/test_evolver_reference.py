@@ -1,4 +1,4 @@
-"""Cross-checks against Surface Evolver: the reference foams of ../shared/reference/evolver and a live run."""
+"""Cross-checks against Surface Evolver: the reference foams of tests/data/evolver and a live run."""
 import re
 import shutil
 import subprocess
@@ -7,16 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibrate.foam.equilibrium import solve
-from calibrate.foam.evolver_io import read_datafile, read_dump, write_datafile
-from calibrate.foam.generate import voronoi_foam
-from calibrate.foam.geometry import energy, von_neumann_residual
-from calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.equilibrium import solve
+from mesofoam.calibrate.foam.evolver_io import read_datafile, read_dump, write_datafile
+from mesofoam.calibrate.foam.generate import voronoi_foam
+from mesofoam.calibrate.foam.geometry import energy, von_neumann_residual
+from mesofoam.calibrate.foam.relax import relax
 
-REF = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "evolver"
+REF = Path(__file__).resolve().parents[1] / "data" / "evolver"  # tests/data/evolver/README.md
 EVOLVER = shutil.which("evolver-nox-d")
 NAMES = ["voronoi_N100_s424242", "voronoi_N400_s777"]
-pytestmark = pytest.mark.skipif(not REF.is_dir(), reason="shared/reference not beside the repository")
 
 
 def _reference(name):

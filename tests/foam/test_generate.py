@@ -5,10 +5,10 @@ from hypothesis import given, settings, strategies as st
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull, Voronoi
 
-from calibrate.foam import generate
-from calibrate.foam.generate import honeycomb, periodic_voronoi, voronoi_foam
-from calibrate.foam.geometry import bubble_areas
-from calibrate.foam.network import check_invariants, polygon_areas
+from mesofoam.calibrate.foam import generate
+from mesofoam.calibrate.foam.generate import honeycomb, periodic_voronoi, voronoi_foam
+from mesofoam.calibrate.foam.geometry import bubble_areas
+from mesofoam.calibrate.foam.network import check_invariants, polygon_areas
 
 E_HEX = np.sqrt(2 * np.sqrt(3))  # E/N of the unit-area honeycomb, T sqrt(A)
 

@@ -4,9 +4,9 @@ import resource
 import numpy as np
 import pytest
 
-from calibrate.foam import linsolve
-from calibrate.foam.equilibrium import EquilibriumProblem
-from calibrate.foam.generate import voronoi_foam
+from mesofoam.calibrate.foam import linsolve
+from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
+from mesofoam.calibrate.foam.generate import voronoi_foam
 
 
 def _system(n=60, seed=3):

@@ -100,7 +100,7 @@ def test_calibration_file_is_read_with_units(tmp_path):
     # wrong units are refused, naming the variable
     ds["G"].attrs["units"] = "Pa"
     ds.to_netcdf(tmp_path / "bad.nc")
-    from mesofoam.errors import InputError
+    from mesofoam.core.errors import InputError
     with pytest.raises(InputError, match="variable G has units 'Pa', expected 'T/sqrt"):
         LatticeParams.from_calibration(tmp_path / "bad.nc")
 

@@ -4,7 +4,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from mesofoam.errors import SceneError, YieldError
+from mesofoam.core.errors import SceneError, YieldError
 from mesofoam.lattice import engine as engine_mod
 from mesofoam.lattice import fft as fftmod
 from mesofoam.lattice import greens

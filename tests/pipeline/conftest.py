@@ -1,10 +1,9 @@
 """Fixtures for pipeline and sweep tests: tiny scenes, and a calibration file made by the calibration
-module (calibrate.calibration) from synthetic creep runs with known parameters (fast, no bubble runs)."""
+module (mesofoam.calibrate.calibration) from synthetic creep runs with known parameters (fast, no bubble runs)."""
 import textwrap
 
 import numpy as np
 import pytest
-from calibration.synth import creep_run  # tests/calibration/synth.py (tests/ is on the path of this package)
 
 TINY_LATTICE = """
 [lattice]
@@ -19,15 +18,15 @@ site_area = 4.0
 
 
 @pytest.fixture(scope="session")
-def calibration_file(tmp_path_factory):
-    """A calibration.nc written by calibrate.calibration from 4 synthetic samples at 3 stresses."""
-    cal = pytest.importorskip("calibrate.calibration")
+def calibration_file(synth, tmp_path_factory):
+    """A calibration.nc written by mesofoam.calibrate.calibration from 4 synthetic samples at 3 stresses."""
+    cal = pytest.importorskip("mesofoam.calibrate.calibration")
     rng = np.random.default_rng(11)
     dss, smp, frac = [], [], []
     for s in range(4):
         for sig in (-0.06, 0.0, 0.06):
             # a constant T1 rate (beta = 0), no T1s after T2s, the 'halves' law
-            dss.append(creep_run(rng, sig, R0=0.02, beta=0.0, corrupt=0.0))
+            dss.append(synth.creep_run(rng, sig, R0=0.02, beta=0.0, corrupt=0.0))
             smp.append(s)
             frac.append(sig / 0.24)
     pooled = cal.pool_runs(dss, smp, frac, np.full(4, 0.41), np.full(4, 0.24), np.full(4, 0.005))

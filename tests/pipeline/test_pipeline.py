@@ -75,7 +75,7 @@ def test_mean_field_run_command_reproduces_eq7(calibration_file, scene_file, tmp
 def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, scene_file, tmp_path, monkeypatch):
     """stage_calibrate: the ensemble gets creep runs built from the scene's bubble-scale effects; the
     fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
-    import calibrate.ensemble as ens
+    import mesofoam.calibrate.ensemble as ens
 
     from mesofoam.bubble import CreepTask
 

@@ -13,7 +13,7 @@ import xarray as xr
 from mesofoam.cli import main
 
 pytest.importorskip("dask.distributed")
-cal_mod = pytest.importorskip("calibrate.calibration")
+cal_mod = pytest.importorskip("mesofoam.calibrate.calibration")
 
 SCENE = """
 name = "real-calibration"

@@ -16,7 +16,7 @@ from mesofoam.scene import load
 from mesofoam.sweep import calibrations, run_serial, run_sweep, tasks
 
 pytest.importorskip("dask.distributed")
-pytest.importorskip("calibrate.calibration")
+pytest.importorskip("mesofoam.calibrate.calibration")
 
 CALIBRATE = """
 name = "cal-sweep"

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from calibrate.scene import SCHEMA
+from mesofoam.calibrate.scene import SCHEMA
 from mesofoam.cli import main
 
 pytestmark = pytest.mark.stability

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("calibrate.ensemble")
+pytest.importorskip("mesofoam.calibrate.ensemble")
 
-import calibrate.creep as creep_mod  # noqa: E402
-import calibrate.foam.coarsen as coarsen  # noqa: E402
+import mesofoam.calibrate.creep as creep_mod  # noqa: E402
+import mesofoam.calibrate.foam.coarsen as coarsen  # noqa: E402
 from mesofoam.bubble import CreepTask, build_effects  # noqa: E402
-from mesofoam.errors import SceneError  # noqa: E402
+from mesofoam.core.errors import SceneError  # noqa: E402
 
 SPEC = dict(bubbles=24, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
             t2_area=1e-3, until_bubbles=20, sigma=0.02, sample=0, fraction=0.1)
@@ -33,7 +33,7 @@ def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
     monkeypatch.setattr(coarsen, "T1Record", lambda **k: built.append(1) or real(**k))
     ds = CreepTask()(SPEC)
     assert len(built) == ds.sizes["t1"] == ds.attrs["t1_count"] > 0
-    from calibrate.ensemble import creep_task
+    from mesofoam.calibrate.ensemble import creep_task
 
     ref = creep_task(SPEC)
     np.testing.assert_array_equal(ds.strain.values, ref.strain.values)

@@ -8,7 +8,7 @@ import pytest
 
 import mesofoam.lattice.engine as engine_mod
 import mesofoam.lattice.kernels as kernels
-from mesofoam.errors import SceneError
+from mesofoam.core.errors import SceneError
 from mesofoam.lattice import fft as fftmod
 from mesofoam.lattice import greens
 from mesofoam.scene import parse

@@ -2,16 +2,14 @@
 V − E + F = 0, areas summing to the box, positive areas, closed loops) after every step and event."""
 import numpy as np
 import pytest
-from coarsen_helpers import insert_lens, insert_triangle, relaxed
-from test_hard_cases import _polydisperse
 
-from calibrate.creep import creep
-from calibrate.foam.coarsen import Coarsening
-from calibrate.foam.geometry import bubble_areas, vertex_forces
-from calibrate.foam.network import check_invariants
-from calibrate.foam.relax import relax
-from calibrate.shear import strain_ramp
-from mesofoam.errors import YieldError
+from mesofoam.calibrate.creep import creep
+from mesofoam.calibrate.foam.coarsen import Coarsening
+from mesofoam.calibrate.foam.geometry import bubble_areas, vertex_forces
+from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.relax import relax
+from mesofoam.calibrate.shear import strain_ramp
+from mesofoam.core.errors import YieldError
 
 pytestmark = pytest.mark.stability
 
@@ -33,11 +31,11 @@ def _advance(c, events=None, until=None, max_calls=400):
     return kinds
 
 
-def test_vanishing_triangle_and_lens_together():
+def test_vanishing_triangle_and_lens_together(foams):
     """A tiny triangle and a lens in one foam both vanish by T2; the run goes on, areas conserved."""
-    f = relaxed(30, 21)
-    tri = insert_triangle(f, 5, side=0.05)
-    lens = insert_lens(f, 40, frac=0.5)
+    f = foams.relaxed(30, 21)
+    tri = foams.insert_triangle(f, 5, side=0.05)
+    lens = foams.insert_lens(f, 40, frac=0.5)
     relax(f, tol=1e-11, lc=0.01)
     ids = {int(f.bubble_id[tri]), int(f.bubble_id[lens])}
     area = f.box.area
@@ -48,8 +46,8 @@ def test_vanishing_triangle_and_lens_together():
     assert bubble_areas(f).sum() == pytest.approx(area, rel=1e-12)
 
 
-def test_extreme_polydispersity_area_ratio_1e3():
-    f = _polydisperse(40, 1e3, 3)
+def test_extreme_polydispersity_area_ratio_1e3(foams):
+    f = foams.polydisperse(40, 1e3, 3)
     A = bubble_areas(f)
     assert A.max() / A.min() == pytest.approx(1e3, rel=1e-6)
     c = Coarsening(f, mode="stress", sigma=0.02, check=True).start()
@@ -57,9 +55,9 @@ def test_extreme_polydispersity_area_ratio_1e3():
     assert f.n_bubbles == 34 and np.abs(vertex_forces(f)).max() < 1e-9
 
 
-def test_large_strain_ramp_three():
+def test_large_strain_ramp_three(foams):
     """A strain ramp to γ = 3 (five re-maps): stress stays finite and bounded, invariants hold."""
-    f = relaxed(20, 22)
+    f = foams.relaxed(20, 22)
     r = strain_ramp(f, 3.0, 0.05)
     assert r.strain[-1] == pytest.approx(3.0, abs=1e-9) and abs(f.box.gamma) <= 0.5 + 1e-12
     assert np.all(np.isfinite(r.stress)) and np.abs(r.stress).max() < 1.0
@@ -67,8 +65,8 @@ def test_large_strain_ramp_three():
 
 
 @pytest.fixture(scope="module")
-def foam20():
-    f = relaxed(20, 23)
+def foam20(foams):
+    f = foams.relaxed(20, 23)
     return f, strain_ramp(f.copy(), 1.0, 0.02).sigma_y
 
 

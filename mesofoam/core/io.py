@@ -16,7 +16,7 @@ def provenance(**extra) -> dict:
     """Attributes that let a file explain itself: package versions and whatever the caller adds."""
     import scipy
 
-    from . import __version__
+    from .. import __version__
 
     attrs = {
         "mesofoam_version": __version__,
