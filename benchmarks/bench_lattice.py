@@ -21,7 +21,8 @@ import numpy as np
 
 from mesofoam.lattice import kernels as K
 from mesofoam.lattice.effects import build_effects
-from mesofoam.lattice.engine import Engine, RunConfig
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.engine import Engine
 from mesofoam.lattice.fft import available, make_plan
 from mesofoam.lattice.greens import fourier_kernel
 from mesofoam.lattice.params import LatticeParams

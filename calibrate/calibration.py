@@ -15,15 +15,11 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from mesofoam.calibrate import fit
-from mesofoam.core.errors import InputError
-from mesofoam.core.io import read_dataset, write_dataset
+from ..core.contract import CALIBRATION_VARIABLES
+from ..core.errors import InputError
+from ..core.io import read_dataset, write_dataset
+from . import fit
 
-#: what the lattice reads (mesofoam.lattice.params), with the exact unit strings
-LATTICE_VARIABLES = {
-    "G": "T/sqrt(A)", "sigma_y": "T/sqrt(A)", "k": "1/sqrt(A)", "A_cal": "A", "c": "1", "chi": "sqrt(A)/T",
-    "R": "1/(A time)", "R_age_time": "time", "R_age_exponent": "1", "lambda_mean": "sqrt(A)", "T": "T",
-}
 #: further fitted scalars of the file (name: units)
 OTHER_VARIABLES = {
     "k_R0": "1", "k_with_intercept": "1/sqrt(A)", "k_intercept": "1", "k_binned": "1/sqrt(A)",
@@ -256,7 +252,7 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "eq7_factor": (eq7["factor"], eq7["factor_err"], "creep strain per T1 over sigma chi T <lambda> / (G A): the O(1) "
                                               "factor of Eq. 7's scaling form"),
     }
-    units = {**LATTICE_VARIABLES, **OTHER_VARIABLES}
+    units = {**CALIBRATION_VARIABLES, **OTHER_VARIABLES}
     data = {}
     for name, (v, e, ln) in scalars.items():
         data[name] = ((), float(v), {"units": units[name], "long_name": ln})
@@ -314,7 +310,7 @@ def write_calibration(ds: xr.Dataset, path):
 
 def check(ds: xr.Dataset, where: str = "calibration") -> None:
     """Every parameter present as a finite-or-NaN scalar with its units and its ``_err``; else InputError."""
-    for name, unit in {**LATTICE_VARIABLES, **OTHER_VARIABLES}.items():
+    for name, unit in {**CALIBRATION_VARIABLES, **OTHER_VARIABLES}.items():
         for v in (name, f"{name}_err"):
             if v not in ds:
                 raise InputError(f"{where}: calibration variable {v} is missing")

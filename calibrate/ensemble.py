@@ -5,8 +5,8 @@ strain ramp and all its creep runs start from that same foam, and nothing else i
 not depend on the number of workers or the order tasks finish in. Stresses are fractions of the
 ensemble's mean σ_y (one stress scale for all samples, so the T1s fall on a few stress levels).
 
-A ``LocalCluster`` of ``workers`` single-threaded processes by default, a scheduler address, a client
-given by the caller, or :class:`SerialClient` (everything in this process, no Dask). Each
+A ``LocalCluster`` of ``workers`` single-threaded processes by default, a scheduler address, or a client
+given by the caller (``mesofoam.core.parallel``: also ``SerialClient``, everything in this process). Each
 finished creep run is written to ``runs_dir`` (if given) and found there again on a re-run (resume).
 Task functions are parameters: ``shear_fn(spec) -> {"G", "sigma_y", "sigma_y_err"}`` and
 ``creep_fn(spec) -> creep Dataset`` (``mesofoam.calibrate.creep.creep_dataset``), so the orchestration can be
@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mesofoam.calibrate.calibration import pool_runs
-from mesofoam.calibrate.scene import CalibrateConfig
-from mesofoam.core.errors import InputError
+from ..core import parallel
+from ..core.io import read_dataset, write_dataset
+from .calibration import pool_runs
+from .config import CalibrateConfig
 
 
 def sample_seeds(cfg: CalibrateConfig):
@@ -31,8 +32,8 @@ def sample_seeds(cfg: CalibrateConfig):
 
 def make_foam(spec: dict):
     """The relaxed starting foam of a sample (deterministic in ``spec['seed']``, a SeedSequence)."""
-    from mesofoam.calibrate.foam.generate import voronoi_foam
-    from mesofoam.calibrate.foam.relax import relax
+    from .foam.generate import voronoi_foam
+    from .foam.relax import relax
 
     foam = voronoi_foam(spec["bubbles"], spec["seed"], areas=spec["areas"], polydispersity=spec["polydispersity"])
     relax(foam, "strain", lc=spec["lc"], tol=1e-11)
@@ -41,7 +42,7 @@ def make_foam(spec: dict):
 
 def shear_task(spec: dict) -> dict:
     """Strain ramp of the sample's foam: G and σ_y (T/sqrt(A))."""
-    from mesofoam.calibrate.shear import strain_ramp
+    from .shear import strain_ramp
 
     res = strain_ramp(make_foam(spec), spec["ramp_strain"], spec["ramp_step"], lc=spec["lc"])
     return {"G": res.G, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err}
@@ -49,7 +50,7 @@ def shear_task(spec: dict) -> dict:
 
 def creep_task(spec: dict):
     """Creep of the sample's foam at ``spec['sigma']`` until ``spec['until_bubbles']``: the creep Dataset."""
-    from mesofoam.calibrate.creep import creep, creep_dataset
+    from .creep import creep, creep_dataset
 
     t0 = time.perf_counter()
     run = creep(make_foam(spec), spec["sigma"], spec["until_bubbles"], lc=spec["lc"], a_min=spec["t2_area"])
@@ -61,61 +62,6 @@ def _specs(cfg: CalibrateConfig):
     base = {k: getattr(cfg, k) for k in ("bubbles", "areas", "polydispersity", "lc", "t2_area", "ramp_strain",
                                          "ramp_step", "until_bubbles")}
     return [{**base, "sample": i, "seed": s} for i, s in enumerate(sample_seeds(cfg))]
-
-
-class _Done:
-    """A finished "future" of :class:`SerialClient`: the result, or the exception it raised."""
-
-    def __init__(self, fn, arg):
-        try:
-            self._result, self._error = fn(arg), None
-        except Exception as exc:  # raised again by result(), as a Dask future does
-            self._result, self._error = None, exc
-
-    def result(self):
-        if self._error is not None:
-            raise self._error
-        return self._result
-
-
-class SerialClient:
-    """A stand-in for a Dask client that runs every task at once in this process, in submission order
-    (``mesofoam.sweep.run_serial``: the same ensemble without Dask)."""
-
-    loop = None
-
-    def map(self, fn, items, pure=False):
-        return [_Done(fn, x) for x in items]
-
-    def submit(self, fn, arg, pure=False):
-        return _Done(fn, arg)
-
-    def gather(self, futures):
-        return [f.result() for f in futures]
-
-
-def _as_completed(futures, cl):
-    if isinstance(cl, SerialClient):
-        return iter(list(futures))
-    from dask.distributed import as_completed
-
-    return as_completed(futures, loop=cl.loop)
-
-
-def _client(cfg, client, address):
-    if client is not None:
-        return client, None
-    from dask.distributed import Client, LocalCluster
-
-    address = address or cfg.scheduler
-    if address:
-        try:
-            return Client(address, timeout="20s", set_as_default=False), None
-        except OSError as exc:
-            raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    cluster = LocalCluster(n_workers=cfg.workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0")
-    return Client(cluster, set_as_default=False), cluster
 
 
 def _spec_key(spec) -> str:
@@ -135,8 +81,6 @@ def _spec_key(spec) -> str:
 def _save_ramps(runs_dir, ramps, specs):
     import xarray as xr
 
-    from mesofoam.core.io import write_dataset
-
     ds = xr.Dataset({k: ("foam", np.array([r[k] for r in ramps], float), {"units": "T/sqrt(A)"})
                      for k in ("G", "sigma_y", "sigma_y_err")},
                     attrs={"task_specs": "\n".join(_spec_key(sp) for sp in specs)})
@@ -144,8 +88,6 @@ def _save_ramps(runs_dir, ramps, specs):
 
 
 def _load_ramps(runs_dir, cfg, specs):
-    from mesofoam.core.io import read_dataset
-
     if runs_dir is None or not (runs_dir / "ramps.nc").is_file():
         return None
     ds = read_dataset(runs_dir / "ramps.nc")
@@ -158,12 +100,9 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
                  creep_fn=creep_task, runs_dir=None, progress=print):
     """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance).
 
-    ``client``: a Dask client, or a :class:`SerialClient` to run everything in this process."""
-    from mesofoam.core.io import read_dataset, write_dataset
-
+    ``client``: a Dask client, or a ``mesofoam.core.parallel.SerialClient`` to run everything here."""
     t0 = time.perf_counter()
-    cl, cluster = _client(cfg, client, address)
-    try:
+    with parallel.client(cfg.workers, address or cfg.scheduler, given=client) as cl:
         specs = _specs(cfg)
         runs_dir = Path(runs_dir) if runs_dir else None
         ramps = _load_ramps(runs_dir, cfg, specs)
@@ -195,7 +134,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             progress(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} creep runs found in {runs_dir}")
         futures = {cl.submit(creep_fn, tasks[i], pure=False): i for i in todo}
         done = 0
-        for fut in _as_completed(futures, cl):
+        for fut in parallel.as_completed(futures, cl):
             i = futures[fut]
             results[i] = ds = fut.result()
             ds.attrs["task_spec"] = _spec_key(tasks[i])
@@ -205,10 +144,6 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             progress(f"creep {done}/{len(todo)}: sample {tasks[i]['sample']}, sigma = "
                      f"{tasks[i]['fraction']:+.3g} sigma_y: {ds.sizes.get('t1', 0)} T1s "
                      f"[{time.perf_counter() - t0:.0f} s]")
-    finally:
-        if cluster is not None:
-            cl.close()
-            cluster.close()
     pooled = pool_runs(results, [t["sample"] for t in tasks], [t["fraction"] for t in tasks], G, sy, sye)
     seeds = sample_seeds(cfg)
     info = {"seed_entropy": str(cfg.seed), "sample_spawn_keys": str([list(s.spawn_key) for s in seeds]),

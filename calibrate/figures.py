@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mesofoam.calibrate.fit import LAMBDA_TO_R0, fold
+from ..core.io import save_figure
+from ..core.stats import fold_angle
+from .fit import LAMBDA_TO_R0
 
 
 def _plt():
@@ -48,7 +50,7 @@ def write_figures(ds, folder) -> list[Path]:
     def save(fig, name):
         fig.tight_layout()
         path = folder / name
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
         plt.close(fig)
         out.append(path)
 
@@ -99,7 +101,7 @@ def write_figures(ds, folder) -> list[Path]:
     # Fig 4a: α against α_B (α unwrapped to α_B's branch)
     fig, ax = plt.subplots(figsize=(5, 4))
     ab = ds.alpha_b.values
-    au = ab + fold(alpha - ab)
+    au = ab + fold_angle(alpha - ab)
     ax.plot(np.degrees(ab), np.degrees(au), ".", ms=3, color="0.3")
     xx = np.array([-90, 90])
     ax.plot(xx, float(ds.alpha_b_slope) * xx + np.degrees(float(ds.alpha_b_intercept)) + 10, "r-",

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from mesofoam.core.errors import InputError
+from ..core.errors import InputError
+from ..core.stats import bootstrap, bootstrap_draws, fold_angle, line
 
 #: λ in units of the paper's mean bubble radius R0 = √(⟨A⟩_0/π): λ/R0 = λ · LAMBDA_TO_R0
 LAMBDA_TO_R0 = float(np.sqrt(np.pi))
@@ -41,11 +42,6 @@ class Estimate:
 # ---------------------------------------------------------------- helpers
 
 
-def fold(a):
-    """Axial angle difference folded into (−π/2, π/2]."""
-    return np.pi / 2 - np.mod(np.pi / 2 - np.asarray(a, float), np.pi)
-
-
 def _arrays(*arrays):
     out = [np.asarray(a, float) for a in arrays]
     n = len(out[0])
@@ -58,55 +54,6 @@ def _need(n, what, minimum=3):
     if n < minimum:
         raise InputError(f"calibration: {what}: need at least {minimum} T1s, got {n}"
                          + (" (no T1s: run longer or with more bubbles)" if n == 0 else ""))
-
-
-def bootstrap(stat, sample, n_boot: int = 400, seed=0):
-    """Bootstrap over samples: std (ddof=1) of ``stat(idx)`` over resamplings of whole samples.
-
-    ``stat(idx)`` returns a float or a 1-D array for the rows ``idx`` of the table; ``sample`` is the
-    sample label of each row. Draws whose statistic is not finite are dropped (their fraction must stay
-    below 5 %, else the statistic is too fragile to quote). Returns (std, number of samples).
-    """
-    sample = np.asarray(sample)
-    labels, inv = np.unique(sample, return_inverse=True)
-    m = len(labels)
-    if m < 2:
-        raise InputError(f"calibration: an uncertainty over samples needs at least 2 independent samples, "
-                         f"got {m}")
-    order = np.argsort(inv, kind="stable")
-    bounds = np.searchsorted(inv[order], np.arange(m + 1))
-    groups = [order[bounds[i]:bounds[i + 1]] for i in range(m)]
-    rng = np.random.default_rng(seed)
-    vals = []
-    for _ in range(n_boot):
-        pick = rng.integers(0, m, m)
-        idx = np.concatenate([groups[i] for i in pick])
-        with np.errstate(all="ignore"):
-            try:
-                v = np.asarray(stat(idx), float)
-            except InputError:
-                continue
-        if np.all(np.isfinite(v)):
-            vals.append(v)
-    if len(vals) < 0.95 * n_boot:
-        raise InputError(f"calibration: the statistic failed on {n_boot - len(vals)} of {n_boot} bootstrap "
-                         f"draws over {m} samples: too few samples for an uncertainty")
-    return np.std(np.array(vals), axis=0, ddof=1), m
-
-
-def _line(x, y, w=None, intercept=True):
-    """Weighted least squares y = a x (+ b); returns (a, b) (b = 0 without intercept)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    w = np.ones_like(x) if w is None else np.asarray(w, float)
-    if intercept:
-        X = np.column_stack([x, np.ones_like(x)])
-    else:
-        X = x[:, None]
-    sw = np.sqrt(w)
-    coef, *_ = np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)
-    a = float(coef[0])
-    b = float(coef[1]) if intercept else 0.0
-    return a, b
 
 
 # ---------------------------------------------------------------- Eq. 6: δγ = k λ sin 2α
@@ -125,7 +72,7 @@ def slope_k(lam, alpha, delta_gamma, sample, *, intercept: bool = False, n_boot:
     def stat(idx):
         if np.ptp(x[idx]) == 0:
             return np.full(2, np.nan)
-        return np.array(_line(x[idx], dg[idx], intercept=intercept))
+        return np.array(line(x[idx], dg[idx], intercept=intercept))
 
     a, b = stat(np.arange(len(x)))
     err, m = bootstrap(stat, sample, n_boot, seed)
@@ -169,7 +116,7 @@ def binned_slope(lam, alpha, delta_gamma, sample, *, bins: int = 8, min_sin: flo
         ok = cnt > 0
         if ok.sum() < 2:
             return np.nan
-        return _line(xm[ok], ym[ok], cnt[ok])[0]
+        return line(xm[ok], ym[ok], cnt[ok])[0]
 
     all_idx = np.arange(len(lam))
     xm, ym, cnt = means(all_idx)
@@ -240,7 +187,7 @@ def fit_chi(alpha, stress, sample, *, n_boot: int = 400, seed=0) -> tuple[Estima
             return np.full(2, np.nan)
         p = np.bincount(which[idx], plus[idx], L)[ok] / cnt[ok]
         var = np.maximum(p * (1 - p), 0.25 / cnt[ok]) / cnt[ok]  # binomial, floored away from p = 0, 1
-        return np.array(_line(levels[ok], 2 * p - 1, 1 / (4 * var)))
+        return np.array(line(levels[ok], 2 * p - 1, 1 / (4 * var)))
 
     a, b = fit(np.arange(len(alpha)))
     err, m = bootstrap(fit, sample, n_boot, seed)
@@ -290,13 +237,13 @@ def alpha_vs_alpha_b(alpha, alpha_b, sample, *, n_boot: int = 400, seed=0) -> Es
     """
     alpha, ab = _arrays(alpha, alpha_b)
     _need(len(alpha), "alpha vs alpha_B")
-    au = ab + fold(alpha - ab)
+    au = ab + fold_angle(alpha - ab)
     c2 = np.cos(2 * (alpha - ab))
 
     def stat(idx):
         if np.ptp(ab[idx]) == 0:
             return np.full(3, np.nan)
-        return np.array([*_line(ab[idx], au[idx]), c2[idx].mean()])
+        return np.array([*line(ab[idx], au[idx]), c2[idx].mean()])
 
     a, b, c = stat(np.arange(len(alpha)))
     err, m = bootstrap(stat, sample, n_boot, seed)
@@ -386,15 +333,15 @@ def t1_rate(t1_time, t1_run, run_duration, run_area, run_sample, *, bins: int = 
     start = (np.log(p[1]), p[2])
     # bootstrap over samples: draw samples, take all their runs
     labels = np.unique(rs)
-    rng = np.random.default_rng(seed)
-    draws = []
-    for _ in range(n_boot):
-        pick = rng.choice(labels, len(labels))
-        runs = np.concatenate([np.flatnonzero(rs == s) for s in pick])
+
+    def stat(pick):
+        runs = np.concatenate([np.flatnonzero(rs == labels[i]) for i in pick])
         tt = np.concatenate([t[run == r] for r in runs])
         if len(tt) < 10:
-            continue
-        draws.append(_ageing_mle(tt, dur[runs], area[runs], start))
+            raise InputError("too few T1s in a bootstrap draw")
+        return _ageing_mle(tt, dur[runs], area[runs], start)
+
+    draws = bootstrap_draws(stat, len(labels), n_boot, seed) if len(labels) >= 2 else []
     if len(labels) < 2 or len(draws) < 0.95 * n_boot:
         raise InputError(f"calibration: the ageing fit needs at least 2 samples with T1s, got {len(labels)}")
     perr = np.std(np.array(draws), axis=0, ddof=1)
@@ -478,21 +425,18 @@ def eq7_check(alpha, delta_gamma, stress, single, sample, run_stress, run_strain
             st = mean_step_by_alpha(alpha[sel], dg[sel], bins_per_half=bins_per_half, strict=False)
             first[i] = (2 / np.pi) * ((1 - pp) * st["int_minus"] + pp * st["int_plus"])
             meas[i] = run_strain[run_idx[rl == i]].sum() / run_t1s[run_idx[rl == i]].sum()
-        return meas, first, _line(levels, meas)[0] / norm
+        return meas, first, line(levels, meas)[0] / norm
 
     meas, first, factor = stat(np.arange(len(alpha)), np.arange(len(run_strain)))
     labels = np.unique(sample)
-    rng = np.random.default_rng(seed)
-    draws = []
-    for _ in range(n_boot):
-        pick = rng.choice(labels, len(labels))
-        ti = np.concatenate([np.flatnonzero(sample == s) for s in pick])
-        ri = np.concatenate([np.flatnonzero(run_sample == s) for s in pick])
-        try:
-            m, f, fa = stat(ti, ri)
-        except InputError:
-            continue
-        draws.append(np.concatenate([f[nz] / m[nz], [fa]]))
+
+    def draw(pick):
+        ti = np.concatenate([np.flatnonzero(sample == labels[i]) for i in pick])
+        ri = np.concatenate([np.flatnonzero(run_sample == labels[i]) for i in pick])
+        m, f, fa = stat(ti, ri)
+        return np.concatenate([f[nz] / m[nz], [fa]])
+
+    draws = bootstrap_draws(draw, len(labels), n_boot, seed) if len(labels) >= 2 else []
     if len(labels) < 2 or len(draws) < 0.9 * n_boot:
         raise InputError("calibration: the Eq. 7 check needs at least 2 samples with T1s")
     draws = np.array(draws)

@@ -13,13 +13,13 @@ the ``param_*`` attributes). Units: time in the calibration's 1/(κT), stress T/
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
+from .core.contract import chi_coefficient, mean_sin2alpha
 from .core.errors import InputError
 
 
@@ -75,32 +75,14 @@ def compliance(ds: xr.Dataset) -> xr.DataArray:
                         attrs={"units": "sqrt(A)/T", "long_name": "creep compliance J(t) = gamma(t)/sigma"})
 
 
-@functools.lru_cache(maxsize=1)
-def _nodes(n: int = 400):
-    return np.polynomial.legendre.leggauss(n)
-
-
-def mean_sin2alpha(alpha_law: str, chi_law: float, sigma: float) -> float:
-    """⟨sin 2α⟩ of the orientation law under pure shear stress σ12 = ``sigma``, clipping included
-    (as ``mesofoam.lattice.events.mean_sin2alpha`` with s1 = 0; its quadrature nodes are cached here)."""
-    if alpha_law == "halves":
-        p = min(max(0.5 * (1 + chi_law * sigma), 0.0), 1.0)
-        return (2 / math.pi) * (2 * p - 1)
-    x, w = _nodes()
-    a0 = (x + 1) * math.pi / 4
-    p = np.clip(0.5 * (1 + chi_law * sigma * np.sin(2 * a0)), 0, 1)
-    return float(np.sum(w * (2 * p - 1) * np.sin(2 * a0)) / 2)
-
-
 def eq7(ds_or_attrs) -> dict:
     """Eq. 7 for the run's parameters: the exact mean-field rate (first equality, with the orientation
     law in use) and the scaling form σ R χ T ⟨λ⟩ / G, both in 1/time, and their ratio."""
     a = ds_or_attrs.attrs if hasattr(ds_or_attrs, "attrs") else ds_or_attrs
     G, c, T, lam, R, chi = (float(a[f"param_{k}"]) for k in ("G", "c", "T", "lambda_mean", "R", "chi"))
     sigma, law = float(a["run_sigma"]), str(a["param_alpha_law"])
-    chi_law = math.pi * chi / 2 if law == "two_state" else chi
     biased = "stress_bias" in str(a.get("effects", "stress_bias"))
-    s2 = mean_sin2alpha(law, chi_law if biased else 0.0, sigma)
+    s2 = mean_sin2alpha(law, chi_coefficient(law, chi) if biased else 0.0, 0.0, sigma)
     exact = R * c * T * lam * s2 / (2 * G)
     scaling = sigma * R * chi * T * lam / G
     return {"exact": exact, "scaling": scaling, "factor": exact / scaling if scaling else float("nan"),

@@ -1,29 +1,29 @@
 """The multiscale pipeline: calibrate → lattice → analysis, each stage one function over a validated
 :class:`~mesofoam.scene.Scene`, writing into one output folder:
 
-    OUT/calibration.nc        the calibration (stage ``calibrate``, if the scene has [calibrate])
-    OUT/calibrate_runs/KEY/   its creep runs, one netCDF each (a re-run of the same [calibrate] resumes)
-    OUT/lattice.nc            the lattice run (time series, event table, snapshots)
-    OUT/analysis.nc           creep rate ± error, Eq. 7, J(t), event statistics, Q(r)
-    OUT/figures/*.png         calibration figures (mesofoam.calibrate.figures) and the lattice's
+    OUT/calibration.nc          the calibration (stage ``calibrate``, if the scene has [calibrate])
+    OUT/calibrate_runs/KEY/     its strain ramps and creep runs, one netCDF each; KEY is the calibration's
+                                key (``CalibrateConfig.key``), so a re-run with the same settings resumes
+    OUT/lattice.nc              the lattice run (time series, event table, snapshots)
+    OUT/analysis.nc             creep rate ± error, Eq. 7, J(t), event statistics, Q(r)
+    OUT/figures/*.png           calibration figures (``mesofoam.calibrate.figures``) and the lattice's
 
-Every file is written atomically (``mesofoam.core.io.write_dataset``, PNGs through a temporary file).
-Progress bars go to stderr, results and the Eq. 7 comparison to stdout.
+``mesofoam run`` runs every stage; ``mesofoam calibrate`` the first alone, through the same
+:func:`run_calibration` (as the sweeps do). Every file is written atomically (``mesofoam.core.io``).
+Progress goes to stderr, results and the Eq. 7 comparison to stdout.
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import os
-import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .core import progress as P
 from .core.errors import InputError
-from .core.progress import Progress
+from .core.io import provenance, read_dataset, save_figure, write_dataset
+from .lattice.params import Calibration
 
 
 def _log(msg: str, quiet: bool = False):
@@ -32,104 +32,79 @@ def _log(msg: str, quiet: bool = False):
 
 
 # -------------------------------------------------------------------------------- calibrate stage
-def stage_calibrate(scene, out: Path, *, progress: bool = True, quiet: bool = False, client=None) -> Path:
-    """Run the bubble-scale ensemble of ``scene.calibrate``, fit it, write ``out/calibration.nc``.
-
-    The creep runs are built from the scene's bubble-scale effects (``mesofoam.bubble.CreepTask``); they
-    run on Dask (``mesofoam.calibrate.ensemble``). Returns the path of the calibration file.
-    """
-    cfg = scene.calibrate
-    # runs of another configuration must not be resumed from: one folder per configuration
-    key = hashlib.sha256(repr((dataclasses.asdict(cfg), scene.bubble_effects)).encode()).hexdigest()[:12]
-    return run_calibration(cfg, scene.bubble_effects, out, runs_dir=out / "calibrate_runs" / key, scene=scene,
-                           client=client, progress=progress, quiet=quiet)
+def calibration_runs_dir(out: Path, cfg) -> Path:
+    """Where the strain ramps and creep runs of the calibration ``cfg`` are kept (resumed from)."""
+    return Path(out) / "calibrate_runs" / cfg.key()
 
 
-def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=None, client=None,
+def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None, client=None,
                     progress: bool = True, quiet: bool = False, command: str = "run") -> Path:
     """One calibration: the ensemble of ``cfg`` (creep runs saved in ``runs_dir``, resumed from there),
     fitted, written atomically to ``out/calibration.nc`` (figures in ``out/figures`` if ``cfg.figures``).
 
-    ``client``: a Dask client (or ``mesofoam.calibrate.ensemble.SerialClient``) for the runs; None = a LocalCluster
-    of ``cfg.workers`` (or ``cfg.scheduler``). Shared by ``mesofoam run`` and the sweeps.
-    """
-    from mesofoam.calibrate.calibration import build_calibration, summary, write_calibration
-    from mesofoam.calibrate.ensemble import run_ensemble
-
-    from .bubble import CreepTask
-    from .core.io import provenance
+    ``client``: a Dask client (or ``mesofoam.core.parallel.SerialClient``) for the runs; None = a
+    LocalCluster of ``cfg.workers`` (or ``cfg.scheduler``). Returns the path of the calibration file."""
+    from .calibrate.calibration import build_calibration, summary, write_calibration
+    from .calibrate.effects import CreepTask
+    from .calibrate.ensemble import run_ensemble
 
     t0 = time.perf_counter()
+    out = Path(out)
+    runs_dir = calibration_runs_dir(out, cfg) if runs_dir is None else runs_dir
     n_runs = cfg.samples * len(cfg.stress_fractions)
     _log(f"calibrate: {cfg.samples} samples of {cfg.bubbles} bubbles x {len(cfg.stress_fractions)} stresses, "
-         f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(bubble_effects)}", quiet)
-    with Progress("calibrate", n_runs, " runs", enabled=progress) as bar:
+         f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(cfg.effects)}, seed {cfg.seed}", quiet)
+    with P.bar("calibrate", n_runs, "runs", enabled=progress) as bar:
         def report(msg: str):
             if msg.startswith("creep "):
                 bar.update(1)
             elif msg.startswith("resuming"):
                 bar.update(int(msg.split()[1]))
-            if not progress:
-                return
-            sys.stderr.write(f"\n  {msg}\n" if bar._tty else f"  {msg}\n")
+            P.say(f"  {msg}", enabled=progress)
 
-        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir,
-                                    creep_fn=CreepTask(bubble_effects), progress=report)
+        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir, creep_fn=CreepTask(cfg.effects),
+                                    progress=report)
     attrs = provenance(scene=scene.text if scene is not None else "",
                        scene_file=scene.path if scene is not None else "", command=command, stage="calibrate",
                        **info, **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
                                   for k, v in dataclasses.asdict(cfg).items()})
     ds = build_calibration(pooled, n_boot=cfg.n_boot, seed=cfg.seed, attrs=attrs)
     ds.attrs["calibration_wall_time_s"] = time.perf_counter() - t0
-    path = write_calibration(ds, Path(out) / "calibration.nc")
+    path = write_calibration(ds, out / "calibration.nc")
     if cfg.figures:
-        try:
-            from mesofoam.calibrate.figures import write_figures
-        except ImportError:
-            write_figures = None
-        if write_figures is not None:
-            write_figures(ds, Path(out) / "figures")
+        from .calibrate.figures import write_figures
+
+        figs = write_figures(ds, out / "figures")
+        _log(f"calibrate: {len(figs)} figures in {out / 'figures'}", quiet)
     _log("calibration:\n  " + summary(ds).replace("\n", "\n  "), quiet)
     _log(f"calibrate: wrote {path} [{time.perf_counter() - t0:.0f} s]", quiet)
     return path
 
 
 # ---------------------------------------------------------------------------------- lattice stage
-def _progress_engine(lscene, bar):
-    """The scene's Engine, ticking ``bar`` once per block of drawn events."""
-    from .lattice.engine import Engine
-
-    class ProgressEngine(Engine):
-        def _draw(self, n, *args, **kw):
-            ev = super()._draw(n, *args, **kw)
-            bar.update(n)
-            return ev
-
-    return ProgressEngine(lscene.config, lscene.params, lscene.effects)
-
-
-def run_lattice(lscene, *, progress: bool = False, label: str = "lattice"):
-    """Run a LatticeScene (``mesofoam.lattice.scene``): the Dataset and the wall time (s)."""
+def run_lattice(setup, calibration: Calibration | None = None, *, control=None, progress: bool = False,
+                label: str = "lattice"):
+    """Run a validated ``[lattice]`` table (``mesofoam.scene.LatticeSetup``), reading ``calibration``
+    if given: the Dataset and the wall time (s)."""
     t0 = time.perf_counter()
-    with Progress(label, lscene.config.n_events, " events", enabled=progress) as bar:
-        ds = _progress_engine(lscene, bar).run()
+    engine = setup.engine(calibration)
+    with P.bar(label, setup.run.n_events, "events", enabled=progress) as bar:
+        ds = engine.run(control, progress=lambda done: bar.update(done - bar.n))
     return ds, time.perf_counter() - t0
 
 
 def stage_lattice(scene, out: Path, calibration: Path | None = None, *, progress: bool = True,
                   quiet: bool = False):
     """Run the scene's lattice (reading ``calibration`` if given), write ``out/lattice.nc``."""
-    from .core.io import provenance, write_dataset
-
-    lscene = scene.lattice_scene(calibration)
-    c = lscene.config
-    p = lscene.params
+    cal = Calibration.read(calibration) if calibration is not None else None
+    setup = scene.lattice
+    c, p = setup.run, setup.params(cal)
     _log(f"lattice: L = {c.L}, {c.n_events} events, sigma = {c.sigma:g} T/sqrt(A) ({c.control} control), "
-         f"effects {', '.join(e.name for e in lscene.effects)}", quiet)
+         f"effects {', '.join(e.name for e in setup.effects)}, seed {c.seed}", quiet)
     _log(f"  material: G = {p.G:.4g}, c = {p.c:.4g}, <lambda> = {p.lambda_mean:.4g}, chi = {p.chi:.4g}, "
          f"R = {p.R:.4g}, sigma_y = {p.sigma_y:.4g}, alpha law {p.alpha_law}"
          + (f" (from {calibration})" if calibration else ""), quiet)
-    ds, wall = run_lattice(lscene, progress=progress)
+    ds, wall = run_lattice(setup, cal, progress=progress)
     ds.attrs.update(provenance(scene_file=scene.path, scene=scene.text, seed=c.seed, stage="lattice",
                                wall_time_s=round(wall, 3)))
     path = write_dataset(ds, out / "lattice.nc")
@@ -139,18 +114,6 @@ def stage_lattice(scene, out: Path, calibration: Path | None = None, *, progress
 
 
 # --------------------------------------------------------------------------------- analysis stage
-def _savefig(fig, path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def lattice_figures(ds, summary, folder: Path) -> list[Path]:
     """Strain against time with Eq. 7, the compliance J(t), and the event statistics (PNG)."""
     import matplotlib
@@ -170,8 +133,7 @@ def lattice_figures(ds, summary, folder: Path) -> list[Path]:
     ax.set_title(f"creep, L = {ds.attrs['run_L']}, σ = {float(ds.attrs['run_sigma']):g} T/√A")
     ax.legend()
     fig.tight_layout()
-    _savefig(fig, folder / "creep_strain.png")
-    paths.append(folder / "creep_strain.png")
+    paths.append(save_figure(fig, folder / "creep_strain.png"))
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -180,8 +142,7 @@ def lattice_figures(ds, summary, folder: Path) -> list[Path]:
     ax.set_ylabel(r"$J(t) = \gamma(t)/\sigma$ [$\sqrt{A}/T$]")
     ax.set_title("creep compliance")
     fig.tight_layout()
-    _savefig(fig, folder / "compliance.png")
-    paths.append(folder / "compliance.png")
+    paths.append(save_figure(fig, folder / "compliance.png"))
     plt.close(fig)
 
     if "p_plus" in ds and "Q" in summary:
@@ -195,8 +156,7 @@ def lattice_figures(ds, summary, folder: Path) -> list[Path]:
         a2.set_xlabel("r [lattice spacings]")
         a2.set_ylabel(r"$Q(r)=\langle \sin 2\alpha_i \sin(2\alpha_j - 4\theta_{ij})\rangle$")
         fig.tight_layout()
-        _savefig(fig, folder / "events.png")
-        paths.append(folder / "events.png")
+        paths.append(save_figure(fig, folder / "events.png"))
         plt.close(fig)
     return paths
 
@@ -214,8 +174,6 @@ def eq7_report(summary, calibration_path: Path | None = None) -> str:
         f"{summary.attrs['eq7_factor']:.4g}: pi c/8 for the two_state law, c/pi for halves)",
     ]
     if calibration_path is not None:
-        from .core.io import read_dataset
-
         cal = read_dataset(calibration_path)
         if "eq7_factor" in cal:
             lines.append(f"  bubble scale (calibration): creep strain per T1 / Eq. 7 scaling = "
@@ -226,7 +184,6 @@ def eq7_report(summary, calibration_path: Path | None = None) -> str:
 def stage_analysis(scene, out: Path, ds, *, calibration: Path | None = None, quiet: bool = False):
     """Creep rate, Eq. 7, J(t), event statistics of the lattice Dataset → ``out/analysis.nc`` (+ figures)."""
     from . import analysis
-    from .core.io import provenance, write_dataset
 
     a = scene.analysis
     summ = analysis.summary_dataset(ds, start=a.start, batches=a.batches, window=a.correlation_window)
@@ -246,8 +203,7 @@ def run(scene, out: str | Path | None = None, *, progress: bool = True, quiet: b
         calibration_fn=None) -> dict:
     """Run every stage the scene has; returns {name: path} of what was written.
 
-    ``calibration_fn(scene, out) -> Path`` replaces :func:`stage_calibrate` (tests use a precomputed
-    calibration file).
+    ``calibration_fn(scene, out) -> Path`` replaces the calibration stage (tests use a precomputed file).
     """
     t0 = time.perf_counter()
     out = Path(out if out is not None else scene.output)
@@ -257,9 +213,10 @@ def run(scene, out: str | Path | None = None, *, progress: bool = True, quiet: b
     written = {}
     cal = None
     if scene.calibrate is not None:
-        fn = calibration_fn or (lambda s, o: stage_calibrate(s, o, progress=progress, quiet=quiet))
+        fn = calibration_fn or (lambda s, o: run_calibration(s.calibrate, o, scene=s, progress=progress,
+                                                             quiet=quiet))
         cal = written["calibration"] = Path(fn(scene, out))
-    if scene.lattice_table is not None:
+    if scene.lattice is not None:
         written["lattice"], ds = stage_lattice(scene, out, cal, progress=progress, quiet=quiet)
         written["analysis"], _, figs = stage_analysis(scene, out, ds, calibration=cal, quiet=quiet)
         for f in figs:

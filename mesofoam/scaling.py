@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .core.io import save_figure
+
 
 def _squeeze(ds):
     return ds.squeeze(drop=True) if "events_per_site" in ds.dims and ds.sizes["events_per_site"] == 1 else ds
@@ -99,7 +101,7 @@ def figures(ds: xr.Dataset, folder) -> list[Path]:
     fig.suptitle(f"creep rate against size, {n} seeds per point, same duration for every L")
     fig.tight_layout()
     p = folder / "scaling_rate.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p)
     plt.close(fig)
     paths.append(p)
 
@@ -128,7 +130,7 @@ def figures(ds: xr.Dataset, folder) -> list[Path]:
     a2.legend(fontsize=8)
     fig.tight_layout()
     p = folder / "scaling_correlations.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p)
     plt.close(fig)
     paths.append(p)
     return paths

@@ -2,29 +2,27 @@
 ``[calibrate]`` keys (bubbles, samples, …) — × seeds, run on Dask distributed (a ``LocalCluster`` by
 default, or a scheduler address).
 
-**Calibrations.** With a ``[calibrate]`` table, the lattice of every task reads the calibration of its
-grid point's [calibrate] table (the scene's, with the point's ``calibrate.*`` keys set; the same table for
-all tasks when only lattice keys vary). Tasks with the same table share one calibration, keyed by a hash
-of the table with its seed and the bubble-scale effects (not workers, scheduler or figures, which do not
-change it): ``OUT/calibrations/<key>/calibration.nc``, its creep runs in ``OUT/calibrations/<key>/runs/``
-(an interrupted calibration resumes from them), written atomically and reused by a re-run. The
-calibrations the missing tasks need run first (their strain ramps and creep runs spread over the sweep's
-workers; ``calibrate.workers`` and ``calibrate.scheduler`` are not used), then the lattice tasks, each
-given the contents of its calibration (scattered once to the workers: no shared file system needed). The
-calibration's seed is its table's ``calibrate.seed`` (default: the scene's seed), the same for every grid
-point unless ``calibrate.seed`` is itself a sweep key: it depends on the scene alone.
+**Points.** A grid point sets its keys in the scene's typed configurations (``Scene.at``), checked as if
+written in the file; the scene was checked at every point when it was loaded.
+
+**Calibrations.** With a ``[calibrate]` table, the lattice of every task reads the calibration of its
+grid point's ``[calibrate]`` configuration. Tasks with the same configuration share one calibration,
+named by its key (``CalibrateConfig.key``: every setting but workers, scheduler and figures):
+``OUT/calibrations/<key>/calibration.nc``, its creep runs in ``OUT/calibrations/<key>/runs/`` (an
+interrupted calibration resumes from them), written atomically and reused by a re-run. The calibrations
+the missing tasks need run first (their creep runs spread over the sweep's workers), then the lattice
+tasks, each given the contents of its calibration (scattered once to the workers: no shared disk).
 
 **Seeds.** Task i (grid points in the scene's order, last key fastest, then the replica) runs with the
 lattice seed ``SeedSequence(scene.seed).spawn(n_tasks)[i].generate_state(1)[0]``: a task's numbers depend
 on the scene alone, never on the number of workers or on the order tasks finish in.
 
 **Results.** Each task returns a small Dataset (creep rate ± error, Eq. 7, event statistics, Q(r), the
-time series, and with a calibration its parameters as ``calibration_<name>``: G, sigma_y, k, c, chi, R,
-…); the client writes it atomically to ``OUT/tasks/<key>.nc`` as soon as it finishes, the key a hash of
-the task's lattice table, seed and calibration key. A re-run finds those files and runs only what is
-missing; a failed task (or calibration) is reported in one line and the others are kept. :func:`combine`
-stacks the tasks into one Dataset over (size, stress, …, calibrate_bubbles, …, seed) with NaN where a
-task is missing, written to ``OUT/sweep.nc`` (``xarray.open_dataset`` reads it back as is).
+time series, and with a calibration its parameters as ``calibration_<name>``); the client writes it
+atomically to ``OUT/tasks/<key>.nc`` as soon as it finishes. A re-run finds those files and runs only
+what is missing; a failed task (or calibration) is reported in one line and the others are kept.
+:func:`combine` stacks the tasks into one Dataset over (size, stress, …, calibrate_bubbles, …, seed) with
+NaN where a task is missing, written to ``OUT/sweep.nc`` (``xarray.open_dataset`` reads it back as is).
 """
 from __future__ import annotations
 
@@ -40,8 +38,16 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from . import analysis as an
+from .core import parallel
+from .core import progress as P
+from .core import schema as S
+from .core.contract import CALIBRATION_VARIABLES
 from .core.errors import InputError, SceneError
-from .scene import DIMS, AnalysisConfig, apply_overrides, calibrate_overrides, grid_points
+from .core.io import provenance, read_dataset, write_dataset
+from .lattice.params import Calibration
+from .pipeline import run_calibration, run_lattice
+from .scene import dim_name
 
 
 @dataclass(frozen=True)
@@ -54,44 +60,15 @@ class Task:
     calibration: str = ""   # key of the task's calibration (OUT/calibrations/<key>/); "" without [calibrate]
 
 
-@dataclass(frozen=True, eq=False)
-class Calibration:
-    """What a lattice task needs of a calibration: its key, its file (named in the lattice's provenance),
-    the file's SHA-256 and the variables the lattice reads (``mesofoam.lattice.params``), in memory."""
-
-    key: str
-    path: str
-    sha256: str
-    data: xr.Dataset
-
-
-#: [calibrate] fields that do not change a calibration's numbers (left out of its key)
-_NOT_IN_KEY = ("workers", "scheduler", "figures")
-
-
-def dim_name(key: str) -> str:
-    """Dimension of a dotted sweep key: size, stress, model, else the key without ``lattice.`` with
-    dots as underscores (``lattice.material.chi``: material_chi, ``calibrate.bubbles``: calibrate_bubbles)."""
-    return DIMS.get(key, key.removeprefix("lattice.").replace(".", "_"))
-
-
-def calibration_key(cfg, bubble_effects) -> str:
-    """The key of a calibration: a hash of its [calibrate] table (with the seed) and bubble-scale effects."""
-    table = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in _NOT_IN_KEY}
-    blob = json.dumps({"calibrate": table, "effects": list(bubble_effects)}, sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
 def calibrations(scene) -> dict:
-    """{key: (CalibrateConfig, {calibrate.* key: value})} of every calibration of the sweep, in grid order
-    (empty without a [calibrate] table)."""
+    """{key: (CalibrateConfig, {calibrate.* key: value})} of every calibration of the sweep, in grid order."""
     out = {}
     if scene.calibrate is None:
         return out
-    for point in grid_points(scene.sweep):
+    for point in scene.grid_points():
         cpoint = {k: v for k, v in point.items() if k.startswith("calibrate.")}
-        cfg = calibrate_overrides(scene.calibrate, cpoint)
-        out.setdefault(calibration_key(cfg, scene.bubble_effects), (cfg, cpoint))
+        cfg = scene.at(cpoint).calibrate
+        out.setdefault(cfg.key(), (cfg, cpoint))
     return out
 
 
@@ -100,37 +77,31 @@ def tasks(scene) -> list[Task]:
     sw = scene.sweep
     if sw is None:
         raise SceneError(f"{scene.path}: no [sweep] table (a sweep needs [sweep] with a grid)")
-    points = grid_points(sw)
-    cal_keys = [""] * len(points)
-    if scene.calibrate is not None:
-        cal_keys = [calibration_key(calibrate_overrides(scene.calibrate, p), scene.bubble_effects) for p in points]
+    points = scene.grid_points()
     n = len(points) * sw.seeds
     children = np.random.SeedSequence(scene.seed).spawn(n)
     out = []
     for i in range(n):
-        point, rep, ckey = points[i // sw.seeds], i % sw.seeds, cal_keys[i // sw.seeds]
+        point, rep = points[i // sw.seeds], i % sw.seeds
         seed = int(children[i].generate_state(1)[0])
-        table = apply_overrides(scene.lattice_table, point, seed)
-        spec = {"lattice": table, "analysis": scene.analysis.__dict__}
-        if ckey:
-            spec["calibration"] = ckey
+        at = scene.at(point)
+        ckey = at.calibrate.key() if at.calibrate is not None else ""
+        spec = {"lattice": S.to_table(dataclasses.replace(at.lattice.run, seed=seed)),
+                "effects": [e.describe() for e in at.lattice.effects], "material": at.lattice.material,
+                "analysis": S.to_table(scene.analysis), "calibration": ckey}
         blob = json.dumps(spec, sort_keys=True, default=str)
         out.append(Task(i, point, rep, seed, hashlib.sha256(blob.encode()).hexdigest()[:20], ckey))
     return out
 
 
-def load_calibration(key: str, path) -> Calibration:
-    """A calibration file (checked by ``mesofoam.calibrate.calibration.read_calibration``) as a task needs it."""
-    from mesofoam.calibrate.calibration import read_calibration
+def load_calibration(path) -> tuple[Calibration, xr.Dataset]:
+    """A calibration file, checked, as a task needs it: what the lattice reads, and the scalars (with their
+    errors) a task reports."""
+    from .calibrate.calibration import read_calibration
 
-    from .lattice.params import CALIBRATION_VARIABLES
-
-    path = Path(path)
     ds = read_calibration(path)
     names = [v for name in CALIBRATION_VARIABLES for v in (name, f"{name}_err") if v in ds]
-    data = ds[names + (["lambda_samples"] if "lambda_samples" in ds else [])]
-    data.attrs = {k: ds.attrs[k] for k in ("alpha_law",) if k in ds.attrs}
-    return Calibration(key, str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), data)
+    return Calibration.read(Path(path).resolve(), dataset=ds), ds[names]
 
 
 def _label_point(cpoint: dict) -> str:
@@ -139,11 +110,9 @@ def _label_point(cpoint: dict) -> str:
 
 def run_calibrations(scene, keys, folder: Path, client, *, say=print, progress: bool = False,
                      counts: dict | None = None):
-    """The calibrations ``keys`` of the sweep in ``folder/<key>/``: found there, else run (their creep runs on
-    ``client``) and written. Returns ({key: Calibration}, failure lines); a failed one is reported in one
-    line on stderr (``counts[key]``: its tasks, which are not run) and the others go on."""
-    from .pipeline import run_calibration
-
+    """The calibrations ``keys`` of the sweep in ``folder/<key>/``: found there, else run (their creep runs
+    on ``client``) and written. Returns ({key: (Calibration, scalars)}, failure lines); a failed one is
+    reported in one line on stderr (``counts[key]``: its tasks, which are not run) and the others go on."""
     known = calibrations(scene)
     found, failures = {}, []
     for key in keys:
@@ -152,16 +121,16 @@ def run_calibrations(scene, keys, folder: Path, client, *, say=print, progress: 
         f = where / "calibration.nc"
         if f.is_file():
             try:
-                found[key] = load_calibration(key, f)
+                found[key] = load_calibration(f)
                 say(f"sweep: calibration {key} ({_label_point(cpoint)}) found in {f}")
                 continue
             except InputError:
                 pass  # unreadable or not a calibration: made again
         t0 = time.perf_counter()
         try:
-            run_calibration(cfg, scene.bubble_effects, where, runs_dir=where / "runs", scene=scene, client=client,
-                            progress=progress, quiet=True, command="sweep")
-            found[key] = cal = load_calibration(key, f)
+            run_calibration(cfg, where, runs_dir=where / "runs", scene=scene, client=client, progress=progress,
+                            quiet=True, command="sweep")
+            found[key] = load_calibration(f)
         except Exception as exc:  # reported; the tasks of the other calibrations go on
             n = (counts or {}).get(key)
             line = (f"sweep: calibration {key} ({_label_point(cpoint)}) failed: {type(exc).__name__}: "
@@ -169,43 +138,23 @@ def run_calibrations(scene, keys, folder: Path, client, *, say=print, progress: 
             failures.append(line)
             sys.stderr.write(line + "\n")
             continue
-        d = cal.data
+        d = found[key][0].values
         say(f"sweep: calibration {key} ({_label_point(cpoint)}): "
-            + ", ".join(f"{v} = {float(d[v]):.4g}" for v in ("G", "sigma_y", "k", "c", "chi", "R", "lambda_mean")
-                        if v in d)
+            + ", ".join(f"{v} = {d[v]:.4g}" for v in ("G", "sigma_y", "c", "chi", "R", "lambda_mean") if v in d)
             + f" [{time.perf_counter() - t0:.0f} s] -> {f}")
     return found, failures
 
 
-def _lattice_scene(table: dict, base: str, calibration: Calibration | None):
-    """The LatticeScene of a task's table, its parameters from ``calibration`` (then the table's
-    [lattice.material]) when given; creep at or above the calibrated sigma_y is a SceneError."""
-    from .lattice import scene as lscene
-    from .lattice.params import LatticeParams
-
-    sc = lscene.parse(table, base=Path(base))
-    if calibration is not None:
-        sc.params = LatticeParams.from_calibration(calibration.path, LatticeParams.clean(table.get("material", {})),
-                                                   dataset=calibration.data, sha256=calibration.sha256)
-        c = sc.config
-        if c.control == "stress" and abs(c.sigma) >= sc.params.sigma_y:
-            raise SceneError(f"lattice.sigma = {c.sigma!r} is not allowed with calibration {calibration.key}: "
-                             f"creep needs |sigma| < sigma_y = {sc.params.sigma_y:g} T/sqrt(A)")
-    return sc
-
-
-def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: AnalysisConfig,
-             calibration: Calibration | None = None) -> xr.Dataset:
-    """One lattice run of the grid (reading ``calibration`` if given) and its analysis, as a small
-    Dataset (runs on a worker)."""
-    from . import analysis as an
-    from .pipeline import run_lattice
-
-    t = apply_overrides(lattice_table, point, seed)
-    sc = _lattice_scene(t, base, calibration)
-    ds, wall = run_lattice(sc, progress=False)
-    summ = an.summary_dataset(ds, start=analysis.start, batches=analysis.batches,
-                              window=analysis.correlation_window if "alpha" in ds else 0)
+def run_task(scene, point: dict, seed: int, calibration=None) -> xr.Dataset:
+    """One lattice run of the grid (reading ``calibration`` = (Calibration, scalars) if given) and its
+    analysis, as a small Dataset (runs on a worker)."""
+    at = scene.at(point)
+    setup = dataclasses.replace(at.lattice, run=dataclasses.replace(at.lattice.run, seed=seed))
+    cal, scalars = calibration if calibration is not None else (None, None)
+    ds, wall = run_lattice(setup, cal)
+    a = scene.analysis
+    summ = an.summary_dataset(ds, start=a.start, batches=a.batches,
+                              window=a.correlation_window if "alpha" in ds else 0)
     out = summ.drop_vars(["compliance", "compliance_time"])
     out["time"] = ("sample", ds.time.values, dict(ds.time.attrs))
     out["strain"] = ("sample", ds.strain.values, dict(ds.strain.attrs))
@@ -214,42 +163,17 @@ def run_task(lattice_table: dict, base: str, point: dict, seed: int, analysis: A
     out["task_seed"] = ((), np.int64(seed), {"units": "1", "long_name": "lattice seed of the task"})
     out["wall_time"] = ((), wall, {"units": "s", "long_name": "wall time of the lattice run"})
     out.attrs = {"effects": ds.attrs["effects"], "point": json.dumps(point)}
-    if calibration is not None:  # what the calibration of the task gave the lattice
-        from .lattice.params import CALIBRATION_VARIABLES
-
-        for v in (v for name in CALIBRATION_VARIABLES for v in (name, f"{name}_err")):
-            if v in calibration.data:
-                var = calibration.data[v]
-                out[f"calibration_{v}"] = ((), float(var.values), {
-                    "units": var.attrs.get("units", ""),
-                    "long_name": f"calibration of the task: {var.attrs.get('long_name', v)}"})
-        out.attrs["calibration"] = calibration.key
+    if scalars is not None:  # what the calibration of the task gave the lattice
+        for v, var in scalars.data_vars.items():
+            out[f"calibration_{v}"] = ((), float(var.values), {
+                "units": var.attrs.get("units", ""),
+                "long_name": f"calibration of the task: {var.attrs.get('long_name', v)}"})
     return out
-
-
-CONNECT_TIMEOUT = "20s"  # to reach a --scheduler address
-
-
-def _client(scene, scheduler, workers):
-    from dask.distributed import Client, LocalCluster
-
-    address = scheduler if scheduler is not None else scene.sweep.scheduler
-    if address:
-        try:
-            return Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False), None
-        except OSError as exc:
-            raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    n = workers or scene.sweep.workers
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
-    return Client(cluster, set_as_default=False), cluster
 
 
 def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = None, workers: int | None = None,
               client=None, progress: bool = True, quiet: bool = False):
     """Run the missing tasks of the sweep; returns (combined Dataset, list of failure lines)."""
-    from .core.io import read_dataset, write_dataset
-    from .core.progress import Progress
-
     out = Path(out if out is not None else scene.output)
     folder = out / "tasks"
     todo, results = [], {}
@@ -264,15 +188,13 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
                 pass  # unreadable (e.g. a foreign file): run it again
         todo.append(t)
     say = (lambda m: None) if quiet else (lambda m: print(m, flush=True))
-    say(f"sweep: {len(all_tasks)} tasks ({' x '.join(f'{len(v)} {dim_name(k)}' for k, v in scene.sweep.grid.items())}"
+    say(f"sweep: {len(all_tasks)} tasks ({' x '.join(f'{len(v)} {dim_name(k)}' for k, v in scene.sweep.grid)}"
         f" x {scene.sweep.seeds} seeds); {len(all_tasks) - len(todo)} already in {folder}, {len(todo)} to run")
     failures = []
     if todo:
-        from dask.distributed import as_completed
-
-        cl, cluster = (client, None) if client is not None else _client(scene, scheduler, workers)
         t0 = time.perf_counter()
-        try:
+        address = scheduler if scheduler is not None else scene.sweep.scheduler
+        with parallel.client(workers or scene.sweep.workers, address, given=client) as cl:
             need = list(dict.fromkeys(t.calibration for t in todo if t.calibration))
             cals = {}
             if need:
@@ -282,12 +204,11 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
                                                   progress=progress, counts=counts)
             todo = [t for t in todo if not t.calibration or t.calibration in cals]
             shared = {k: cl.scatter(c, hash=False) for k, c in cals.items()}  # shipped once per worker
-            todo.sort(key=lambda t: -_cost(scene.lattice_table, t))  # the longest first: no straggler at the end
-            futs = {cl.submit(run_task, scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
-                              shared.get(t.calibration), key=f"mesofoam-sweep-{t.key}", pure=False): t
-                    for t in todo}
-            with Progress("sweep", len(todo), " tasks", enabled=progress) as bar:
-                for fut in as_completed(futs, loop=cl.loop):
+            todo.sort(key=lambda t: -_cost(scene, t))  # the longest first: no straggler at the end
+            futs = {cl.submit(run_task, scene, t.point, t.seed, shared.get(t.calibration),
+                              key=f"mesofoam-sweep-{t.key}", pure=False): t for t in todo}
+            with P.bar("sweep", len(todo), "tasks", enabled=progress) as bar:
+                for fut in parallel.as_completed(futs, cl):
                     t = futs[fut]
                     try:
                         ds = fut.result()
@@ -300,10 +221,6 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
                         write_dataset(ds, folder / f"{t.key}.nc")
                         results[t.index] = ds
                     bar.update(1)
-        finally:
-            if cluster is not None:
-                cl.close()
-                cluster.close()
         n_ok = sum(t.index in results for t in todo)
         say(f"sweep: ran {n_ok} tasks in {time.perf_counter() - t0:.0f} s"
             + (f", {len(failures)} failed (kept the others; a re-run retries them)" if failures else ""))
@@ -313,11 +230,11 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
     return combined, failures
 
 
-def _cost(table: dict, t: Task) -> float:
+def _cost(scene, t: Task) -> float:
     """A rough relative cost of a task (events × L for interactions), to submit the longest first."""
-    tab = apply_overrides(table, t.point)
-    n, L = tab.get("n_events", 10000), tab.get("L", 64)
-    return n * (L if "elastic_interactions" in tab.get("effects", []) else 0.01)
+    lat = scene.at(t.point).lattice
+    interacting = any("field" in e.provides for e in lat.effects)
+    return lat.run.n_events * (lat.run.L if interacting else 0.01)
 
 
 def _label(t: Task) -> str:
@@ -334,24 +251,22 @@ def run_serial(scene, out: str | Path | None = None) -> xr.Dataset:
     with tempfile.TemporaryDirectory(prefix="mesofoam-serial-") as tmp:
         cals = {}
         if need:
-            from mesofoam.calibrate.ensemble import SerialClient
-
             cals, failures = run_calibrations(scene, need, Path(out if out is not None else tmp) / "calibrations",
-                                              SerialClient(), say=lambda m: None)
+                                              parallel.SerialClient(), say=lambda m: None)
             if failures:
                 raise InputError(failures[0].removeprefix("sweep: "))
-        res = {t.index: run_task(scene.lattice_table, str(scene.base), t.point, t.seed, scene.analysis,
-                                 cals.get(t.calibration)) for t in all_tasks}
+        res = {t.index: run_task(scene, t.point, t.seed, cals.get(t.calibration)) for t in all_tasks}
     return combine(scene, all_tasks, res)
 
 
 def combine(scene, all_tasks: list[Task], results: dict) -> xr.Dataset:
     """One Dataset over the grid's dimensions and ``seed``; missing tasks are NaN (``done`` = 0)."""
     sw = scene.sweep
-    keys = list(sw.grid)
+    keys = [k for k, _ in sw.grid]
+    values = dict(sw.grid)
     dims = [dim_name(k) for k in keys] + ["seed"]
-    shape = [len(sw.grid[k]) for k in keys] + [sw.seeds]
-    coords = {dim_name(k): (dim_name(k), list(sw.grid[k]), {"long_name": f"scene key {k}"}) for k in keys}
+    shape = [len(values[k]) for k in keys] + [sw.seeds]
+    coords = {dim_name(k): (dim_name(k), list(values[k]), {"long_name": f"scene key {k}"}) for k in keys}
     coords["seed"] = ("seed", np.arange(sw.seeds), {"long_name": "replica (its seed is task_seed)"})
     done = np.zeros(shape, np.int8)
     seeds = np.zeros(shape, np.int64)
@@ -378,8 +293,6 @@ def combine(scene, all_tasks: list[Task], results: dict) -> xr.Dataset:
         for c, v in extra_coords.items():
             coords[c] = (v.dims, v.values, dict(v.attrs))
     ds = xr.Dataset(data, coords=coords)
-    from .core.io import provenance
-
     ds.attrs.update(provenance(scene=scene.text, scene_file=scene.path, seed_entropy=scene.seed,
                                seeds_note="task i uses SeedSequence(seed_entropy).spawn(n_tasks)[i]"))
     if scene.calibrate is not None:

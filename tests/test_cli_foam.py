@@ -32,7 +32,7 @@ def _run(args):
     "args,message",
     [
         (["foam", "relax", "missing.fe", "--out", "x.nc"], "no such foam file"),
-        (["foam", "generate", "--bubbles", "3", "--out", "x.fe"], "--bubbles must be between"),
+        (["foam", "generate", "--bubbles", "3", "--out", "x.fe"], "--bubbles must be a whole number from 10 to 1000000"),
         (["foam", "relax", "bad.fe", "--out", "x.nc"], "bad.fe"),
         (["foam", "relax", "good.fe", "--stress", "5", "--out", "x.nc"], "what the foam can hold"),
         (["foam", "relax", "good.fe", "--lc", "3", "--out", "x.nc"], "--lc must be between"),

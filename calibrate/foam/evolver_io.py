@@ -26,13 +26,13 @@ import math
 import operator
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from mesofoam.core.errors import InputError
+from ...core.errors import InputError
+from ...core.io import write_text
 
 from .network import Box, Foam, polygon_areas
 
@@ -629,23 +629,5 @@ def write_datafile(foam: Foam, path: str | os.PathLike, *, arcs: bool = True) ->
     else:
         out += [f"{ids[b]} {b + 1} VOLUME {g(float(a))}" for b, a in enumerate(foam.target_area)]
     out += [""]
-    _atomic_write(path, "\n".join(out))
+    write_text(path, "\n".join(out))
     return path
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder {folder}: {exc.strerror}") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -1,83 +1,60 @@
 """``mesofoam foam generate|relax|creep|shear``: bubble-scale foams (Evolver datafiles in, Datasets out)."""
 from __future__ import annotations
 
-import argparse
 import math
-import sys
-import time
 from pathlib import Path
 
 from ..core.errors import InputError, YieldError
-
-
-def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 10 <= v <= 1_000_000:
-        raise argparse.ArgumentTypeError(f"--bubbles must be between 10 and 1000000, got {v}")
-    return v
-
-
-def _finite(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
+from ._args import add_checkpoint_options, finite, interrupted_message, make_control, whole
 
 
 def register(sub):
     p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear")
     fs = p.add_subparsers(dest="foam_command", metavar="ACTION", parser_class=type(p))
     g = fs.add_parser("generate", help="write a periodic Voronoi foam or honeycomb as an Evolver datafile")
-    g.add_argument("--bubbles", type=_positive_int, default=100, help="number of bubbles (10 to 1e6)")
+    g.add_argument("--bubbles", type=whole(10, 1_000_000, "--bubbles"), default=100, help="number of bubbles (10 to 1e6)")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--areas", choices=["equal", "voronoi", "polydisperse"], default="equal")
-    g.add_argument("--polydispersity", type=_finite, default=0.0, help="std(A)/<A> (polydisperse only)")
+    g.add_argument("--polydispersity", type=finite, default=0.0, help="std(A)/<A> (polydisperse only)")
     g.add_argument("--honeycomb", action="store_true", help="a regular honeycomb instead (bubbles = nx*nx)")
     g.add_argument("--out", required=True, help="output datafile (.fe)")
     g.set_defaults(func=_generate)
     r = fs.add_parser("relax", help="relax a datafile or dump to exact equilibrium and write a Dataset")
     r.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
     m = r.add_mutually_exclusive_group()
-    m.add_argument("--strain", type=_finite, default=None, help="imposed box shear strain gamma")
-    m.add_argument("--stress", type=_finite, default=None, help="imposed shear stress sigma12 (T/sqrt<A>)")
-    r.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
-    r.add_argument("--tol", type=_finite, default=1e-12, help="residual tolerance, default 1e-12")
+    m.add_argument("--strain", type=finite, default=None, help="imposed box shear strain gamma")
+    m.add_argument("--stress", type=finite, default=None, help="imposed shear stress sigma12 (T/sqrt<A>)")
+    r.add_argument("--lc", type=finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
+    r.add_argument("--tol", type=finite, default=1e-12, help="residual tolerance, default 1e-12")
     r.add_argument("--out", required=True, help="output netCDF file")
     r.set_defaults(func=_relax)
     c = fs.add_parser("creep", help="coarsen a foam at imposed shear stress (creep) and write the T1 table")
     c.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp); <A> = 1 sets the units")
     s = c.add_mutually_exclusive_group(required=True)
-    s.add_argument("--stress", type=_finite, default=None, help="imposed shear stress sigma12 (T/sqrt<A>)")
-    s.add_argument("--stress-fraction", type=_finite, default=None,
+    s.add_argument("--stress", type=finite, default=None, help="imposed shear stress sigma12 (T/sqrt<A>)")
+    s.add_argument("--stress-fraction", type=finite, default=None,
                    help="imposed stress as a fraction of the yield stress (measured by a strain ramp first)")
-    c.add_argument("--yield-stress", type=_finite, default=None,
+    c.add_argument("--yield-stress", type=finite, default=None,
                    help="use this sigma_y with --stress-fraction instead of measuring it")
     c.add_argument("--until-bubbles", type=int, required=True, help="stop when this many bubbles remain")
-    c.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
-    c.add_argument("--t2-area", type=_finite, default=1e-3, help="T2 area threshold (<A>), default 1e-3")
+    c.add_argument("--lc", type=finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
+    c.add_argument("--t2-area", type=finite, default=1e-3, help="T2 area threshold (<A>), default 1e-3")
     c.add_argument("--out", required=True, help="output netCDF file")
-    from .lattice import add_checkpoint_options
     add_checkpoint_options(c, "coarsening steps and events")
     c.set_defaults(func=_creep)
     h = fs.add_parser("shear", help="quasistatic strain ramp: stress-strain curve, G and sigma_y")
     h.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
-    h.add_argument("--max-strain", type=_finite, required=True, help="strain to shear to (sign = direction)")
-    h.add_argument("--step", type=_finite, default=0.01, help="strain step, default 0.01")
-    h.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
+    h.add_argument("--max-strain", type=finite, required=True, help="strain to shear to (sign = direction)")
+    h.add_argument("--step", type=finite, default=0.01, help="strain step, default 0.01")
+    h.add_argument("--lc", type=finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
     h.add_argument("--out", required=True, help="output netCDF file")
     h.set_defaults(func=_shear)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
 def _generate(args) -> int:
-    from mesofoam.calibrate.foam.evolver_io import write_datafile
-    from mesofoam.calibrate.foam.generate import honeycomb, voronoi_foam
+    from ..calibrate.foam.evolver_io import write_datafile
+    from ..calibrate.foam.generate import honeycomb, voronoi_foam
 
     if args.honeycomb:
         n = int(round(math.sqrt(args.bubbles)))
@@ -96,7 +73,7 @@ def _generate(args) -> int:
 
 def load_foam(path):
     """Read an Evolver datafile or dump (by content), with one-line errors."""
-    from mesofoam.calibrate.foam.evolver_io import read_evolver
+    from ..calibrate.foam.evolver_io import read_evolver
 
     path = Path(path)
     if not path.is_file():
@@ -105,10 +82,10 @@ def load_foam(path):
 
 
 def _relax(args) -> int:
-    from mesofoam.calibrate.foam.dataset import foam_dataset
-    from mesofoam.calibrate.foam.relax import relax
-    from mesofoam.core.errors import ConvergenceError
-    from mesofoam.core.io import provenance, write_dataset
+    from ..calibrate.foam.dataset import foam_dataset
+    from ..calibrate.foam.relax import relax
+    from ..core.errors import ConvergenceError
+    from ..core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     if not 0 < args.lc < 1:
@@ -135,40 +112,24 @@ def _relax(args) -> int:
     return 0
 
 
-class _Progress:
-    """A one-line progress report on stderr, rewritten at most every ``every`` seconds."""
-
-    def __init__(self, every: float = 0.5):
-        self.every, self.last, self.t0 = every, 0.0, time.monotonic()
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, text: str, final: bool = False) -> None:
-        now = time.monotonic()
-        if not final and now - self.last < self.every:
-            return
-        self.last = now
-        end = "\n" if final or not self.tty else ""
-        sys.stderr.write(f"\r{text} [{now - self.t0:.0f} s]{end}")
-        sys.stderr.flush()
-
-
 def _check_lc(lc):
     if not 0 < lc < 1:
         raise InputError(f"--lc must be between 0 and 1 (units sqrt<A>), got {lc}")
 
 
-def _yield_stress(foam, lc, report):
-    from mesofoam.calibrate.shear import strain_ramp
+def _yield_stress(foam, lc):
+    from ..calibrate.shear import strain_ramp
+    from ..core import progress as P
 
-    report("measuring the yield stress: strain ramp to 1.0", final=True)
+    P.say("measuring the yield stress: strain ramp to 1.0")
     res = strain_ramp(foam.copy(), 1.0, 0.02, lc=lc)
-    report(f"sigma_y = {res.sigma_y:.4g} T/sqrt<A> (G = {res.G:.4g})", final=True)
+    P.say(f"sigma_y = {res.sigma_y:.4g} T/sqrt<A> (G = {res.G:.4g})")
     return res.sigma_y
 
 
 def _creep(args) -> int:
-    from mesofoam.calibrate.creep import creep, creep_dataset, t1_statistics
-    from mesofoam.core.io import provenance, write_dataset
+    from ..calibrate.creep import creep, creep_dataset, t1_statistics
+    from ..core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     _check_lc(args.lc)
@@ -177,26 +138,23 @@ def _creep(args) -> int:
     if not 3 <= args.until_bubbles < foam.n_bubbles:
         raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
                          f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
-    from mesofoam.core.checkpoint import fingerprint, interrupts
-
-    from .lattice import interrupted_message, make_control
+    from ..core import progress as P
+    from ..core.checkpoint import fingerprint, interrupts
 
     control = make_control(args, "foam creep", fingerprint(
         Path(args.file).read_bytes(), args.stress, args.stress_fraction, args.yield_stress,
         args.until_bubbles, args.lc, args.t2_area))
     saved = control.load()
-    report = _Progress()
     sigma_y = args.yield_stress
     if saved is not None:
         sigma_y = saved["sigma_y"]
-        report(f"resuming from {args.checkpoint} ({len(saved['run'].series) - 1} steps and events done)",
-               final=True)
+        P.say(f"resuming from {args.checkpoint} ({len(saved['run'].series) - 1} steps and events done)")
     if args.stress_fraction is not None:
         if not -1 < args.stress_fraction < 1:
             raise InputError(f"--stress-fraction must be between -1 and 1 (creep needs |sigma| < sigma_y), "
                              f"got {args.stress_fraction}")
         if sigma_y is None:
-            sigma_y = _yield_stress(foam, args.lc, report)
+            sigma_y = _yield_stress(foam, args.lc)
         elif not sigma_y > 0:
             raise InputError(f"--yield-stress must be > 0, got {sigma_y}")
         sigma = args.stress_fraction * sigma_y
@@ -205,15 +163,17 @@ def _creep(args) -> int:
             raise InputError("--yield-stress is only used with --stress-fraction")
         sigma = args.stress
 
-    def progress(run, final=False):
-        report(f"creep at sigma = {sigma:.4g}: {run.foam.n_bubbles} bubbles (until {args.until_bubbles}), "
-               f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, {len(run.t2s)} T2s", final)
+    start = saved["run"].series[0].bubbles if saved is not None else foam.n_bubbles
+    with P.bar(f"creep at sigma = {sigma:.4g}", start - args.until_bubbles, "bubbles lost") as bar:
+        def progress(run):
+            bar.update(start - run.foam.n_bubbles - bar.n)
+            bar.set_postfix_str(f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, "
+                                f"{len(run.t2s)} T2s", refresh=False)
 
-    with interrupts(control):
-        run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
-                    control=control, resume=None if saved is None else saved["run"],
-                    extra={"sigma_y": sigma_y})
-    progress(run, final=True)
+        with interrupts(control):
+            run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
+                        control=control, resume=None if saved is None else saved["run"],
+                        extra={"sigma_y": sigma_y})
     complete = int(run.foam.n_bubbles <= args.until_bubbles)
     ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
                                          yield_stress=float("nan") if sigma_y is None else sigma_y,
@@ -233,8 +193,9 @@ def _creep(args) -> int:
 
 
 def _shear(args) -> int:
-    from mesofoam.calibrate.shear import shear_dataset, strain_ramp
-    from mesofoam.core.io import provenance, write_dataset
+    from ..calibrate.shear import shear_dataset, strain_ramp
+    from ..core import progress as P
+    from ..core.io import provenance, write_dataset
 
     foam = load_foam(args.file)
     _check_lc(args.lc)
@@ -242,10 +203,10 @@ def _shear(args) -> int:
         raise InputError(f"--max-strain must be non-zero and at most 20 in size, got {args.max_strain}")
     if not 0 < args.step <= 0.1:
         raise InputError(f"--step must be in (0, 0.1], got {args.step}")
-    report = _Progress()
-    res = strain_ramp(foam, args.max_strain, args.step, lc=args.lc,
-                      progress=lambda i, n: report(f"shear: step {i}/{n}"))
-    report(f"shear: {len(res.strain) - 1} steps done", final=True)
+    n_steps = int(math.ceil(abs(args.max_strain) / args.step))
+    with P.bar("shear", n_steps, "steps") as bar:
+        res = strain_ramp(foam, args.max_strain, args.step, lc=args.lc,
+                          progress=lambda i, n: bar.update(i - bar.n))
     ds = shear_dataset(res, **provenance(source=str(args.file), command="foam shear", step=args.step, lc=args.lc))
     write_dataset(ds, args.out)
     print(f"G = {res.G:.5g}, sigma_y = {res.sigma_y:.5g} +- {res.sigma_y_err:.2g} T/sqrt<A> "

@@ -1,65 +1,14 @@
-"""``mesofoam lattice SCENE --out OUT.nc``: run the mesoscale lattice of a scene's ``[lattice]`` table."""
+"""``mesofoam lattice SCENE --out OUT.nc``: run the mesoscale lattice of a scene's ``[lattice]`` table.
+
+The scene is read by the one loader (``mesofoam.scene``): the same seed and material as ``mesofoam run``.
+A scene whose lattice reads the calibration its ``[calibrate]`` table makes needs ``--calibration FILE``
+(the ``calibration.nc`` of ``mesofoam calibrate`` or ``mesofoam run``).
+"""
 from __future__ import annotations
 
-import sys
 import time
 
-from ..core.errors import InputError
-
-
-def _count(text):
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number > 0, got {v}")
-    return v
-
-
-def _seconds(text):
-    import argparse
-    import math
-
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number of seconds > 0, got {text!r}")
-    return v
-
-
-def add_checkpoint_options(p, unit: str):
-    """--checkpoint FILE, --checkpoint-every N (``unit``), --checkpoint-seconds S."""
-    p.add_argument("--checkpoint", default=None, metavar="FILE",
-                   help="checkpoint file: resumed from if it exists, rewritten atomically at the cadence")
-    p.add_argument("--checkpoint-every", type=_count, default=0, metavar="N",
-                   help=f"checkpoint every N {unit}")
-    p.add_argument("--checkpoint-seconds", type=_seconds, default=0.0, metavar="S",
-                   help="checkpoint every S seconds of wall time")
-
-
-def make_control(args, kind: str, fingerprint: str):
-    from ..core.checkpoint import RunControl
-
-    if args.checkpoint is None and (args.checkpoint_every or args.checkpoint_seconds):
-        raise InputError("--checkpoint-every/--checkpoint-seconds need --checkpoint FILE")
-    if args.checkpoint is not None:
-        import os
-
-        if os.path.abspath(args.checkpoint) == os.path.abspath(args.out):
-            raise InputError("--checkpoint must be another file than --out")
-    return RunControl(args.checkpoint, args.checkpoint_every, args.checkpoint_seconds, kind=kind,
-                      fingerprint=fingerprint)
-
-
-def interrupted_message(what: str, out: str, control) -> None:
-    tail = f"; resume with --checkpoint {control.path}" if control.path is not None else ""
-    sys.stderr.write(f"mesofoam: interrupted after {what}: partial result (complete = 0) written to "
-                     f"{out}{tail}\n")
+from ._args import add_checkpoint_options, interrupted_message, make_control, whole
 
 
 def register(subparsers):
@@ -67,7 +16,10 @@ def register(subparsers):
                               description=__doc__.splitlines()[0])
     p.add_argument("scene", help="TOML scene file with a [lattice] table")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
-    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    p.add_argument("--seed", type=whole(0, name="--seed"), default=None, help="override the scene's seed")
+    p.add_argument("--calibration", default=None, metavar="FILE",
+                   help="calibration.nc to read (for a scene whose [lattice] reads its [calibrate] stage)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_checkpoint_options(p, "events (at the next block boundary)")
     p.set_defaults(func=run)
 
@@ -76,28 +28,40 @@ def run(args) -> int:
     import dataclasses
 
     from ..core.checkpoint import interrupts
+    from ..core.errors import InputError, SceneError
     from ..core.io import provenance, write_dataset
-    from ..lattice.scene import load
+    from ..lattice.engine import run_fingerprint
+    from ..lattice.params import Calibration
+    from ..pipeline import run_lattice
+    from ..scene import load
 
     scene = load(args.scene)
+    if scene.lattice is None:
+        raise SceneError(f"{args.scene}: no [lattice] table")
+    setup = scene.lattice
+    cal = None
+    if args.calibration is not None:
+        if setup.calibration is not None:
+            raise InputError(f"--calibration: {args.scene} already names lattice.calibration")
+        cal = Calibration.read(args.calibration)
+    elif scene.calibrate is not None:
+        raise InputError(f"{args.scene}: its [lattice] reads the calibration of its [calibrate] table: give "
+                         "--calibration FILE (from `mesofoam calibrate`) or run the whole scene with `mesofoam run`")
     if args.seed is not None:
-        if args.seed < 0:
-            raise InputError(f"--seed must be >= 0, got {args.seed}")
-        scene.config = dataclasses.replace(scene.config, seed=args.seed)
-    engine = scene.engine()
-    control = make_control(args, "lattice", engine.fingerprint())
+        setup = dataclasses.replace(setup, run=dataclasses.replace(setup.run, seed=args.seed))
+    control = make_control(args, "lattice", run_fingerprint(setup.run, setup.params(cal), setup.effects))
     t0 = time.perf_counter()
     with interrupts(control):
-        ds = engine.run(control)
+        ds, _ = run_lattice(setup, cal, control=control, progress=not args.no_progress)
     wall = time.perf_counter() - t0
-    ds.attrs.update(provenance(scene_file=scene.path, scene=scene.text, seed=scene.config.seed,
+    ds.attrs.update(provenance(scene_file=scene.path, scene=scene.text, seed=setup.run.seed,
                                wall_time_s=round(wall, 3)))
     if control.resumed_from is not None:
         ds.attrs["resumed_from_events"] = control.resumed_from
     write_dataset(ds, args.out)
     n = int(ds["events"].values[-1])
     if not ds.attrs["complete"]:
-        interrupted_message(f"{n} of {scene.config.n_events} events", args.out, control)
+        interrupted_message(f"{n} of {setup.run.n_events} events", args.out, control)
         return 130
     print(f"lattice: {n} events in {wall:.2f} s ({n / max(wall, 1e-9):.3g} events/s) -> {args.out}")
     return 0

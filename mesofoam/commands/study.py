@@ -19,8 +19,7 @@ def register(subparsers):
 def _accuracy(args) -> int:
     from pathlib import Path
 
-    from ..core.checkpoint import write_atomic
-    from ..core.io import provenance, write_dataset
+    from ..core.io import provenance, write_dataset, write_text
     from ..study.accuracy import load_config, plot, run_study, table
 
     cfg = load_config(args.scene)
@@ -35,7 +34,7 @@ def _accuracy(args) -> int:
     ds.attrs.update(provenance(scene_file=str(args.scene or "built-in")))
     out.mkdir(parents=True, exist_ok=True)
     write_dataset(ds, out / "accuracy.nc")
-    write_atomic(out / "accuracy.md", table(ds).encode())
+    write_text(out / "accuracy.md", table(ds))
     plot(ds, out / "accuracy.png")
     print(f"accuracy study: {ds.sizes['run']} runs, {float(ds.wall_time.sum()):.0f} s of runs -> "
           f"{out}/accuracy.nc, accuracy.md, accuracy.png")

@@ -2,13 +2,13 @@
 
 The scene's ``[sweep]`` table gives the grid (``[sweep.grid]``, dotted ``lattice.*`` and ``calibrate.*``
 keys) and the number of seeds; with a ``[calibrate]`` table the calibrations run first
-(``OUT/calibrations/<key>/``, shared by the tasks with the same [calibrate] table). Results go to
+(``OUT/calibrations/<key>/``, shared by the tasks with the same [calibrate] configuration). Results go to
 ``OUT/tasks/`` (one file per finished task, kept across re-runs) and ``OUT/sweep.nc`` (one Dataset over
 size, stress, …, calibrate_bubbles, …, seed). Exit status 1 if a task or a calibration failed.
 """
 from __future__ import annotations
 
-from ..core.errors import InputError
+from ._args import add_workers_options
 
 
 def register(sub):
@@ -16,8 +16,7 @@ def register(sub):
                        description=__doc__.splitlines()[0])
     p.add_argument("scene", help="scene file (TOML) with [lattice] and [sweep] tables (and [calibrate])")
     p.add_argument("--out", default=None, help="output folder (default: the scene's output)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: sweep.workers)")
+    add_workers_options(p, "sweep.workers")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_sweep)
 
@@ -27,8 +26,6 @@ def _sweep(args) -> int:
     from ..scene import load
     from ..sweep import run_sweep
 
-    if args.workers is not None and not 1 <= args.workers <= 1024:
-        raise InputError(f"--workers must be from 1 to 1024, got {args.workers}")
     scene = load(args.scene)
     if scene.sweep is None:
         raise SceneError(f"{args.scene}: no [sweep] table; add [sweep] with a [sweep.grid] of lattice or calibrate keys")

@@ -21,12 +21,12 @@ import hashlib
 import os
 import pickle
 import signal
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 from .errors import InputError
+from .io import write_bytes
 
 MAGIC = "mesofoam-checkpoint"
 VERSION = 1
@@ -35,24 +35,6 @@ VERSION = 1
 def fingerprint(*parts) -> str:
     """A short hash of the reprs of ``parts`` (whatever defines a run)."""
     return hashlib.sha256("\x1f".join(repr(p) for p in parts).encode()).hexdigest()[:32]
-
-
-def write_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class RunControl:
@@ -103,7 +85,7 @@ class RunControl:
     def save(self, count: int, state) -> None:
         doc = {"magic": MAGIC, "version": VERSION, "kind": self.kind, "fingerprint": self.fingerprint,
                "count": int(count), "state": state}
-        write_atomic(self.path, pickle.dumps(doc, protocol=pickle.HIGHEST_PROTOCOL))
+        write_bytes(self.path, pickle.dumps(doc, protocol=pickle.HIGHEST_PROTOCOL))
         self.saved += 1
         self._last_count, self._last_time = count, time.monotonic()
 

@@ -1,20 +1,107 @@
-"""Datasets on disk: atomic netCDF writes and provenance attributes."""
+"""Files on disk: the one atomic write, netCDF Datasets, figures, and provenance attributes.
+
+Every file mesofoam writes goes through :func:`atomic_path`: the content is written to a temporary
+file in the destination folder, flushed to disk, then renamed over the destination (``os.replace``).
+A crash, a Ctrl-C or a SIGKILL during the write leaves the earlier file untouched, never half a file.
+"""
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import tempfile
 from pathlib import Path
 
-import numpy as np
-import xarray as xr
-
 from .errors import InputError
+
+
+def _folder(path: Path) -> Path:
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.exists():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create output folder {folder}: {exc.strerror}") from None
+    return folder
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp"):
+    """Yield a temporary path beside ``path``; on success it replaces ``path``, on any error it is removed.
+
+    ``suffix`` keeps the file type a writer infers from the name (``.png`` for matplotlib)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=_folder(path))
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb+") as fh:  # the bytes on disk before the rename: a crash leaves old or new
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return write_bytes(path, text.encode())
+
+
+def write_dataset(ds, path: str | os.PathLike) -> Path:
+    """Write an xarray Dataset to netCDF4 atomically (never through a Dask scheduler)."""
+    with atomic_path(path) as tmp, _local_scheduler():
+        ds.to_netcdf(tmp, engine="netcdf4")
+    return Path(path)
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """Save a matplotlib figure atomically (format from the name of ``path``)."""
+    path = Path(path)
+    with atomic_path(path, suffix=path.suffix or ".png") as tmp:
+        fig.savefig(tmp, dpi=dpi)
+    return path
+
+
+def _local_scheduler():
+    """xarray takes its write lock from the current Dask scheduler; a distributed client left as the
+    default (e.g. by a sweep in the same process) would make a plain local write go through it."""
+    import sys
+
+    if "dask" not in sys.modules:  # nothing to guard against, and importing dask costs ~0.5 s
+        return contextlib.nullcontext()
+    import dask
+
+    return dask.config.set(scheduler="synchronous")
+
+
+def read_dataset(path: str | os.PathLike):
+    """Open a netCDF Dataset fully into memory, with a one-line error if it cannot be read."""
+    import xarray as xr
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"no such file: {path}")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            return ds.load()
+    except Exception as exc:  # netCDF4 raises OSError/ValueError/RuntimeError variants
+        raise InputError(f"cannot read {path} as a netCDF Dataset: {' '.join(str(exc).split())}") from None
 
 
 def provenance(**extra) -> dict:
     """Attributes that let a file explain itself: package versions and whatever the caller adds."""
+    import numpy as np
     import scipy
+    import xarray as xr
 
     from .. import __version__
 
@@ -28,52 +115,3 @@ def provenance(**extra) -> dict:
     for k, v in extra.items():
         attrs[k] = v if isinstance(v, (str, int, float, np.integer, np.floating)) else str(v)
     return attrs
-
-
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ``ds`` to netCDF atomically: a temporary file in the same folder, then ``os.replace``.
-
-    A crash or Ctrl-C during the write leaves any earlier file at ``path`` untouched.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.exists():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create output folder {folder}: {exc.strerror}") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        with _local_scheduler():  # a local file: never through a (possibly stale) Dask client
-            ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def _local_scheduler():
-    """xarray takes its write lock from the current Dask scheduler; a distributed client left as the
-    default (e.g. by a sweep in the same process) would make a plain local write go through it."""
-    try:
-        import dask
-    except ImportError:  # pragma: no cover - dask is a dependency of the sweeps extra only
-        import contextlib
-
-        return contextlib.nullcontext()
-    return dask.config.set(scheduler="synchronous")
-
-
-def read_dataset(path: str | os.PathLike) -> xr.Dataset:
-    """Open a netCDF Dataset fully into memory, with a one-line error if it cannot be read."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"no such file: {path}")
-    try:
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            return ds.load()
-    except Exception as exc:  # netCDF4 raises OSError/ValueError/RuntimeError variants
-        raise InputError(f"cannot read {path} as a netCDF Dataset: {exc}") from None

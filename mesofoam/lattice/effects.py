@@ -1,148 +1,343 @@
-"""Lattice effects: small objects composed in a list; each declares its parameters and what it needs.
+"""Lattice effects: small parts composed in a list; each has typed options and the hooks the engine calls.
 
-The engine builds only the union of the needs of the effects it is given (docs/design.md §7: HOOMD'soperation lists, OpenMM's reporters). Needs:
+An effect is a dataclass whose fields are its options (``mesofoam.core.schema.param``: type,
+unit, default, doc — the ``[lattice.NAME]`` table of a scene). The engine (``engine.Engine``) calls
+every hook of every effect it was given and never asks for an effect by name; a hook an effect does
+not override does nothing. Hooks:
 
-    ``stress_model``   exactly one of :class:`MeanField` (local stress = the uniform stress; no field,
-                       no FFT plan, nothing of size L²) or :class:`ElasticInteractions` (needs
-                       ``field``, ``fft_plan``, ``kernel_table``: the FFT Green's function)
-    ``field``          the L×L stress field (also needed by :class:`FieldSnapshots`; yielding uses it
-                       when there is one)
+    ``rate(rate, params, area)``    the event rate law R(t) (a ``events.ConstantRate`` to start with)
+    ``orientation_bias(params)``    added to the coefficient the orientation law multiplies stress by
+    ``stress_model(L, params)``     the model that gives each event its local stress (``models``)
+    ``next_block(engine, limit)``   the next events, their local stresses and orientations (the source)
+    ``block_limit(done)``           the most events the next block may hold (a cadence)
+    ``after_block(engine, rec)``    after a block is in the field, in the order of the effects list
+                                    (yield events, snapshots)
+    ``dataset(ds)``                 variables and attributes the effect adds to the run's Dataset
+    ``state()`` / ``restore(st)``   what a checkpoint keeps of the effect's per-run records
 
-Effects: ``coarsening_events`` (the Poisson source: required), ``stress_bias`` (orientation biased by
-the local stress with χ; without it α is unbiased), ``mean_field`` | ``elastic_interactions``,
-``ageing`` (R(t) = R (1 + t/τ)^(−β)), ``yielding`` (sites with |s| > σ_y rearrange too),
-``field_snapshots`` (stress field every n events).
+Roles: exactly one *source* (``coarsening_events`` or its fixed-step variant) and exactly one *stress
+model* (``mean_field`` or one of the ``elastic_interactions`` variants) are required; ``requires`` must
+be met by what the others ``provide`` (``field_snapshots`` needs a stress field). Reference and
+approximate implementations are variants with their own names, not flags inside one effect:
+
+    elastic_interactions              the exact fast update (default choice)
+    elastic_interactions_truncated    approximate: pending events interact only within ``cutoff``
+    elastic_interactions_per_event_fft / _per_event_add    slow exact references (tests, benchmarks)
+    coarsening_events_fixed_step      approximate: Poisson-binned fixed time steps of ``dt``
+
+Adding an effect = one class here (and its test); docs/design.md §7 shows a worked example.
 """
 from __future__ import annotations
 
-from ..core.errors import SceneError
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..core import schema as S
+from ..core.errors import SceneError, YieldError
+from ..core.schema import REQUIRED, Choice, Int, Num, param
 from . import fft as fftmod
+from . import kernels as K
+from . import models as M
+from .events import AgeingRate
 from .greens import VARIANTS
 
 
-def _check(effect, key, value, ok, allowed):
-    if not ok(value):
-        raise SceneError(f"[lattice.{effect}] {key} = {value!r} is not allowed; allowed: {allowed}")
-    return value
-
-
+@dataclass(kw_only=True)
 class Effect:
-    """Base: ``name``, ``needs`` (set of strings), ``options`` {key: (default, check, allowed text)}."""
+    """Base of lattice effects (see the module docstring)."""
 
-    name = ""
-    needs: frozenset = frozenset()
-    options: dict = {}
+    name: ClassVar[str] = ""
+    role: ClassVar[str] = ""  # "source", "stress_model" or "" (everything else)
+    provides: ClassVar[frozenset] = frozenset()
+    requires: ClassVar[frozenset] = frozenset()
 
-    def __init__(self, **kw):
-        for key in kw:
-            if key not in self.options:
-                allowed = ", ".join(self.options) or "no keys"
-                raise SceneError(f"[lattice.{self.name}] unknown key {key!r}; allowed: {allowed}")
-        for key, (default, ok, allowed) in self.options.items():
-            setattr(self, key, _check(self.name, key, kw.get(key, default), ok, allowed))
+    # -- hooks (defaults: nothing)
+    def rate(self, rate, params, area: float):
+        return rate
 
-    #: options left out of :meth:`describe` at their default (added later; older files did not list them)
-    quiet: tuple = ()
+    def orientation_bias(self, params) -> float:
+        return 0.0
+
+    def stress_model(self, L: int, params):
+        return None
+
+    def block_limit(self, done: int) -> int | None:
+        return None
+
+    def start(self, engine) -> None:
+        """Set up the per-run records (the engine calls it on its own copy of the effect)."""
+
+    def after_block(self, engine, rec) -> None:
+        pass
+
+    def dataset(self, ds) -> None:
+        pass
+
+    def state(self):
+        return None
+
+    def restore(self, st) -> None:
+        pass
+
+    # -- description
+    def options(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if "param" in f.metadata}
 
     def describe(self) -> str:
-        opts = ", ".join(f"{k}={getattr(self, k)!r}" for k, (d, *_) in self.options.items()
-                         if not (k in self.quiet and getattr(self, k) == d))
-        return f"{self.name}({opts})"
+        return f"{self.name}({', '.join(f'{k}={v!r}' for k, v in self.options().items())})"
 
     def __repr__(self):
         return self.describe()
 
 
-_pos_int = (lambda v: isinstance(v, int) and not isinstance(v, bool) and v > 0)
-_nonneg_int = (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0)
-
-
+# ------------------------------------------------------------------------------------------ sources
+@dataclass(kw_only=True)
 class CoarseningEvents(Effect):
-    """The event source: rearrangements at rate R per area, uniform over sites (a Poisson process)."""
+    """The event source: rearrangements at rate R per area, uniform over sites (a Poisson process,
+    drawn exactly by kinetic Monte Carlo); each block's local stresses come from the stress model."""
 
-    name = "coarsening_events"
-    needs = frozenset({"event_source"})
-    quiet = ("dt",)
-    options = {"dt": (0.0, lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
-                      and v >= 0 and v < float("inf"),
-                      "a finite number >= 0: 0 = exact kinetic Monte Carlo; > 0 = fixed time steps "
-                      "of dt (Poisson-binned: each step's events see the stress at its start)")}
+    name: ClassVar[str] = "coarsening_events"
+    role: ClassVar[str] = "source"
+
+    def next_block(self, engine, limit: int):
+        """(block, eigenstrains (n, 2), local stresses (n, 2), signs (n,), s̄2 before the block)."""
+        n = min(engine.model.block_size, limit)
+        ev = engine.draw(n)
+        out_e, out_s, sign = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        s2_start = engine.smean[1]
+        engine.model.process(ev, engine.law, engine.chi, engine.smean, engine.decay, out_e, out_s, sign)
+        return ev, out_e, out_s, sign, s2_start
 
 
+@dataclass(kw_only=True)
+class CoarseningEventsFixedStep(CoarseningEvents):
+    """Approximate source: fixed time steps of ``dt``, a Poisson number of events per step, all at the
+    step's end, each seeing the stress of the step's start (no interaction within a step)."""
+
+    name: ClassVar[str] = "coarsening_events_fixed_step"
+    dt: float = param(REQUIRED, Num(0, lo_open=True), "time", "time step (Poisson-binned events)")
+
+    def next_block(self, engine, limit: int):
+        t0, t1 = engine.t, engine.t + self.dt
+        mu = float(engine.rate.cumulative(t1) - engine.rate.cumulative(t0))
+        n = min(int(engine.rng["times"].poisson(mu)), limit)
+        engine.t = t1
+        ev = engine.draw(n, np.full(n, t1))
+        out_e, sign = np.empty((n, 2)), np.empty(n)
+        out_s = np.array(engine.model.local(ev.ix, ev.iy, engine.smean) if ev.ix is not None
+                         else np.broadcast_to(engine.smean, (n, 2)), dtype=np.float64)
+        K.binned_choice(out_s, ev.a0, ev.u, ev.amp, engine.law, engine.chi, out_e, sign)
+        s2_start = engine.smean[1]
+        engine.smean -= engine.decay * out_e.sum(axis=0)
+        return ev, out_e, out_s, sign, s2_start
+
+
+# -------------------------------------------------------------------------------- rate and bias
+@dataclass(kw_only=True)
 class StressBias(Effect):
-    """Orientation biased by the local deviatoric stress with the calibrated χ (law: params.alpha_law)."""
+    """Orientation biased by the local deviatoric stress with the calibrated χ (law: params.alpha_law);
+    without it the two orientations are equally likely."""
 
-    name = "stress_bias"
+    name: ClassVar[str] = "stress_bias"
 
-
-class MeanField(Effect):
-    """Local stress = the uniform (imposed or relaxing) stress. Allocates nothing of size L²."""
-
-    name = "mean_field"
-    needs = frozenset({"stress_model"})
-    options = {"block": (65536, _pos_int, "an int > 0 (events per vectorised block)")}
+    def orientation_bias(self, params) -> float:
+        return params.chi_law
 
 
-class ElasticInteractions(Effect):
-    """Local stress from the FFT Green's function of every earlier event, by the exact fast update."""
-
-    name = "elastic_interactions"
-    needs = frozenset({"stress_model", "field", "fft_plan", "kernel_table"})
-    quiet = ("cutoff",)
-    options = {
-        "kernel": ("fd", lambda v: v in VARIANTS, " | ".join(VARIANTS)),
-        "precision": ("float64", lambda v: v in ("float64", "float32"), "float64 | float32"),
-        "fft_backend": ("auto", lambda v: v == "auto" or v in fftmod.BACKENDS,
-                        "auto | " + " | ".join(fftmod.BACKENDS) + " (auto: pyfftw if it imports, else numpy)"),
-        "fft_threads": (0, _nonneg_int, "an int >= 0 (0 = 1 thread)"),
-        "fft_effort": ("measure", lambda v: v in fftmod.PyFFTWPlan.EFFORTS,
-                       " | ".join(fftmod.PyFFTWPlan.EFFORTS)),
-        "flush_every": (0, _nonneg_int, "an int >= 0 (0 = automatic, 2 L)"),
-        "cutoff": (0, _nonneg_int, "an int >= 0: 0 = exact; > 0 = events pending a flush act on each "
-                   "other only within this radius (lattice spacings; approximate, faster)"),
-        "footprint": ("bubble", lambda v: v in ("bubble", "site"),
-                      "bubble | site: an event spread over one bubble's area (a Gaussian, when a bubble "
-                      "covers more than a site) or a point eigenstrain on one site"),
-        "update": ("fast", lambda v: v in ("fast", "per_event_fft", "per_event_add"),
-                   "fast | per_event_fft | per_event_add (the last two are slow references)"),
-    }
-
-
+@dataclass(kw_only=True)
 class Ageing(Effect):
     """R(t) = R (1 + t/τ)^(−β) with τ = params.R_age_time, β = params.R_age_exponent."""
 
-    name = "ageing"
+    name: ClassVar[str] = "ageing"
+
+    def rate(self, rate, params, area):
+        return AgeingRate(params.R, area, params.R_age_time, params.R_age_exponent)
 
 
+# --------------------------------------------------------------------------------- stress models
+@dataclass(kw_only=True)
+class MeanField(Effect):
+    """Local stress = the uniform (imposed or relaxing) stress. Allocates nothing of size L²."""
+
+    name: ClassVar[str] = "mean_field"
+    role: ClassVar[str] = "stress_model"
+    block: int = param(65536, Int(1), "events", "events per vectorised block")
+
+    def stress_model(self, L, params):
+        return M.MeanFieldModel(self.block)
+
+
+_BACKENDS = ("auto",) + tuple(fftmod.BACKENDS)
+
+
+@dataclass(kw_only=True)
+class ElasticInteractions(Effect):
+    """Local stress from the FFT Green's function of every earlier event, by the exact fast update."""
+
+    name: ClassVar[str] = "elastic_interactions"
+    role: ClassVar[str] = "stress_model"
+    provides: ClassVar[frozenset] = frozenset({"field"})
+    model: ClassVar[type] = M.ElasticModel
+
+    kernel: str = param("fd", Choice(*VARIANTS), "", "Fourier symbol of the Green's function")
+    precision: str = param("float64", Choice("float64", "float32"), "", "floating point type of the field")
+    fft_backend: str = param("auto", Choice(*_BACKENDS), "", "FFT library (auto: pyfftw if it imports, else numpy)")
+    fft_threads: int = param(0, Int(0), "threads", "FFT threads (0 = 1 thread)")
+    fft_effort: str = param("measure", Choice(*fftmod.PyFFTWPlan.EFFORTS), "", "FFTW planning effort")
+    flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic, 2 L)")
+    footprint: str = param("bubble", Choice("bubble", "site"), "",
+                           "bubble: an event spread over one bubble's area (a Gaussian, when a bubble covers "
+                           "more than a site); site: a point eigenstrain on one site")
+
+    def _model_options(self) -> dict:
+        return {k: getattr(self, k) for k in ("kernel", "precision", "fft_backend", "fft_threads", "fft_effort",
+                                              "flush_every", "footprint")}
+
+    def stress_model(self, L, params):
+        return self.model(L, params, **self._model_options())
+
+
+@dataclass(kw_only=True)
+class ElasticInteractionsTruncated(ElasticInteractions):
+    """Approximate, faster at large L: events pending a flush act on each other only within ``cutoff``."""
+
+    name: ClassVar[str] = "elastic_interactions_truncated"
+    cutoff: int = param(REQUIRED, Int(1), "lattice spacing", "interaction radius of pending events")
+
+    def stress_model(self, L, params):
+        return M.TruncatedModel(L, params, self.cutoff, **self._model_options())
+
+
+@dataclass(kw_only=True)
+class ElasticInteractionsPerEventFFT(ElasticInteractions):
+    """Slow exact reference: the whole field updated by one FFT pair after every event."""
+
+    name: ClassVar[str] = "elastic_interactions_per_event_fft"
+    model: ClassVar[type] = M.PerEventFFTModel
+
+
+@dataclass(kw_only=True)
+class ElasticInteractionsPerEventAdd(ElasticInteractions):
+    """Slow exact reference: the real-space kernel added over the whole field after every event (O(N))."""
+
+    name: ClassVar[str] = "elastic_interactions_per_event_add"
+    model: ClassVar[type] = M.PerEventAddModel
+
+
+# ------------------------------------------------------------------------------------ observers
+@dataclass(kw_only=True)
 class Yielding(Effect):
-    """A site whose deviatoric stress |s| exceeds σ_y rearranges at once (checked after each flush)."""
+    """A site whose deviatoric stress |s| exceeds σ_y rearranges at once (checked after each block)."""
 
-    name = "yielding"
-    options = {"max_avalanche": (0, _nonneg_int,
-                                 "an int >= 0: yield events per avalanche before the run is declared "
-                                 "flowing (0 = 10 L²)")}
+    name: ClassVar[str] = "yielding"
+    max_avalanche: int = param(0, Int(0), "events",
+                               "yield events per avalanche before the run is declared flowing (0 = 10 L^2)")
+
+    def start(self, engine):
+        self.n_yield = 0
+
+    def after_block(self, engine, rec):
+        sy = engine.p.sigma_y
+        field = engine.model.field
+        if field is None:
+            s = math.hypot(*engine.smean)
+            if s >= sy:
+                raise YieldError(f"mean stress |s| = {s:.4g} reached sigma_y = {sy}: every site yields, the "
+                                 "foam flows")
+            return
+        cap = self.max_avalanche or 10 * engine.N
+        bx, by = np.empty(65536, np.int64), np.empty(65536, np.int64)
+        total = 0
+        while True:
+            n = K.find_unstable(field, engine.smean[0], engine.smean[1], sy, bx, by)
+            if n == 0:
+                return
+            n = min(n, bx.size)
+            ix, iy = bx[:n].copy(), by[:n].copy()
+            s = np.stack([field[0, iy, ix] + engine.smean[0], field[1, iy, ix] + engine.smean[1]],
+                         axis=1).astype(np.float64)
+            alpha = 0.5 * np.arctan2(s[:, 1], s[:, 0])  # the eigenstrain along s relaxes it
+            strength = np.full(n, engine.p.strength)
+            amp = engine.p.eigenstrain(strength)
+            e = amp[:, None] * np.stack([np.cos(2 * alpha), np.sin(2 * alpha)], axis=1)
+            s2_start = engine.smean[1]
+            engine.smean -= engine.decay * e.sum(axis=0)
+            gamma, sbar2 = engine.account(e, s2_start)
+            sign = np.where(alpha > 0, 1.0, -1.0)
+            a0 = np.where(alpha > 0, alpha, alpha + np.pi / 2)
+            rec.add(np.full(n, engine.t), gamma, sbar2, a0, sign, strength, s, ix, iy, kind=1)
+            engine.model.apply_now(ix, iy, e)
+            total += n
+            self.n_yield += n
+            if total > cap:
+                raise YieldError(f"an avalanche of more than {cap} yield events at t = {engine.t:.4g}: "
+                                 "the lattice flows (sigma too close to sigma_y)")
+
+    def dataset(self, ds):
+        ds.attrs["yield_events"] = self.n_yield
+
+    def state(self):
+        return {"n_yield": self.n_yield}
+
+    def restore(self, st):
+        self.n_yield = int(st["n_yield"])
 
 
+@dataclass(kw_only=True)
 class FieldSnapshots(Effect):
-    """Stress field (s1, s2) every ``every`` events (float32)."""
+    """The stress field (s1, s2), float32, every ``every`` events."""
 
-    name = "field_snapshots"
-    needs = frozenset({"field"})
-    options = {"every": (None, _pos_int, "an int > 0 (events between snapshots)")}
+    name: ClassVar[str] = "field_snapshots"
+    requires: ClassVar[frozenset] = frozenset({"field"})
+    every: int = param(REQUIRED, Int(1), "events", "events between snapshots")
 
-    def __init__(self, **kw):
-        if "every" not in kw:
-            raise SceneError("[lattice.field_snapshots] needs every = N (events between snapshots)")
-        super().__init__(**kw)
+    def start(self, engine):
+        self.snapshots = []
+
+    def block_limit(self, done):
+        return self.every - done % self.every
+
+    def after_block(self, engine, rec):
+        if engine.done // self.every > engine.done_before // self.every:  # a multiple of every reached
+            f = engine.model.field
+            self.snapshots.append((engine.t, rec.count, (f[0] + engine.smean[0]).astype(np.float32),
+                                   (f[1] + engine.smean[1]).astype(np.float32)))
+
+    def dataset(self, ds):
+        if not self.snapshots:
+            return
+        snaps = list(zip(*self.snapshots))
+        ds["snapshot_time"] = ("snapshot", np.array(snaps[0]))
+        ds["snapshot_events"] = ("snapshot", np.array(snaps[1], np.int64))
+        ds["field_s1"] = (("snapshot", "y", "x"), np.stack(snaps[2]))
+        ds["field_s2"] = (("snapshot", "y", "x"), np.stack(snaps[3]))
+        L = ds["field_s1"].shape[-1]
+        ds.coords["x"] = ("x", np.arange(L))
+        ds.coords["y"] = ("y", np.arange(L))
+
+    def state(self):
+        return list(self.snapshots)
+
+    def restore(self, st):
+        self.snapshots = list(st)
 
 
-EFFECTS = {cls.name: cls for cls in (CoarseningEvents, StressBias, MeanField, ElasticInteractions,
-                                     Ageing, Yielding, FieldSnapshots)}
+EFFECTS = {cls.name: cls for cls in (
+    CoarseningEvents, CoarseningEventsFixedStep, StressBias, Ageing, MeanField, ElasticInteractions,
+    ElasticInteractionsTruncated, ElasticInteractionsPerEventFFT, ElasticInteractionsPerEventAdd, Yielding,
+    FieldSnapshots)}
 
 
-def build_effects(names, tables: dict | None = None) -> list[Effect]:
-    """Effect objects for ``names`` with their option tables {name: {key: value}}."""
+def build_effects(names, tables: dict | None = None, where: str = "[lattice]") -> list[Effect]:
+    """Effect objects for ``names`` with their option tables {name: {key: value}}, checked: known
+    names, none twice, one source, one stress model, every requirement provided."""
     tables = tables or {}
+    if not (isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names)):
+        raise SceneError(f"{where} effects must be a list of effect names; allowed: {', '.join(EFFECTS)}")
     for t in tables:
         if t not in names:
             raise SceneError(f"[lattice.{t}] configures an effect that is not in effects "
@@ -153,13 +348,25 @@ def build_effects(names, tables: dict | None = None) -> list[Effect]:
             raise SceneError(f"unknown lattice effect {n!r}; allowed: {', '.join(EFFECTS)}")
         if n in [e.name for e in out]:
             raise SceneError(f"lattice effect {n!r} named twice")
-        out.append(EFFECTS[n](**tables.get(n, {})))
-    models = [e.name for e in out if "stress_model" in e.needs]
-    if len(models) != 1:
-        raise SceneError("name exactly one of mean_field, elastic_interactions in effects; got "
-                         f"{', '.join(models) or 'neither'}")
-    if "coarsening_events" not in names:
-        raise SceneError("effects must include coarsening_events (the only event source)")
-    if "field_snapshots" in names and "mean_field" in names:
-        raise SceneError("field_snapshots needs a stress field: use elastic_interactions, not mean_field")
+        out.append(S.parse(EFFECTS[n], tables.get(n, {}), f"[lattice.{n}]"))
+    for role, what in (("source", "coarsening_events (or coarsening_events_fixed_step)"),
+                       ("stress_model", "mean_field or an elastic_interactions variant")):
+        have = [e.name for e in out if e.role == role]
+        if len(have) != 1:
+            raise SceneError(f"name exactly one {role.replace('_', ' ')} in effects: {what}; got "
+                             f"{', '.join(have) or 'none'}")
+    provided = frozenset().union(*(e.provides for e in out))
+    for e in out:
+        missing = e.requires - provided
+        if missing:
+            raise SceneError(f"{e.name} needs a stress {', '.join(sorted(missing))}: use an elastic_interactions "
+                             "variant, not mean_field")
     return out
+
+
+def with_stress_model(effects: list[Effect], name: str) -> list[Effect]:
+    """``effects`` with its stress model replaced by the effect ``name`` (default options); effects that
+    need what the new model does not provide (``field_snapshots`` in mean field) are dropped."""
+    model = S.parse(EFFECTS[name], {}, f"[lattice.{name}]")
+    out = [model if e.role == "stress_model" else e for e in effects]
+    return [e for e in out if e.requires <= model.provides or e.role == "stress_model"]

@@ -23,82 +23,28 @@ written with a markdown table and a log–log plot of error against wall time, o
 """
 from __future__ import annotations
 
-import copy
+import dataclasses
 import math
 import time
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from ..core.errors import SceneError
+from ..core.io import save_figure
+from ..core.stats import linfit
+from .settings import REFERENCE, AccuracyConfig
 
-#: the default study (``runs/accuracy.toml`` repeats it); every key is checked
-DEFAULTS = {
-    "bubble": {
-        "bubbles": 40, "until_fraction": 0.5, "sigma": 0.05, "seed": 1,
-        "base": {"tol": 1e-11, "lc": 0.05, "theta": 0.5},
-        "tol": [1e-6, 1e-8, 1e-10, 1e-11, 1e-13],
-        "lc": [0.2, 0.1, 0.05, 0.025, 0.0125],
-        "theta": [0.9, 0.7, 0.5, 0.3, 0.1],
-        "bubbles_list": [20, 40, 80, 160],
-        "samples": [1, 2, 4, 8],
-    },
-    "lattice": {
-        "L": 64, "n_events": 200000, "sigma": 0.02, "seed": 1,
-        "material": {"G": 0.42, "sigma_y": 0.15, "c": 1.25, "lambda_mean": 0.3, "chi": 8.3, "R": 1.0},
-        "sites_per_bubble": [0.25, 1.0, 4.0, 16.0, 64.0],
-        "kernel": ["continuum", "fd"],
-        "precision": ["float32", "float64"],
-        "flush_every": [16, 64, 128, 512, 2048],
-        "cutoff": [4, 8, 16, 0],
-        "cutoff_flush_every": 16384,
-        "cutoff_L": 1024,
-        "events_per_step": [65536, 4096, 256, 16, 0],
-    },
-}
-#: the reference setting of each knob (the most accurate one)
-REFERENCE = {"tol": 1e-13, "lc": 0.0125, "theta": 0.9, "sites_per_bubble": 64.0, "kernel": "fd",
-             "precision": "float64", "flush_every": 128, "cutoff": 0, "events_per_step": 0}
-SCALE_KEYS = {s: set(v) for s, v in DEFAULTS.items()}
-
-
-def load_config(path=None) -> dict:
-    """The study settings: DEFAULTS, overridden by an ``[accuracy.bubble]`` / ``[accuracy.lattice]``
-    table of a TOML file. Unknown keys are errors."""
-    cfg = copy.deepcopy(DEFAULTS)
+def load_config(path=None) -> AccuracyConfig:
+    """The study settings: the built-in defaults, or the ``[accuracy]`` table of a scene file."""
     if path is None:
-        return cfg
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SceneError(f"no such scene file: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
-    table = doc.get("accuracy")
-    if not isinstance(table, dict):
+        return AccuracyConfig()
+    from ..scene import load
+
+    acc = load(path).accuracy
+    if acc is None:
         raise SceneError(f"{path}: no [accuracy] table (see runs/accuracy.toml)")
-    for scale, sub in table.items():
-        if scale not in DEFAULTS:
-            raise SceneError(f"[accuracy] unknown table {scale!r}; allowed: {', '.join(DEFAULTS)}")
-        if not isinstance(sub, dict):
-            raise SceneError(f"[accuracy.{scale}] must be a table")
-        for k, v in sub.items():
-            if k not in SCALE_KEYS[scale]:
-                raise SceneError(f"[accuracy.{scale}] unknown key {k!r}; allowed: "
-                                 f"{', '.join(sorted(SCALE_KEYS[scale]))}")
-            want = DEFAULTS[scale][k]
-            if isinstance(want, list) and not (isinstance(v, list) and v):
-                raise SceneError(f"[accuracy.{scale}] {k} must be a non-empty list, got {v!r}")
-            if isinstance(want, dict) and not isinstance(v, dict):
-                raise SceneError(f"[accuracy.{scale}] {k} must be a table")
-            if isinstance(want, (int, float)) and not isinstance(want, bool) and \
-                    not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise SceneError(f"[accuracy.{scale}] {k} must be a finite number > 0, got {v!r}")
-            cfg[scale][k] = v
-    return cfg
+    return acc
 
 
 # ------------------------------------------------------------------------------------ bubble scale
@@ -121,45 +67,43 @@ def _creep_run(n, seed, sigma, until_fraction, tol, lc, theta):
 
 def _pooled(runs):
     """k ± err from the pooled T1 tables and P+ − P− ± its binomial error, over runs."""
-    from mesofoam.calibrate.creep import _linfit
-
     x = np.concatenate([r["x"][r["sel"]] for r in runs])
     y = np.concatenate([r["dg"][r["sel"]] for r in runs])
     a = np.concatenate([r["alpha"] for r in runs])
-    k, k_err, _, _ = _linfit(x, y)
+    k, k_err, _, _ = linfit(x, y)
     p = float(np.mean(a > 0)) if a.size else np.nan
     return k, k_err, 2 * p - 1, 2 * math.sqrt(p * (1 - p) / max(a.size, 1)), int(a.size)
 
 
 def bubble_rows(cfg, log=print):
-    c = cfg["bubble"]
-    base = dict(c["base"])
+    c = cfg.bubble
+    base = dataclasses.asdict(c.base)
     rows = []
     for knob in ("tol", "lc", "theta"):
         res = {}
-        for v in c[knob]:
+        for v in getattr(c, knob):
             kw = {**base, knob: float(v)}
-            res[v] = _creep_run(c["bubbles"], c["seed"], c["sigma"], c["until_fraction"], **kw)
+            res[v] = _creep_run(c.bubbles, c.seed, c.sigma, c.until_fraction, **kw)
             log(f"bubble {knob} = {v}: k = {res[v]['k']:.5g}, strain = {res[v]['strain']:.5g}, "
                 f"{res[v]['wall']:.1f} s")
-        ref = res.get(REFERENCE[knob], res[c[knob][-1]])
+        ref = res.get(REFERENCE[knob], res[getattr(c, knob)[-1]])
         for v, r in res.items():
             rows.append(dict(scale="bubble", knob=knob, setting=str(v), is_reference=r is ref, wall=r["wall"],
                              q1=r["k"], q1_err=r["k_err"], q2=r["strain"], q3=r["dp"], n=r["n_t1"],
                              e1=_rel(r["k"], ref["k"]), e2=_rel(r["strain"], ref["strain"]),
                              e3=abs(r["dp"] - ref["dp"])))
     # statistical knobs: error bars (standard errors), not distances to a reference
-    for n in c["bubbles_list"]:
-        r = _creep_run(n, c["seed"], c["sigma"], c["until_fraction"], **base)
+    for n in c.bubbles_list:
+        r = _creep_run(n, c.seed, c.sigma, c.until_fraction, **base)
         k, ke, dp, dpe, nt = _pooled([r])
         log(f"bubble bubbles = {n}: k = {k:.5g} +- {ke:.2g}, {r['wall']:.1f} s")
         rows.append(dict(scale="bubble", knob="bubbles", setting=str(n), is_reference=False, wall=r["wall"],
                          q1=k, q1_err=ke, q2=r["strain"], q3=dp, n=nt, e1=ke / abs(k), e2=np.nan, e3=dpe))
     runs, wall = [], 0.0
-    for s in range(1, max(c["samples"]) + 1):
-        runs.append(_creep_run(c["bubbles"], c["seed"] + 100 * s, c["sigma"], c["until_fraction"], **base))
+    for s in range(1, max(c.samples) + 1):
+        runs.append(_creep_run(c.bubbles, c.seed + 100 * s, c.sigma, c.until_fraction, **base))
         wall += runs[-1]["wall"]
-        if s in c["samples"]:
+        if s in c.samples:
             k, ke, dp, dpe, nt = _pooled(runs)
             log(f"bubble samples = {s}: k = {k:.5g} +- {ke:.2g}, P+-P- = {dp:.3f} +- {dpe:.3f}, {wall:.1f} s")
             rows.append(dict(scale="bubble", knob="samples", setting=str(s), is_reference=False, wall=wall,
@@ -170,22 +114,24 @@ def bubble_rows(cfg, log=print):
 # ----------------------------------------------------------------------------------------- lattice
 def _lattice_run(c, sites_per_bubble=1.0, kernel="fd", precision="float64", flush_every=0, cutoff=0,
                  events_per_step=0):
+    from ..lattice.config import RunConfig
     from ..lattice.effects import build_effects
-    from ..lattice.engine import Engine, RunConfig
+    from ..lattice.engine import Engine
     from ..lattice.params import LatticeParams
 
-    area = c["L"] ** 2  # box area in <A>, fixed
+    area = c.L ** 2  # box area in <A>, fixed
     site_area = 1.0 / sites_per_bubble
     L = int(round(math.sqrt(area / site_area)))
-    params = LatticeParams(**{k: float(v) for k, v in c["material"].items()}, site_area=site_area)
-    dt = events_per_step / (params.R * area) if events_per_step else 0.0
-    eff = build_effects(["coarsening_events", "stress_bias", "elastic_interactions"],
-                        {"coarsening_events": {"dt": dt},
-                         "elastic_interactions": {"kernel": kernel, "precision": precision,
-                                                  "flush_every": int(flush_every), "cutoff": int(cutoff),
-                                                  "fft_threads": 1}})
-    eng = Engine(RunConfig(L=L, n_events=int(c["n_events"]), sigma=float(c["sigma"]), seed=int(c["seed"]),
-                           series_points=100, event_table_every=1), params, eff)
+    params = LatticeParams(**dataclasses.asdict(c.material), site_area=site_area)
+    source = "coarsening_events_fixed_step" if events_per_step else "coarsening_events"
+    model = "elastic_interactions_truncated" if cutoff else "elastic_interactions"
+    options = {"kernel": kernel, "precision": precision, "flush_every": int(flush_every), "fft_threads": 1}
+    tables = {model: {**options, **({"cutoff": int(cutoff)} if cutoff else {})}}
+    if events_per_step:
+        tables[source] = {"dt": events_per_step / (params.R * area)}
+    eff = build_effects([source, "stress_bias", model], tables)
+    eng = Engine(RunConfig(L=L, n_events=c.n_events, sigma=float(c.sigma), seed=c.seed, series_points=100,
+                           event_table_every=1), params, eff)
     t0 = time.perf_counter()
     ds = eng.run()
     wall = time.perf_counter() - t0
@@ -196,25 +142,25 @@ def _lattice_run(c, sites_per_bubble=1.0, kernel="fd", precision="float64", flus
 
 
 def lattice_rows(cfg, log=print):
-    c = cfg["lattice"]
-    warm = {**c, "L": 16, "n_events": 600}  # compile every numba variant outside the timings
+    c = cfg.lattice
+    warm = dataclasses.replace(c, L=16, n_events=600)  # compile every numba variant outside the timings
     for kw in ({}, {"precision": "float32"}, {"cutoff": 2, "flush_every": 64}, {"events_per_step": 64},
                {"precision": "float32", "cutoff": 2}, {"kernel": "continuum"}):
         _lattice_run(warm, **kw)
     rows = []
     for knob in ("sites_per_bubble", "kernel", "precision", "flush_every", "cutoff", "events_per_step"):
         res = {}
-        for v in c[knob]:
+        for v in getattr(c, knob):
             kw = {knob: v}
             cc = c
             if knob == "cutoff":  # on a larger lattice, where the flush costs and the table is big
-                cc = {**c, "L": c["cutoff_L"]}
+                cc = dataclasses.replace(c, L=c.cutoff_L)
                 if v:
-                    kw["flush_every"] = c["cutoff_flush_every"]
+                    kw["flush_every"] = c.cutoff_flush_every
             res[v] = _lattice_run(cc, **kw)
             log(f"lattice {knob} = {v}: rate = {res[v]['rate']:.6g}, P+-P- = {res[v]['dp']:.4f}, "
                 f"{res[v]['wall']:.2f} s")
-        ref = res[REFERENCE[knob]] if REFERENCE[knob] in res else res[c[knob][-1]]
+        ref = res[REFERENCE[knob]] if REFERENCE[knob] in res else res[getattr(c, knob)[-1]]
         for v, r in res.items():
             same = r["n"] == ref["n"]
             rows.append(dict(
@@ -346,5 +292,5 @@ def plot(ds: xr.Dataset, path) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mesofoam.calibrate import scene as cscene
-from mesofoam.calibrate.calibration import (LATTICE_VARIABLES, build_calibration, convergence, pool_directory, pool_runs,
+from mesofoam.calibrate.config import CalibrateConfig
+from mesofoam.core import schema
+from mesofoam.scene import load as load_scene
+from mesofoam.core.contract import CALIBRATION_VARIABLES
+from mesofoam.calibrate.calibration import (build_calibration, convergence, pool_directory, pool_runs,
                                    read_calibration, write_calibration)
 from mesofoam.calibrate.ensemble import run_ensemble, sample_seeds
 from mesofoam.calibrate.figures import write_figures
@@ -34,7 +37,7 @@ def test_round_trip_identical(calib, tmp_path):
 
 
 def test_every_parameter_has_units_long_name_and_error(calib):
-    for name, unit in LATTICE_VARIABLES.items():
+    for name, unit in CALIBRATION_VARIABLES.items():
         assert calib[name].attrs["units"] == unit and calib[name].attrs["long_name"]
         assert calib[f"{name}_err"].attrs["units"] == unit
     for v in calib.variables:
@@ -117,24 +120,28 @@ def test_figures_are_written(calib, tmp_path):
 # ------------------------------------------------------------------ scene
 
 
+def _cal(table):
+    return schema.parse(CalibrateConfig, table, "[calibrate]")
+
+
 def test_scene_validation(tmp_path):
-    assert cscene.parse({}).samples == 10
-    with pytest.raises(SceneError, match="unknown key 'sample'; allowed: samples, bubbles"):
-        cscene.parse({"sample": 3})
+    assert _cal({}).samples == 10
+    with pytest.raises(SceneError, match="unknown key 'sample'; allowed: effects, samples, bubbles"):
+        _cal({"sample": 3})
     with pytest.raises(SceneError, match="stress_fractions = \\[0.1\\] is not allowed"):
-        cscene.parse({"stress_fractions": [0.1]})
+        _cal({"stress_fractions": [0.1]})
     with pytest.raises(SceneError, match="until_bubbles = 100 must be below bubbles = 80"):
-        cscene.parse({"bubbles": 80, "until_bubbles": 100})
+        _cal({"bubbles": 80, "until_bubbles": 100})
     with pytest.raises(SceneError, match="samples = True is not allowed"):
-        cscene.parse({"samples": True})
+        _cal({"samples": True})
     f = tmp_path / "s.toml"
     f.write_text("[calibrate]\nsamples = 2\n[extra]\n")
     with pytest.raises(SceneError, match="unknown key 'extra'"):
-        cscene.load(f)
-    for name in ("calibration-small.toml", "paper-calibration.toml"):
-        cfg, _, _ = cscene.load(ROOT / "runs" / name)
+        load_scene(f)
+    for name in ("calibration-small.toml", "paper-calibration.toml", "default.toml"):
+        cfg = load_scene(ROOT / "runs" / name).calibrate
         assert cfg.samples >= 3 and len(set(cfg.stress_fractions)) >= 3
-    assert cscene.load(ROOT / "runs" / "paper-calibration.toml")[0].bubbles == 400
+    assert load_scene(ROOT / "runs" / "paper-calibration.toml").calibrate.bubbles == 400
 
 
 def test_cli_scene_error_is_one_line(tmp_path, capsys):
@@ -173,7 +180,7 @@ def local_client():
 
 def test_ensemble_independent_of_workers(local_client, tmp_path, synth):
     fake_creep_ = functools.partial(fake_creep, synth=synth)
-    cfg = cscene.parse({"samples": 4, "bubbles": 50, "until_bubbles": 25, "stress_fractions": [-0.2, 0.0, 0.2]})
+    cfg = _cal({"samples": 4, "bubbles": 50, "until_bubbles": 25, "stress_fractions": [-0.2, 0.0, 0.2]})
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cl, \

@@ -51,6 +51,11 @@ def _cli(args):
             *args]
 
 
+def _errors(err: str) -> list[str]:
+    """The lines of stderr that are not progress reports (tqdm redraws lines with carriage returns)."""
+    return [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip() and not ln.startswith("lattice:")]
+
+
 def _run_until(args, ck, writes=None, delay=None, sig=signal.SIGKILL):
     """Start the CLI; send ``sig`` once the checkpoint file has been (re)written ``writes`` times, or
     after ``delay`` s. Returns (return code, stderr)."""
@@ -101,7 +106,7 @@ def test_lattice_ctrl_c_leaves_partial_result_and_resumes(lattice_ref, tmp_path)
     args = ["lattice", str(scene), "--out", str(out), "--checkpoint", str(ck), "--checkpoint-every", "12000"]
     rc, err = _run_until(args, ck, writes=2, sig=signal.SIGINT)
     assert rc == 130, err
-    lines = err.strip().splitlines()
+    lines = _errors(err)
     assert len(lines) == 1 and "interrupted after" in lines[0] and "complete = 0" in lines[0], err
     assert "Traceback" not in err
     part = _open(out)
@@ -120,16 +125,22 @@ def test_ctrl_c_without_checkpoint_writes_partial_result(lattice_ref, tmp_path):
     out = tmp_path / "out.nc"
     p = subprocess.Popen(_cli(["lattice", str(long), "--out", str(out)]), stderr=subprocess.PIPE, text=True,
                          stdout=subprocess.DEVNULL)
-    time.sleep(2.5)  # past the imports: inside the run
+    seen = ""
+    while "lattice:" not in seen:  # the progress bar's first line: the run has started (no fixed sleep)
+        ch = p.stderr.read(1)
+        assert ch, f"the run ended before it reported progress: {seen!r}"
+        seen += ch
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    err = seen + err
+    assert p.returncode == 130 and "Traceback" not in err and len(_errors(err)) == 1, err
     assert _open(out).attrs["complete"] == 0
 
 
 def engine_factory(effects, params, options, **run):
     from mesofoam.lattice.effects import build_effects
-    from mesofoam.lattice.engine import Engine, RunConfig
+    from mesofoam.lattice.config import RunConfig
+    from mesofoam.lattice.engine import Engine
 
     return Engine(RunConfig(**run), params, build_effects(effects, options))
 

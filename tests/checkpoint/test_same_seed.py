@@ -7,7 +7,8 @@ import pytest
 import xarray as xr
 
 from mesofoam.lattice.effects import build_effects
-from mesofoam.lattice.engine import Engine, RunConfig
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.engine import Engine
 from mesofoam.lattice.params import LatticeParams
 
 P = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, sigma_y=0.15)

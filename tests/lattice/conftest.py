@@ -2,7 +2,8 @@
 import pytest
 
 from mesofoam.lattice.effects import build_effects
-from mesofoam.lattice.engine import Engine, RunConfig
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.engine import Engine
 from mesofoam.lattice.params import LatticeParams
 
 

@@ -28,12 +28,13 @@ def test_truncated_block_matches_reference_and_keeps_zero_sum(rc):
 
 def test_fixed_steps_draw_poisson_counts_at_rate(tmp_path):
     from mesofoam.lattice.effects import build_effects
-    from mesofoam.lattice.engine import Engine, RunConfig
+    from mesofoam.lattice.config import RunConfig
+    from mesofoam.lattice.engine import Engine
     from mesofoam.lattice.params import LatticeParams
 
     eng = Engine(RunConfig(L=8, n_events=20000, sigma=0.01, seed=2, series_points=10),
-                 LatticeParams(G=0.42, chi=8.0), build_effects(["coarsening_events", "stress_bias", "mean_field"],
-                                                                  {"coarsening_events": {"dt": 0.25}}))
+                 LatticeParams(G=0.42, chi=8.0), build_effects(["coarsening_events_fixed_step", "stress_bias", "mean_field"],
+                                                                  {"coarsening_events_fixed_step": {"dt": 0.25}}))
     ds = eng.run()
     t = ds.event_time.values
     steps, counts = np.unique(t, return_counts=True)

@@ -60,10 +60,10 @@ def test_cli_writes_a_self_describing_dataset(tmp_path, capsys):
 
 @pytest.mark.parametrize("old, new, message", [
     ("{extra}", "wobble = 3", "[lattice] unknown key 'wobble'; allowed: L, n_events"),
-    ("{extra}", 'control = "shear"', "control 'shear' unknown; allowed: stress, strain"),
-    ("L = 16", "L = 2", "L must be >= 4"),
-    ("n_events = 3000", "n_events = 1.5", "n_events must be an int > 0"),
-    ("chi = 2.0", "chi = -2.0", "chi must be a finite number >= 0"),
+    ("{extra}", 'control = "shear"', "control = 'shear' is not allowed; expected stress | strain"),
+    ("L = 16", "L = 2", "L = 2 is not allowed; expected a whole number >= 4"),
+    ("n_events = 3000", "n_events = 1.5", "n_events = 1.5 is not allowed; expected a whole number >= 1"),
+    ("chi = 2.0", "chi = -2.0", "chi = -2.0 is not allowed; expected a number >= 0"),
     ("G = 0.42", "shear = 0.42", "[lattice.material] unknown key 'shear'; allowed: G, c"),
     ("every = 1000", "every = 1000\nevry = 3", "[lattice.field_snapshots] unknown key 'evry'"),
     ("sigma = 0.05", "sigma = 0.05 +", "not valid TOML"),
@@ -111,13 +111,12 @@ def test_example_scenes_validate_and_run_short(scene):
     """Every runs/lattice-*.toml parses; a shortened copy (L ≤ 32, 2000 events) runs."""
     import dataclasses
 
-    from mesofoam.lattice.scene import load
+    from mesofoam.scene import load
 
-    sc = load(scene)
-    sc.config = dataclasses.replace(sc.config, L=min(sc.config.L, 32), n_events=2000)
-    for e in sc.effects:
-        if e.name == "field_snapshots":
-            e.every = 1000
+    sc = load(scene).lattice
+    sc = sc.replace("L", min(sc.run.L, 32)).replace("n_events", 2000)
+    if any(e.name == "field_snapshots" for e in sc.effects):
+        sc = sc.replace("field_snapshots.every", 1000)
     ds = sc.engine().run()
     assert int(ds.events[-1]) >= 2000
 

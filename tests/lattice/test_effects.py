@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mesofoam.core.errors import SceneError, YieldError
-from mesofoam.lattice import engine as engine_mod
+from mesofoam.lattice import models as models_mod
 from mesofoam.lattice import fft as fftmod
 from mesofoam.lattice import greens
 from mesofoam.lattice.effects import build_effects
@@ -21,10 +21,10 @@ def test_mean_field_makes_no_fft_plan_and_no_lattice_array(engine_factory, monke
     def boom(*a, **k):
         raise AssertionError("mean field built a lattice object")
 
-    for mod, name in [(fftmod, "make_plan"), (engine_mod, "fourier_kernel"),
-                      (engine_mod, "real_space_table"), (greens, "fourier_kernel")]:
+    for mod, name in [(fftmod, "make_plan"), (models_mod, "fourier_kernel"),
+                      (models_mod, "real_space_table"), (greens, "fourier_kernel")]:
         monkeypatch.setattr(mod, name, boom)
-    plans, fields = fftmod.PLANS_MADE[0], engine_mod.COUNTERS["field_allocations"]
+    plans, fields = fftmod.PLANS_MADE[0], models_mod.COUNTERS["field_allocations"]
     engine_factory(MF, L=8, n_events=10, event_table_every=1).run()  # numba compilation, not measured
     peaks = {}
     for L in (64, 4096):
@@ -37,7 +37,7 @@ def test_mean_field_makes_no_fft_plan_and_no_lattice_array(engine_factory, monke
     L = 4096
     assert peaks[L] < L * L * 8 / 8  # < 16 MiB: no L² array (one block of 65536 events is ~8 MiB)
     assert abs(peaks[L] - peaks[64]) < 100_000  # nothing grows with L at all
-    assert fftmod.PLANS_MADE[0] == plans and engine_mod.COUNTERS["field_allocations"] == fields
+    assert fftmod.PLANS_MADE[0] == plans and models_mod.COUNTERS["field_allocations"] == fields
 
 
 def test_mean_field_memory_flat_in_number_of_events(engine_factory):
@@ -83,12 +83,12 @@ def test_without_stress_bias_orientations_are_unbiased(engine_factory):
 
 @pytest.mark.parametrize("names, tables, match", [
     (["coarsening_events", "mean_field", "wobble"], {}, "unknown lattice effect 'wobble'; allowed: coarsening_events"),
-    (["coarsening_events"], {}, "exactly one of mean_field, elastic_interactions"),
-    (["coarsening_events", "mean_field", "elastic_interactions"], {}, "exactly one"),
-    (["stress_bias", "mean_field"], {}, "must include coarsening_events"),
+    (["coarsening_events"], {}, "exactly one stress model in effects: mean_field or an elastic_interactions"),
+    (["coarsening_events", "mean_field", "elastic_interactions"], {}, "exactly one stress model"),
+    (["stress_bias", "mean_field"], {}, "exactly one source in effects: coarsening_events"),
     (MF + ["field_snapshots"], {"field_snapshots": {"every": 3}}, "needs a stress field"),
     (EL, {"elastic_interactions": {"kernal": "fd"}}, "unknown key 'kernal'; allowed: kernel"),
-    (EL, {"elastic_interactions": {"kernel": "sin"}}, "kernel = 'sin' is not allowed; allowed: fd | continuum"),
+    (EL, {"elastic_interactions": {"kernel": "sin"}}, "kernel = 'sin' is not allowed; expected fd | continuum"),
     (MF, {"yielding": {}}, "configures an effect that is not in effects"),
 ])
 def test_bad_effects_are_named(names, tables, match):
@@ -97,9 +97,9 @@ def test_bad_effects_are_named(names, tables, match):
 
 
 def test_bad_parameters_are_named():
-    with pytest.raises(SceneError, match="G must be a number > 0"):
+    with pytest.raises(SceneError, match="G = -1.0 is not allowed; expected a number > 0"):
         LatticeParams(G=-1.0)
-    with pytest.raises(SceneError, match="alpha_law 'uniform' unknown; allowed: two_state, halves"):
+    with pytest.raises(SceneError, match="alpha_law = 'uniform' is not allowed; expected two_state | halves"):
         LatticeParams(alpha_law="uniform")
 
 
@@ -137,9 +137,9 @@ def test_yielding_is_exact_too(engine_factory):
     """Yield avalanches through the fast update equal those through per-event full-field updates."""
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=2.0, chi=1.0, sigma_y=0.5)
     out = []
-    for update in ("fast", "per_event_add"):
-        eng = engine_factory(EL + ["yielding"], params=p, L=16, n_events=1500, sigma=0.1, seed=1,
-                             options={"elastic_interactions": {"update": update}})
+    for model in ("elastic_interactions", "elastic_interactions_per_event_add"):
+        eng = engine_factory(["coarsening_events", "stress_bias", model, "yielding"], params=p, L=16,
+                             n_events=1500, sigma=0.1, seed=1)
         out.append((eng.run(), eng))
     (a, ea), (b, eb) = out
     assert a.sizes["event"] == b.sizes["event"] and int((a.kind == 1).sum()) > 10

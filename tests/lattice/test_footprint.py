@@ -8,7 +8,8 @@ import pytest
 import xarray as xr
 
 from mesofoam.lattice.effects import build_effects
-from mesofoam.lattice.engine import Engine, RunConfig
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.engine import Engine
 from mesofoam.lattice.greens import footprint_variance, real_space_table
 from mesofoam.lattice.params import LatticeParams
 

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from mesofoam.lattice.events import AgeingRate, mean_sin2alpha
+from mesofoam.core.contract import mean_sin2alpha
+from mesofoam.lattice.events import AgeingRate
 from mesofoam.lattice.params import LatticeParams
 
 
@@ -159,12 +160,12 @@ def test_fast_update_equals_per_event_full_field_update(engine_factory, referenc
     (flush every 97 events) gives the same local stresses (to 1e-10), orientations and final field."""
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
     runs = {}
-    for update in ("fast", reference):
-        eng = engine_factory(["coarsening_events", "stress_bias", "elastic_interactions"], params=p,
-                             options={"elastic_interactions": {"update": update, "flush_every": 97}},
+    for model in ("elastic_interactions", f"elastic_interactions_{reference}"):
+        eng = engine_factory(["coarsening_events", "stress_bias", model], params=p,
+                             options={model: {"flush_every": 97}},
                              L=32, n_events=10_000, sigma=0.05, control=control, seed=8)
-        runs[update] = (eng.run(), eng)
-    (a, ea), (b, eb) = runs["fast"], runs[reference]
+        runs[model] = (eng.run(), eng)
+    (a, ea), (b, eb) = runs.values()
     assert np.array_equal(a.alpha.values, b.alpha.values)
     for v in ("local_s1", "local_s2"):
         assert np.abs(a[v].values - b[v].values).max() < 1e-10

@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mesofoam.lattice import kernels as K
-from mesofoam.lattice.engine import ElasticModel
+from mesofoam.lattice.models import ElasticModel
 from mesofoam.lattice.params import LatticeParams
 
 

@@ -73,11 +73,11 @@ def test_mean_field_run_command_reproduces_eq7(calibration_file, scene_file, tmp
 
 
 def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, scene_file, tmp_path, monkeypatch):
-    """stage_calibrate: the ensemble gets creep runs built from the scene's bubble-scale effects; the
+    """run_calibration: the ensemble gets creep runs built from the scene's bubble-scale effects; the
     fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
     import mesofoam.calibrate.ensemble as ens
 
-    from mesofoam.bubble import CreepTask
+    from mesofoam.calibrate.effects import CreepTask
 
     cal = xr.open_dataset(calibration_file)
     pooled = cal[[v for v in cal.data_vars if set(cal[v].dims) & {"t1", "run", "step", "foam", "t1_bubble"}]]
@@ -91,9 +91,9 @@ def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, sc
     monkeypatch.setattr(ens, "run_ensemble", fake_ensemble)
     scene = load(scene_file(CAL.replace("until_bubbles = 20", "until_bubbles = 20\nn_boot = 50\nfigures = false")
                             + TINY_LATTICE.format(model="mean_field")))
-    path = pipeline.stage_calibrate(scene, tmp_path, progress=False, quiet=True)
+    path = pipeline.run_calibration(scene.calibrate, tmp_path, scene=scene, progress=False, quiet=True)
     assert isinstance(seen["creep_fn"], CreepTask)
-    assert seen["creep_fn"].names == ("coarsening", "imposed_stress", "t1_records")
+    assert tuple(seen["creep_fn"].names) == ("coarsening", "imposed_stress", "t1_records")
     assert seen["cfg"].bubbles == 40 and seen["cfg"].seed == 5  # calibrate.seed from the top-level seed
     assert seen["runs_dir"].parent == tmp_path / "calibrate_runs"
     out = xr.open_dataset(path)

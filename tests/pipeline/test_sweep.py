@@ -135,9 +135,9 @@ def test_sweep_on_a_scheduler_address(scene_file, tmp_path):
 
 
 def test_unreachable_scheduler_is_one_line(scene_file, tmp_path, capsys, monkeypatch):
-    import mesofoam.sweep
+    import mesofoam.core.parallel
 
-    monkeypatch.setattr(mesofoam.sweep, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(mesofoam.core.parallel, "CONNECT_TIMEOUT", "1s")
     path = scene_file(SWEEP.format(s1=0.02, s2=0.05))
     assert main(["sweep", str(path), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

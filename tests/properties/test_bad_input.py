@@ -103,7 +103,6 @@ BAD = {  # (where, key): bad values
     ("elastic_interactions", "kernel"): st.text(max_size=6).filter(lambda s: s not in ("fd", "continuum")),
     ("elastic_interactions", "precision"): st.text(max_size=6).filter(lambda s: s not in ("float32", "float64")),
     ("elastic_interactions", "flush_every"): st.one_of(st.integers(max_value=-1), not_int),
-    ("elastic_interactions", "cutoff"): st.one_of(st.integers(max_value=-1), not_int),
 }
 
 
@@ -113,11 +112,12 @@ def bad_scenes(draw):
     kind = draw(st.sampled_from(["unknown", "value"]))
     if kind == "unknown":
         where = draw(st.sampled_from([None, "material", "elastic_interactions"]))
+        from mesofoam.core.schema import params
         from mesofoam.lattice.effects import EFFECTS
-        from mesofoam.lattice.params import LatticeParams
-        from mesofoam.lattice.scene import TABLE_KEYS
-        allowed = {None: set(TABLE_KEYS), "material": set(LatticeParams.names()),
-                   "elastic_interactions": set(EFFECTS["elastic_interactions"].options)}[where]
+        from mesofoam.lattice.params import names as material_keys
+        from mesofoam.scene import LATTICE_KEYS
+        allowed = {None: set(LATTICE_KEYS), "material": set(material_keys()),
+                   "elastic_interactions": set(params(EFFECTS["elastic_interactions"]))}[where]
         key = draw(names.filter(lambda k: k not in allowed))
         (d if where is None else d[where])[key] = draw(st.one_of(st.integers(), st.text(max_size=3)))
     else:

@@ -11,10 +11,12 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from mesofoam.calibrate.scene import SCHEMA
+from mesofoam.calibrate.config import CalibrateConfig
+from mesofoam.core.schema import params
 from mesofoam.cli import main
 
 pytestmark = pytest.mark.stability
+SCHEMA = params(CalibrateConfig)
 WORK = Path(tempfile.mkdtemp(prefix="mesofoam-bad-calibrate-"))
 PRECIOUS = b"an earlier result\n"
 BASE = {"samples": 3, "bubbles": 80, "stress_fractions": [-0.25, 0.0, 0.25], "until_bubbles": 40, "seed": 7}
@@ -36,7 +38,7 @@ def _toml(v):
 
 def _bad(key, v) -> bool:
     try:
-        return not SCHEMA[key][0](v)
+        return not SCHEMA[key].kind.check(v)
     except Exception:
         return True
 

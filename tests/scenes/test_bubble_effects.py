@@ -1,4 +1,4 @@
-"""Bubble-scale effects (mesofoam.bubble): absent, nothing of theirs is built or run."""
+"""Bubble-scale effects (mesofoam.calibrate.effects): absent, nothing of theirs is built or run."""
 import numpy as np
 import pytest
 
@@ -6,7 +6,7 @@ pytest.importorskip("mesofoam.calibrate.ensemble")
 
 import mesofoam.calibrate.creep as creep_mod  # noqa: E402
 import mesofoam.calibrate.foam.coarsen as coarsen  # noqa: E402
-from mesofoam.bubble import CreepTask, build_effects  # noqa: E402
+from mesofoam.calibrate.effects import CreepTask, build_effects  # noqa: E402
 from mesofoam.core.errors import SceneError  # noqa: E402
 
 SPEC = dict(bubbles=24, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,

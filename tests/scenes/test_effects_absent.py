@@ -6,7 +6,8 @@ import copy
 import numpy as np
 import pytest
 
-import mesofoam.lattice.engine as engine_mod
+import mesofoam.lattice.effects as effects_mod
+import mesofoam.lattice.models as models_mod
 import mesofoam.lattice.kernels as kernels
 from mesofoam.core.errors import SceneError
 from mesofoam.lattice import fft as fftmod
@@ -24,7 +25,7 @@ def lattice(effects, **extra):
     if "elastic_interactions" not in effects:
         del t["elastic_interactions"]
     t.update(extra)
-    return parse({"lattice": t}).lattice_scene()
+    return parse({"lattice": t}).lattice
 
 
 def _boom(*a, **k):
@@ -36,24 +37,24 @@ def run(ls):
 
 
 def test_mean_field_builds_no_field_no_plan_no_kernel(monkeypatch):
-    plans, fields = fftmod.PLANS_MADE[0], engine_mod.COUNTERS["field_allocations"]
-    monkeypatch.setattr(engine_mod, "fourier_kernel", _boom)
-    monkeypatch.setattr(engine_mod, "real_space_table", _boom)
-    monkeypatch.setattr(engine_mod, "ElasticModel", _boom)
+    plans, fields = fftmod.PLANS_MADE[0], models_mod.COUNTERS["field_allocations"]
+    monkeypatch.setattr(models_mod, "fourier_kernel", _boom)
+    monkeypatch.setattr(models_mod, "real_space_table", _boom)
+    monkeypatch.setattr(models_mod, "ElasticModel", _boom)
     ds = run(lattice(["coarsening_events", "stress_bias", "mean_field"]))
-    assert fftmod.PLANS_MADE[0] == plans and engine_mod.COUNTERS["field_allocations"] == fields
+    assert fftmod.PLANS_MADE[0] == plans and models_mod.COUNTERS["field_allocations"] == fields
     assert int(ds.events[-1]) == 3000 and "field_s1" not in ds
 
 
 def test_interactions_build_field_and_plan_and_no_mean_field_model(monkeypatch):
-    plans, fields = fftmod.PLANS_MADE[0], engine_mod.COUNTERS["field_allocations"]
-    monkeypatch.setattr(engine_mod, "MeanFieldModel", _boom)
+    plans, fields = fftmod.PLANS_MADE[0], models_mod.COUNTERS["field_allocations"]
+    monkeypatch.setattr(models_mod, "MeanFieldModel", _boom)
     run(lattice(["coarsening_events", "stress_bias", "elastic_interactions"]))
-    assert fftmod.PLANS_MADE[0] == plans + 1 and engine_mod.COUNTERS["field_allocations"] == fields + 1
+    assert fftmod.PLANS_MADE[0] == plans + 1 and models_mod.COUNTERS["field_allocations"] == fields + 1
 
 
 def test_mean_field_model_is_built_only_when_named(monkeypatch):
-    monkeypatch.setattr(engine_mod, "MeanFieldModel", _boom)
+    monkeypatch.setattr(models_mod, "MeanFieldModel", _boom)
     with pytest.raises(AssertionError, match="absent effect"):
         lattice(["coarsening_events", "mean_field"]).engine()
 
@@ -61,8 +62,8 @@ def test_mean_field_model_is_built_only_when_named(monkeypatch):
 @pytest.mark.parametrize("present", [False, True])
 def test_ageing_rate_only_with_ageing(monkeypatch, present):
     calls = []
-    real = engine_mod.AgeingRate
-    monkeypatch.setattr(engine_mod, "AgeingRate", lambda *a: calls.append(a) or real(*a))
+    real = effects_mod.AgeingRate
+    monkeypatch.setattr(effects_mod, "AgeingRate", lambda *a: calls.append(a) or real(*a))
     names = ["coarsening_events", "mean_field"] + (["ageing"] if present else [])
     ds = run(lattice(names))
     assert len(calls) == int(present)
@@ -88,7 +89,8 @@ def test_snapshots_only_when_named(present):
     ls = lattice(names, **extra)
     eng = ls.engine()
     ds = eng.run()
-    assert ("field_s1" in ds) == present and len(eng.snapshots) == (3 if present else 0)
+    snaps = [e.snapshots for e in eng.effects if e.name == "field_snapshots"]
+    assert ("field_s1" in ds) == present and sum(map(len, snaps)) == (3 if present else 0)
 
 
 @pytest.mark.parametrize("present", [False, True])
@@ -111,11 +113,14 @@ def test_event_table_off_records_no_events():
 def test_coarsening_events_is_required():
     with pytest.raises(SceneError, match="coarsening_events"):
         lattice(["mean_field"])
+    with pytest.raises(SceneError, match="one source"):
+        lattice(["coarsening_events", "coarsening_events_fixed_step", "mean_field"],
+                coarsening_events_fixed_step={"dt": 0.1})
 
 
 def test_greens_function_is_only_built_with_interactions(monkeypatch):
     monkeypatch.setattr(greens, "fourier_kernel", _boom)
-    monkeypatch.setattr(engine_mod, "fourier_kernel", _boom)
+    monkeypatch.setattr(models_mod, "fourier_kernel", _boom)
     lattice(["coarsening_events", "mean_field"]).engine()
     with pytest.raises(AssertionError, match="absent effect"):
         lattice(["coarsening_events", "elastic_interactions"]).engine()

@@ -17,8 +17,8 @@ def test_there_are_scenes():
 def test_scene_validates(path):
     scene = load(path)
     assert scene.stages or scene.accuracy is not None, path
-    if scene.lattice_table is not None:
-        assert scene.lattice is not None and scene.lattice.config.n_events > 0
+    if scene.lattice is not None:
+        assert scene.lattice.run.n_events > 0
     if scene.sweep is not None:
         from mesofoam.sweep import tasks
 
@@ -29,4 +29,5 @@ def test_scene_validates(path):
 def test_default_scene_is_the_whole_pipeline():
     scene = load(Path(__file__).resolve().parents[2] / "runs" / "default.toml")
     assert scene.stages == ["calibrate", "lattice", "analysis"]
-    assert scene.bubble_effects == ("coarsening", "imposed_stress", "t1_records")
+    assert scene.calibrate.effects == ("coarsening", "imposed_stress", "t1_records")
+    assert scene.calibrate.seed == scene.lattice.run.seed == scene.seed == 1

@@ -14,14 +14,17 @@ def test_doc_table_is_the_schema():
 
 
 def test_every_schema_key_is_in_the_doc():
+    from mesofoam.calibrate.config import CalibrateConfig
+    from mesofoam.core.schema import params
+    from mesofoam.lattice.config import RunConfig
     from mesofoam.lattice.effects import EFFECTS
-    from mesofoam.lattice.engine import RunConfig
-    from mesofoam.lattice.params import LatticeParams
+    from mesofoam.lattice.params import names
 
     text = DOC.read_text()
-    keys = [f"lattice.{f}" for f in RunConfig.__dataclass_fields__]
-    keys += [f"lattice.material.{f}" for f in LatticeParams.names()]
-    keys += [f"lattice.{n}.{k}" for n, c in EFFECTS.items() for k in c.options]
-    keys += [f"analysis.{k}" for k in scene.ANALYSIS] + [f"sweep.{k}" for k in scene.SWEEP] + list(scene.TOP)
+    keys = [f"lattice.{f}" for f in params(RunConfig)] + [f"calibrate.{f}" for f in params(CalibrateConfig)]
+    keys += [f"lattice.material.{f}" for f in names()]
+    keys += [f"lattice.{n}.{k}" for n, c in EFFECTS.items() for k in params(c)]
+    keys += [f"analysis.{k}" for k in params(scene.AnalysisConfig)] + [f"sweep.{k}" for k in params(scene.SweepConfig)]
+    keys += list(params(scene.Top))
     missing = [k for k in keys if f"`{k}`" not in text]
     assert not missing, missing

@@ -2,14 +2,17 @@
 (γ = σ/G + 2/N Σ e2 at imposed stress), a zero-mean field (q = 0 is the control mode), P+ in [0, 1],
 events counted — for tiny and huge lattices, float32, zero and negative stress, repeated sites and a
 saturating bias."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 import xarray as xr
 
+from mesofoam.lattice import effects
 from mesofoam.lattice.effects import build_effects
-from mesofoam.lattice.engine import Engine, RunConfig
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.engine import Engine
 from mesofoam.lattice.params import CALIBRATION_VARIABLES, LatticeParams
 
 pytestmark = pytest.mark.stability
@@ -77,14 +80,23 @@ def test_zero_negative_and_near_yield_stress(sigma, model):
         assert np.sign(dp) == np.sign(sigma) and abs(dp) > 10 / math.sqrt(20000)
 
 
-class _SameSite(Engine):
-    """Every event lands on site (3, 5)."""
+@dataclasses.dataclass(kw_only=True)
+class _SameSite(effects.CoarseningEvents):
+    """A source effect (one class, as any effect): the coarsening events, every one on site (3, 5)."""
 
-    def _draw(self, n, t=None):
-        ev = super()._draw(n, t)
-        if ev.ix is not None:
+    def next_block(self, engine, limit):
+        draw = engine.draw
+
+        def pinned(n, t=None):
+            ev = draw(n, t)
             ev.ix[:], ev.iy[:] = 3, 5
-        return ev
+            return ev
+
+        engine.draw = pinned
+        try:
+            return super().next_block(engine, limit)
+        finally:
+            engine.draw = draw
 
 
 @pytest.mark.parametrize("control", ["stress", "strain"])
@@ -92,13 +104,13 @@ def test_events_at_the_same_site_in_a_row(control):
     """All events on one site: the fast update still equals the per-event FFT reference, the site's
     stress is driven against each new event (it alternates) and stays finite."""
     out = {}
-    for update in ("fast", "per_event_fft"):
-        eng = _SameSite(RunConfig(L=8, n_events=3000, sigma=0.02, control=control, seed=1, series_points=20),
-                        LatticeParams(**P), build_effects(ELASTIC, {"elastic_interactions": {
-                            "update": update, "fft_backend": "numpy"}}))
-        out[update] = eng.run()
-        assert np.all(out[update].event_x.values == 3) and np.all(out[update].event_y.values == 5)
+    for model in (effects.ElasticInteractions, effects.ElasticInteractionsPerEventFFT):
+        eng = Engine(RunConfig(L=8, n_events=3000, sigma=0.02, control=control, seed=1, series_points=20),
+                     LatticeParams(**P), [_SameSite(), effects.StressBias(), model(fft_backend="numpy")])
+        out[model.name] = ds = eng.run()
+        assert np.all(ds.event_x.values == 3) and np.all(ds.event_y.values == 5)
         assert np.all(np.isfinite(eng.model.field))
+    out["fast"], out["per_event_fft"] = out["elastic_interactions"], out["elastic_interactions_per_event_fft"]
     np.testing.assert_array_equal(out["fast"].alpha.values, out["per_event_fft"].alpha.values)
     np.testing.assert_allclose(out["fast"].local_s2.values, out["per_event_fft"].local_s2.values, atol=1e-10)
     # the self stress opposes the event: the local stress stays bounded (no run-away)

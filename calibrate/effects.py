@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 
-from .core.errors import SceneError
+from ..core.errors import SceneError
 
 
 class BubbleEffect:

@@ -1,0 +1,69 @@
+"""The calibration's settings: the ``[calibrate]`` table of a scene (validated by ``mesofoam.scene``).
+
+    [calibrate]
+    effects = ["coarsening", "imposed_stress", "t1_records"]   # bubble-scale effects of the creep runs
+    samples = 10                  # independent foams (Voronoi seeds), >= 2
+    bubbles = 400                 # bubbles per foam
+    stress_fractions = [-0.25, 0.0, 0.25]   # imposed stresses over sigma_y, in (-1, 1); >= 2 distinct
+    until_bubbles = 200           # each creep run coarsens until this many bubbles remain
+    seed = 0                      # entropy of the SeedSequence spawned once per sample (the top-level seed)
+    ...
+
+Every key is optional (defaults below, units in their docs); an unknown key or a bad value is a
+SceneError that names the key and says what is allowed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+
+from ..core.errors import SceneError
+from ..core.schema import Bool, Choice, Int, Num, Seq, Text, param
+from . import effects as bubble
+
+#: settings that do not change a calibration's numbers (left out of its key)
+NOT_IN_KEY = ("workers", "scheduler", "figures")
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    effects: tuple = param(bubble.DEFAULT, Seq(Text(), allowed="a list of effect names: " + ", ".join(bubble.EFFECTS)),
+                           "",
+                           "bubble-scale effects of the creep runs; the calibration needs all of the default")
+    samples: int = param(10, Int(2, 10_000), "foams", "independent foams (Voronoi seeds spawned from seed)")
+    bubbles: int = param(400, Int(10, 100_000), "bubbles", "bubbles per foam")
+    stress_fractions: tuple = param((-0.25, 0.0, 0.25), Seq(Num(-1, 1, lo_open=True, hi_open=True), 2, True,
+                                    "a list of two or more different numbers in (-1, 1) (fractions of sigma_y)"),
+                                    "sigma_y", "imposed stresses, as fractions of the ensemble's sigma_y")
+    until_bubbles: int = param(200, Int(3, extra=", below bubbles"), "bubbles",
+                               "each creep run coarsens until this many bubbles remain")
+    seed: int = param(0, Int(0), "", "entropy of the SeedSequence spawned once per sample",
+                      shown_default="the top-level seed")
+    areas: str = param("voronoi", Choice("voronoi", "equal", "polydisperse"), "", "target bubble areas")
+    polydispersity: float = param(0.0, Num(0, 2), "1", "std(A)/<A> with areas = polydisperse")
+    lc: float = param(0.05, Num(0, 1, lo_open=True, hi_open=True), "sqrt(A)", "T1 length threshold")
+    t2_area: float = param(1e-3, Num(0, 0.5, lo_open=True, hi_open=True), "A", "T2 area threshold")
+    ramp_strain: float = param(1.0, Num(0, 5, lo_open=True), "1", "strain of the ramp that measures G and sigma_y")
+    ramp_step: float = param(0.02, Num(0, 0.1, lo_open=True), "1", "strain step of that ramp")
+    n_boot: int = param(400, Int(50, 100_000), "draws", "bootstrap draws over samples for the uncertainties")
+    workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes (ignored with a scheduler)")
+    scheduler: str = param("", Text(allowed="a Dask scheduler address such as 'tcp://host:8786', or ''"), "",
+                           "a Dask scheduler address ('' = a LocalCluster)")
+    figures: bool = param(True, Bool(), "", "write the calibration's PNG figures")
+
+    def __post_init__(self):
+        effects = bubble.build_effects(list(self.effects), "effects")
+        bubble.check_for_calibration(effects, "effects")
+        if not self.until_bubbles < self.bubbles:
+            raise SceneError(f"until_bubbles = {self.until_bubbles} must be below bubbles = {self.bubbles}")
+        if self.areas != "polydisperse" and self.polydispersity != 0:
+            raise SceneError("polydispersity is only allowed with areas = \"polydisperse\"")
+
+    def key(self) -> str:
+        """The calibration's identity: a hash of every setting that changes its numbers (not workers,
+        scheduler or figures). Runs and calibrations are resumed only under the same key."""
+        table = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_IN_KEY}
+        blob = json.dumps(table, sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -1,0 +1,150 @@
+"""How the lattice finds an event's local stress: stress models, each built by one lattice effect.
+
+* :class:`MeanFieldModel` — the uniform stress; holds no field and nothing of size L².
+* :class:`ElasticModel` — the exact fast update: the field as of the last flush plus the exact sum over
+  the events pending since, through the real-space kernel table; every ``flush_every`` events their
+  eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
+  every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
+  round-off. Cost per event ≈ F/k + c k/2 (F the flush, c ≈ 7 ns per pair), smallest at k ≈ 2L.
+* :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
+
+Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, law, chi,
+smean, decay, out_e, out_s, out_sign)`` (local stress, orientation and eigenstrain of each event of a
+block, in order); ``local(ix, iy, smean)`` (stress as of the last flush, for fixed time steps);
+``flush(ix, iy, e)`` (the block's eigenstrains into the field); ``apply_now(ix, iy, e)`` (events put
+into the field at once: yield events). Stress in T/√⟨A⟩, positions in lattice spacings.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import fft as fftmod
+from . import kernels as K
+from .greens import footprint_variance, fourier_kernel, real_space_table
+from .params import LatticeParams
+
+COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
+
+
+@dataclass
+class Block:
+    """One block of coarsening events (arrays of length n). ix, iy are None in mean field."""
+
+    t: np.ndarray
+    a0: np.ndarray
+    u: np.ndarray
+    strength: np.ndarray
+    amp: np.ndarray
+    ix: np.ndarray | None = None
+    iy: np.ndarray | None = None
+
+
+class MeanFieldModel:
+    """Local stress = uniform stress. Holds no field."""
+
+    field = None
+
+    def __init__(self, block: int):
+        self.block_size = block
+
+    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
+        K.mean_field_block(ev.a0, ev.u, ev.amp, law, chi, smean, decay, out_e, out_s, out_sign)
+
+    def flush(self, ix, iy, e):
+        pass
+
+    def local(self, ix, iy, smean):
+        return np.broadcast_to(smean, (ix.size if ix is not None else 0, 2))
+
+
+class ElasticModel:
+    """The exact fast update: field at last flush + pending events through the real-space table."""
+
+    def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64", fft_backend="auto",
+                 fft_threads=0, fft_effort="measure", flush_every=0, footprint="bubble"):
+        dtype = np.dtype(precision)
+        self.L, self.dtype = L, dtype
+        self.block_size = flush_every or 2 * L
+        # the event footprint (greens module docstring): one bubble's area, or a point on one site
+        self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
+        self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
+                                 deviatoric_only=True, footprint=self.footprint)
+        self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
+                                      footprint=self.footprint)
+        # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
+        threads = fft_threads or 1
+        if fft_backend == "auto":
+            fft_backend = "pyfftw" if "pyfftw" in fftmod.available() else "numpy"
+        self.plan = fftmod.make_plan(fft_backend, 2, L, dtype, threads, fft_effort)
+        self.field = np.zeros((2, L, L), dtype=dtype)
+        COUNTERS["field_allocations"] += 1
+
+    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
+        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.table, law, chi,
+                            smean, decay, out_e, out_s, out_sign)
+
+    def local(self, ix, iy, smean):
+        """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""
+        return np.stack([self.field[0, iy, ix], self.field[1, iy, ix]], axis=1).astype(np.float64) + smean
+
+    def flush(self, ix, iy, e):
+        """Add the fields of eigenstrains ``e`` (n, 2) at (ix, iy) into the field: one FFT pair."""
+        if ix.size == 0:
+            return
+        p = self.plan
+        p.real[...] = 0
+        K.scatter_add(ix, iy, e, p.real)
+        p.forward()
+        K.apply_kernel(p.spec, self.fk.m11, self.fk.m12, self.fk.m21, self.fk.m22)
+        p.inverse()
+        K.add_into(self.field, p.real)
+
+    def apply_now(self, ix, iy, e):
+        """Put events into the field at once (used for yield events)."""
+        ElasticModel.flush(self, ix, iy, e)
+
+
+class TruncatedModel(ElasticModel):
+    """Approximate: events pending a flush act on each other only within ``cutoff`` lattice spacings."""
+
+    def __init__(self, L, params: LatticeParams, cutoff: int, **options):
+        super().__init__(L, params, **options)
+        self.ctable = K.compact_table(self.table, min(cutoff, L // 2))
+
+    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
+        K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, law, chi,
+                          smean, decay, out_e, out_s, out_sign)
+
+
+class PerEventFFTModel(ElasticModel):
+    """Slow reference: the whole field is updated by one FFT after every event."""
+
+    def process(self, ev, law, chi, smean, decay, out_e, out_s, out_sign):
+        loc = np.empty(2)
+        for i in range(ev.a0.size):
+            loc[0] = self.field[0, ev.iy[i], ev.ix[i]] + smean[0]
+            loc[1] = self.field[1, ev.iy[i], ev.ix[i]] + smean[1]
+            out_s[i] = loc
+            K.mean_field_block(ev.a0[i:i + 1], ev.u[i:i + 1], ev.amp[i:i + 1], law, chi, loc.copy(),
+                               0.0, out_e[i:i + 1], out_s[i:i + 1].copy(), out_sign[i:i + 1])
+            smean -= decay * out_e[i]
+            self._apply(ev.ix[i:i + 1], ev.iy[i:i + 1], out_e[i:i + 1])
+
+    def _apply(self, ix, iy, e):
+        ElasticModel.flush(self, ix, iy, e)
+
+    def flush(self, ix, iy, e):
+        pass  # already in the field
+
+    def apply_now(self, ix, iy, e):
+        for i in range(ix.size):
+            self._apply(ix[i:i + 1], iy[i:i + 1], e[i:i + 1])
+
+
+class PerEventAddModel(PerEventFFTModel):
+    """Slow reference: the real-space kernel is added over the whole field after every event (O(N))."""
+
+    def _apply(self, ix, iy, e):
+        K.add_shifted(self.field, self.table, int(ix[0]), int(iy[0]), float(e[0, 0]), float(e[0, 1]))

@@ -1,0 +1,80 @@
+"""Settings of the studies (``[accuracy]`` of a scene), as typed configurations (``mesofoam.core.schema``).
+
+The accuracy study (``mesofoam study accuracy``, ``mesofoam.study.accuracy``) runs every accuracy knob
+of both scales at several settings, everything else at the base setting; its defaults are the study
+of docs/accuracy-vs-time.md (``runs/accuracy.toml`` repeats them).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..core.schema import Choice, Int, Num, Seq, param, table
+
+_pos = Num(0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class BubbleBase:
+    tol: float = param(1e-11, _pos, "1", "Newton residual tolerance of the base setting")
+    lc: float = param(0.05, _pos, "sqrt(A)", "T1 length of the base setting")
+    theta: float = param(0.5, Num(0, 1, lo_open=True, hi_open=True), "1", "coarsening step of the base setting")
+
+
+@dataclass(frozen=True)
+class AccuracyBubble:
+    bubbles: int = param(40, Int(10), "bubbles", "base foam: a Voronoi-area foam of this many bubbles")
+    until_fraction: float = param(0.5, Num(0, 1, lo_open=True, hi_open=True), "1",
+                                  "coarsened at imposed stress to this fraction of its bubbles")
+    sigma: float = param(0.05, Num(), "T/sqrt(A)", "imposed shear stress")
+    seed: int = param(1, Int(0), "", "Voronoi seed of the base foam")
+    base: BubbleBase = table(BubbleBase, "the base setting of the knobs")
+    tol: tuple = param((1e-6, 1e-8, 1e-10, 1e-11, 1e-13), Seq(_pos, 1), "1", "Newton residual tolerances")
+    lc: tuple = param((0.2, 0.1, 0.05, 0.025, 0.0125), Seq(_pos, 1), "sqrt(A)", "T1 lengths")
+    theta: tuple = param((0.9, 0.7, 0.5, 0.3, 0.1), Seq(Num(0, 1, lo_open=True, hi_open=True), 1), "1",
+                         "coarsening steps: no film passes below theta lc in a step (0.9 finest)")
+    bubbles_list: tuple = param((20, 40, 80, 160), Seq(Int(10), 1), "bubbles",
+                                "error bars of k, P+ - P- against N (one sample)")
+    samples: tuple = param((1, 2, 4, 8), Seq(Int(1), 1), "foams", "... against the number of samples")
+
+
+@dataclass(frozen=True)
+class AccuracyMaterial:
+    G: float = param(0.42, _pos, "T/sqrt(A)", "shear modulus")
+    sigma_y: float = param(0.15, _pos, "T/sqrt(A)", "yield stress")
+    c: float = param(1.25, _pos, "1", "dipole strength")
+    lambda_mean: float = param(0.3, _pos, "sqrt(A)", "mean new-film length")
+    chi: float = param(8.3, Num(0), "sqrt(A)/T", "susceptibility")
+    R: float = param(1.0, _pos, "1/(A time)", "event rate per area")
+
+
+@dataclass(frozen=True)
+class AccuracyLattice:
+    L: int = param(64, Int(4), "sites", "lattice of the base setting (1 site per bubble)")
+    n_events: int = param(200_000, Int(1), "events", "events per run")
+    sigma: float = param(0.02, Num(), "T/sqrt(A)", "imposed shear stress")
+    seed: int = param(1, Int(0), "", "lattice seed (common random numbers across a knob's settings)")
+    material: AccuracyMaterial = table(AccuracyMaterial, "material of the study")
+    sites_per_bubble: tuple = param((0.25, 1.0, 4.0, 16.0, 64.0), Seq(_pos, 1), "1",
+                                    "1/site_area at fixed box area")
+    kernel: tuple = param(("continuum", "fd"), Seq(Choice("continuum", "fd"), 1), "", "Fourier kernels")
+    precision: tuple = param(("float32", "float64"), Seq(Choice("float32", "float64"), 1), "", "field precisions")
+    flush_every: tuple = param((16, 64, 128, 512, 2048), Seq(Int(1), 1), "events", "flush intervals (exact)")
+    cutoff: tuple = param((4, 8, 16, 0), Seq(Int(0), 1), "lattice spacing",
+                          "truncated interactions of pending events (0 = exact)")
+    cutoff_flush_every: int = param(16384, Int(1), "events", "flush interval used with a cutoff")
+    cutoff_L: int = param(1024, Int(4), "sites", "the cutoff knob runs on this lattice (where the flush costs)")
+    events_per_step: tuple = param((65536, 4096, 256, 16, 0), Seq(Int(0), 1), "events",
+                                   "fixed time steps dt = n / (R A); 0 = kinetic Monte Carlo")
+
+
+@dataclass(frozen=True)
+class AccuracyConfig:
+    """The ``[accuracy]`` table: ``[accuracy.bubble]`` and ``[accuracy.lattice]``."""
+
+    bubble: AccuracyBubble = table(AccuracyBubble, "the bubble-scale knobs")
+    lattice: AccuracyLattice = table(AccuracyLattice, "the lattice knobs")
+
+
+#: the reference setting of each knob (the most accurate one)
+REFERENCE = {"tol": 1e-13, "lc": 0.0125, "theta": 0.9, "sites_per_bubble": 64.0, "kernel": "fd",
+             "precision": "float64", "flush_every": 128, "cutoff": 0, "events_per_step": 0}
