@@ -30,6 +30,8 @@ from mesofoam.lattice.params import LatticeParams
 PARAMS = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, R=1.0, site_area=4.0)
 MF = ["coarsening_events", "stress_bias", "mean_field"]
 EL = ["coarsening_events", "stress_bias", "elastic_interactions"]
+EL_ADD = ["coarsening_events", "stress_bias", "elastic_interactions_per_event_add"]  # slow exact references
+EL_FFT = ["coarsening_events", "stress_bias", "elastic_interactions_per_event_fft"]
 
 
 def engine(effects, L, n, options=None, sigma=0.02, seed=1, table=0, **p):
@@ -49,8 +51,8 @@ def rate(effects, L, n, options=None, **kw):
 
 
 def warm():
-    for upd in ("fast", "per_event_add", "per_event_fft"):
-        engine(EL, 16, 300, {"elastic_interactions": {"update": upd}}, table=1).run()
+    for eff in (EL, EL_ADD, EL_FFT):
+        engine(eff, 16, 300, table=1).run()
     engine(MF, 16, 1000, table=1).run()
     engine(EL, 16, 300, {"elastic_interactions": {"precision": "float32"}}).run()
 
@@ -70,8 +72,8 @@ def bench_interactions(L, n_fast, n_slow, repeats=3):
             rates[f"fast, flush every {k}"].append(r)
         r32, _, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"precision": "float32"}})
         rates["fast, flush every 2L, float32"].append(r32)
-        r_add, _, _, _ = rate(EL, L, n_slow, {"elastic_interactions": {"update": "per_event_add"}})
-        r_fft, _, _, _ = rate(EL, L, max(n_slow // 4, 20), {"elastic_interactions": {"update": "per_event_fft"}})
+        r_add, _, _, _ = rate(EL_ADD, L, n_slow)
+        r_fft, _, _, _ = rate(EL_FFT, L, max(n_slow // 4, 20))
         rates["per-event O(N) kernel add"].append(r_add)
         rates["per-event FFT update"].append(r_fft)
         ratios.append(rates[f"fast, flush every {2 * L}"][-1] / max(r_add, r_fft))

@@ -1,0 +1,110 @@
+"""The architecture as a test (docs/design.md §2): dependencies run one way, core ← lattice, bubble scale ←
+pipeline and studies ← CLI; no private name imported across modules. An AST walk of the package's
+sources."""
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = {"mesofoam": ROOT / "mesofoam", "mesofoam.calibrate": ROOT / "calibrate", "mesofoam.runs": ROOT / "runs"}
+
+#: layer of each module (by prefix, most specific first): a module imports only layers <= its own
+LAYERS = [
+    ("mesofoam.core", 0),
+    ("mesofoam.lattice", 1), ("mesofoam.calibrate", 1), ("mesofoam.study.settings", 1), ("mesofoam.runs", 1),
+    ("mesofoam.analysis", 2), ("mesofoam.scene", 2), ("mesofoam.pipeline", 2), ("mesofoam.sweep", 2),
+    ("mesofoam.scaling", 2), ("mesofoam.study", 2),
+    ("mesofoam.cli", 3), ("mesofoam.commands", 3), ("mesofoam.__main__", 3),
+    ("mesofoam", 0),  # the package root: version and thread settings only
+]
+#: packages that may not import each other although both are in layer 1
+SIBLINGS_APART = [("mesofoam.lattice", "mesofoam.calibrate")]
+
+
+def _modules():
+    out = {}
+    for pkg, folder in SOURCES.items():
+        for f in folder.rglob("*.py"):
+            rel = f.relative_to(folder).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            name = ".".join([pkg, *parts])
+            if pkg == "mesofoam" and parts[:1] == ["calibrate"]:
+                continue
+            out[name] = (f, f.name == "__init__.py")
+    return out
+
+
+MODULES = _modules()
+
+
+def _layer(name: str) -> int:
+    for prefix, layer in LAYERS:
+        if name == prefix or name.startswith(prefix + "."):
+            return layer
+    raise AssertionError(f"module {name} has no layer in tests/test_architecture.py")
+
+
+def _resolve(module: str, is_pkg: bool, node: ast.ImportFrom) -> str:
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".") if is_pkg else module.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imports(name):
+    """(imported module, line, is_deferred, imported names) of every mesofoam import of a module."""
+    path, is_pkg = MODULES[name]
+    tree = ast.parse(path.read_text())
+    top = set()  # module level: the body, and inside module-level try/if blocks
+    todo = list(tree.body)
+    while todo:
+        n = todo.pop()
+        top.add(id(n))
+        if isinstance(n, (ast.Try, ast.If)):
+            todo += n.body + n.orelse + getattr(n, "finalbody", []) + [x for h in getattr(n, "handlers", []) for x in h.body]
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("mesofoam"):
+                    out.append((a.name, node.lineno, id(node) not in top, []))
+        elif isinstance(node, ast.ImportFrom):
+            target = _resolve(name, is_pkg, node)
+            if target.startswith("mesofoam"):
+                names = [a.name for a in node.names]
+                for a in names:  # "from . import fft" imports the module mesofoam.lattice.fft
+                    if f"{target}.{a}" in MODULES:
+                        out.append((f"{target}.{a}", node.lineno, id(node) not in top, []))
+                out.append((target, node.lineno, id(node) not in top, names))
+    return out
+
+
+def test_every_module_has_a_layer():
+    for name in MODULES:
+        _layer(name)
+
+
+def test_dependencies_run_one_way():
+    bad = []
+    for name in MODULES:
+        for target, line, _, _ in _imports(name):
+            if target not in MODULES and target.rsplit(".", 1)[0] in MODULES:
+                target = target.rsplit(".", 1)[0]
+            if target == "mesofoam":
+                continue
+            if _layer(target) > _layer(name):
+                bad.append(f"{name}:{line} imports {target} (layer {_layer(target)} > {_layer(name)})")
+            for a, b in SIBLINGS_APART:
+                for x, y in ((a, b), (b, a)):
+                    if name.startswith(x) and target.startswith(y):
+                        bad.append(f"{name}:{line} imports {target}: {x} and {y} must not depend on each other")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_private_names_across_modules():
+    bad = [f"{name}:{line} imports {a} from {target}" for name in MODULES
+           for target, line, _, names in _imports(name) for a in names
+           if a.startswith("_") and not a.startswith("__") and target != name]
+    assert not bad, "\n".join(bad)
