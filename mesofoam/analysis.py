@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from .core.contract import chi_coefficient, mean_sin2alpha
+from . import estimators as est
 from .core.errors import InputError
 
 
@@ -89,64 +90,13 @@ def eq7(ds_or_attrs) -> dict:
             "alpha_law": law, "mean_sin2alpha": s2}
 
 
-def same_site_correlation(ds: xr.Dataset) -> tuple[float, int]:
-    """Correlation coefficient of sin 2α between successive events at the same site, and the number of
-    such pairs. Centred (the mean bias is subtracted), so mean field gives 0 within noise; > 0 means a
-    site repeats its orientation, < 0 that it alternates (an event relaxes the stress that biased it)."""
-    x, y = ds.event_x.values.astype(np.int64), ds.event_y.values.astype(np.int64)
-    s = np.sin(2 * ds.alpha.values)
-    site = y * (int(x.max()) + 1) + x
-    order = np.lexsort((np.arange(site.size), site))
-    same = site[order][1:] == site[order][:-1]
-    a, b = s[order][1:][same], s[order][:-1][same]
-    if a.size < 3:
-        return float("nan"), int(a.size)
-    return float(np.corrcoef(a, b)[0, 1]), int(a.size)
-
-
-R_BINS = (0.5, 1.5, 2.5, 4.5, 8.5, 16.5)
-
-
-def quadrupole_correlation(ds: xr.Dataset, L: int, window: int = 100, start: float = 0.5, bins=R_BINS):
-    """Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at distance r (binned),
-    for the events i after ``start`` of the table. An earlier dipole j raises s2 where
-    sin(2α_j − 4θ) > 0, so Q > 0 means later events follow the field of earlier ones. Centred (the
-    product of the means is subtracted): on the lattice θ takes few values at small r, and an
-    uncentred Q would show the mean bias ⟨sin 2α⟩² there even in mean field. Returns (r, Q, error)."""
-    x, y, a = ds.event_x.values.astype(float), ds.event_y.values.astype(float), ds.alpha.values
-    n = a.size
-    first = max(int(start * n), 1)
-    nb = len(bins) - 1
-    sums = np.zeros((5, nb))  # count, sum s_i, sum q, sum s_i q, sum (s_i q)^2
-    s2a = np.sin(2 * a)
-    for lag in range(1, window + 1):
-        i = np.arange(max(first, lag), n)
-        j = i - lag
-        dx = (x[i] - x[j] + L / 2) % L - L / 2
-        dy = (y[i] - y[j] + L / 2) % L - L / 2
-        r = np.hypot(dx, dy)
-        k = np.digitize(r, bins) - 1
-        ok = (k >= 0) & (k < nb)
-        k, i, j, dx, dy = k[ok], i[ok], j[ok], dx[ok], dy[ok]
-        q = np.sin(2 * a[j] - 4 * np.arctan2(dy, dx))
-        si = s2a[i]
-        for row, w in enumerate((None, si, q, si * q, (si * q) ** 2)):
-            sums[row] += np.bincount(k, weights=w, minlength=nb)
-    c = np.maximum(sums[0], 1)
-    mean_sq = sums[3] / c
-    cov = mean_sq - (sums[1] / c) * (sums[2] / c)
-    err = np.sqrt(np.maximum(sums[4] / c - mean_sq**2, 0) / c)
-    centres = 0.5 * (np.array(bins[1:]) + np.array(bins[:-1]))
-    cov[sums[0] == 0] = np.nan
-    return centres, cov, err
-
-
 def event_statistics(ds: xr.Dataset, window: int = 100, start: float = 0.5) -> dict:
     """Statistics of the event table over its last (1 − ``start``) events (past the transient):
 
     counts (coarsening, yield), P+ with its binomial error, ⟨sin 2α⟩, the spread of the local stress
-    s2 at events (T/√⟨A⟩), the same-site memory ⟨sin 2α_i sin 2α_j⟩/⟨sin² 2α⟩ of successive events at
-    one site (centred: :func:`same_site_correlation`), and the quadrupolar correlation Q(r) over ``window`` earlier events (0: skipped).
+    s2 at events (T/√⟨A⟩), the same-site memory (centred correlation of sin 2α of successive events at
+    one site: ``estimators.memory``), and the quadrupolar correlation Q(r) over ``window`` earlier events
+    (``estimators.quadrupole``; 0: skipped).
     """
     if "alpha" not in ds:
         raise InputError("event statistics need the event table (lattice.event_table_every > 0)")
@@ -162,10 +112,10 @@ def event_statistics(ds: xr.Dataset, window: int = 100, start: float = 0.5) -> d
                mean_sin2alpha_err=float(np.std(np.sin(2 * a), ddof=1) / math.sqrt(a.size)),
                local_s2_sd=float(np.std(ds.local_s2.values[sel])),
                mean_strength=float(np.mean(ds.strength.values[sel])))
-    out["same_site_memory"], out["same_site_pairs"] = same_site_correlation(ds.isel(event=sel))
+    ev = est.from_lattice(ds)  # positions in lattice spacings
+    out["same_site_memory"], out["same_site_pairs"] = est.memory(ev.after(start), radius=0.5)
     if window:
-        L = int(ds.attrs["run_L"])
-        r, q, qerr = quadrupole_correlation(ds, L, window=min(window, max(1, n // 4)), start=start)
+        r, q, qerr = est.quadrupole(ev, window=min(window, max(1, n // 4)), start=start)
         out.update(Q_r=r, Q=q, Q_err=qerr)
     return out
 

@@ -3,6 +3,7 @@ bubbles (``foams``), and synthetic creep runs with known parameters shaped like
 ``mesofoam.calibrate.creep.creep_dataset`` (``synth``)."""
 import types
 
+import mesofoam  # noqa: F401  (first: it sets one BLAS thread before numpy loads, as in every run)
 import numpy as np
 import pytest
 import xarray as xr

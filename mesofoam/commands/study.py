@@ -1,4 +1,5 @@
-"""``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob."""
+"""``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob;
+``mesofoam study interactions``: what elastic interactions change against mean field."""
 from __future__ import annotations
 
 import sys
@@ -13,6 +14,8 @@ def register(subparsers):
     a.add_argument("--out", default="out/accuracy", help="output folder (accuracy.nc, accuracy.md, accuracy.png)")
     a.add_argument("--scale", choices=["both", "bubble", "lattice"], default="both")
     a.set_defaults(func=_accuracy)
+    i = ss.add_parser("interactions", help="what elastic interactions change against mean field (docs/lattice.md)")
+    i.set_defaults(func=_interactions)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -38,4 +41,11 @@ def _accuracy(args) -> int:
     plot(ds, out / "accuracy.png")
     print(f"accuracy study: {ds.sizes['run']} runs, {float(ds.wall_time.sum()):.0f} s of runs -> "
           f"{out}/accuracy.nc, accuracy.md, accuracy.png")
+    return 0
+
+
+def _interactions(args) -> int:
+    from ..study.interactions import main
+
+    main(log=lambda text: (sys.stderr.write(text + "\n"), sys.stderr.flush()))
     return 0

@@ -1,0 +1,153 @@
+"""One set of estimators for the events of both scales: the T1 table of a bubble-scale creep run and
+the event table of a lattice run, read into the same :class:`Events` and measured by the same code.
+
+Positions are in one length unit the caller chooses (√⟨A⟩₀ to compare the scales; lattice spacings for
+the lattice's own analysis), on a periodic rectangular box ``Lx × Ly`` (the bubble box's shear is left
+out: it changes distances of a few cells only near L/2, beyond the ranges measured here). Angles α are
+the dipoles' (the new film's) in (−π/2, π/2]; ``step`` is each event's strain step (bubble scale: δγ of
+the T1; lattice: 2 e2 / N, its share of Eq. 3).
+
+* :func:`p_plus` — P+ (α ∈ (0, π/2)) with its binomial error;
+* :func:`memory` — the centred correlation of sin 2α between an event and the *next* event within
+  ``radius`` of it (on the lattice with radius < one spacing: the next event at the same site);
+  negative = the place alternates (an event relaxes the stress that biased it);
+* :func:`quadrupole` — Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at
+  distance r: > 0 means later events follow the quadrupolar field of earlier ones;
+* :func:`step_histogram` — the distribution of strain steps.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core.errors import InputError
+
+
+@dataclass(frozen=True)
+class Events:
+    """The events of one run, in time order (arrays of equal length)."""
+
+    time: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    alpha: np.ndarray
+    step: np.ndarray
+    box: tuple  # (Lx, Ly), same unit as x, y
+
+    def __post_init__(self):
+        n = len(self.time)
+        if any(len(a) != n for a in (self.x, self.y, self.alpha, self.step)):
+            raise InputError("event arrays differ in length")
+
+    def __len__(self):
+        return len(self.time)
+
+    def after(self, start: float) -> "Events":
+        """The events after the first fraction ``start`` of them."""
+        k = int(start * len(self))
+        return Events(self.time[k:], self.x[k:], self.y[k:], self.alpha[k:], self.step[k:], self.box)
+
+
+def from_lattice(ds, unit: str = "lattice") -> Events:
+    """The event table of a lattice Dataset; positions in lattice spacings (``unit="lattice"``) or in
+    √⟨A⟩₀ (``"physical"``: spacing √site_area)."""
+    if "alpha" not in ds:
+        raise InputError("event statistics need the event table (lattice.event_table_every > 0)")
+    L = int(ds.attrs["run_L"])
+    a = math.sqrt(float(ds.attrs["param_site_area"])) if unit == "physical" else 1.0
+    G, N = float(ds.attrs["param_G"]), L * L
+    amp = ds.strength.values / (4.0 * G * float(ds.attrs["param_site_area"]))  # eigenstrain amplitude
+    step = 2.0 * amp * np.sin(2 * ds.alpha.values) / N
+    return Events(ds.event_time.values, ds.event_x.values * a, ds.event_y.values * a, ds.alpha.values, step,
+                  (L * a, L * a))
+
+
+def from_bubble(ds) -> Events:
+    """The T1 table of a bubble-scale creep Dataset (``mesofoam.calibrate.creep.creep_dataset``);
+    positions in √⟨A⟩₀ on the square box of the run's area."""
+    side = math.sqrt(float(ds.mean_area[0]) * float(ds.bubbles[0]))
+    return Events(ds.t1_time.values, ds.t1_x.values, ds.t1_y.values, ds.alpha.values, ds.delta_gamma.values,
+                  (side, side))
+
+
+def p_plus(ev: Events) -> tuple[float, float]:
+    """P+ and its binomial standard error."""
+    if len(ev) == 0:
+        return math.nan, math.nan
+    p = float(np.mean(ev.alpha > 0))
+    return p, math.sqrt(max(p * (1 - p), 1e-300) / len(ev))
+
+
+def _periodic(d, L):
+    return (d + L / 2) % L - L / 2
+
+
+def memory(ev: Events, radius: float) -> tuple[float, int]:
+    """Centred correlation of sin 2α between each event and the next event within ``radius`` of it,
+    and the number of such pairs (NaN below 3 pairs)."""
+    from scipy.spatial import cKDTree
+
+    n = len(ev)
+    if n < 2:
+        return math.nan, 0
+    Lx, Ly = ev.box
+    pts = np.column_stack([np.mod(ev.x, Lx), np.mod(ev.y, Ly)])
+    pairs = cKDTree(pts, boxsize=[Lx, Ly]).query_pairs(radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return math.nan, 0
+    first, later = pairs.min(axis=1), pairs.max(axis=1)
+    nxt = np.full(n, n, np.int64)
+    np.minimum.at(nxt, first, later)  # the next event (in table order = time order) near each one
+    j = np.flatnonzero(nxt < n)
+    if j.size < 3:
+        return math.nan, int(j.size)
+    s = np.sin(2 * ev.alpha)
+    return correlation(s[j], s[nxt[j]]), int(j.size)
+
+
+def correlation(a, b) -> float:
+    """Pearson's correlation coefficient by plain sums (no BLAS: the same bits whatever the threads)."""
+    a, b = np.asarray(a, float) - np.mean(a), np.asarray(b, float) - np.mean(b)
+    return float(np.sum(a * b) / math.sqrt(np.sum(a * a) * np.sum(b * b)))
+
+
+R_BINS = (0.5, 1.5, 2.5, 4.5, 8.5, 16.5)
+
+
+def quadrupole(ev: Events, window: int = 100, bins=R_BINS, start: float = 0.0):
+    """Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` whose distance falls in
+    each bin, for the events i after the first fraction ``start`` (their partners j may be earlier):
+    (bin centres, Q, standard error). Centred (the product of the means is subtracted): at small r on a
+    lattice θ takes few values, and an uncentred Q would show the mean bias ⟨sin 2α⟩² there."""
+    x, y, a = ev.x.astype(float), ev.y.astype(float), ev.alpha
+    Lx, Ly = ev.box
+    n = a.size
+    first = max(int(start * n), 1)
+    nb = len(bins) - 1
+    sums = np.zeros((5, nb))  # count, sum s_i, sum q, sum s_i q, sum (s_i q)^2
+    s2a = np.sin(2 * a)
+    for lag in range(1, window + 1):
+        i = np.arange(max(first, lag), n)
+        j = i - lag
+        dx, dy = _periodic(x[i] - x[j], Lx), _periodic(y[i] - y[j], Ly)
+        k = np.digitize(np.hypot(dx, dy), bins) - 1
+        ok = (k >= 0) & (k < nb)
+        k, i, j, dx, dy = k[ok], i[ok], j[ok], dx[ok], dy[ok]
+        q = np.sin(2 * a[j] - 4 * np.arctan2(dy, dx))
+        si = s2a[i]
+        for row, w in enumerate((None, si, q, si * q, (si * q) ** 2)):
+            sums[row] += np.bincount(k, weights=w, minlength=nb)
+    c = np.maximum(sums[0], 1)
+    mean_sq = sums[3] / c
+    cov = mean_sq - (sums[1] / c) * (sums[2] / c)
+    err = np.sqrt(np.maximum(sums[4] / c - mean_sq**2, 0) / c)
+    centres = 0.5 * (np.array(bins[1:]) + np.array(bins[:-1]))
+    cov[sums[0] == 0] = np.nan
+    return centres, cov, err
+
+
+def step_histogram(ev: Events, edges) -> np.ndarray:
+    """Density of the strain steps on ``edges`` (per unit strain step)."""
+    return np.histogram(ev.step, bins=edges, density=True)[0] if len(ev) else np.full(len(edges) - 1, np.nan)

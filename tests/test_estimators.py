@@ -1,0 +1,106 @@
+"""The estimators both scales share (mesofoam.estimators), on synthetic event tables with known answers,
+and the two readers (bubble T1 table, lattice event table) giving the same events."""
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from mesofoam import estimators as est
+
+
+def _events(x, y, alpha, box=(10.0, 10.0), step=None):
+    n = len(alpha)
+    return est.Events(np.arange(n, dtype=float), np.asarray(x, float), np.asarray(y, float), np.asarray(alpha, float),
+                      np.zeros(n) if step is None else np.asarray(step, float), box)
+
+
+def test_memory_of_places_that_alternate_is_minus_one_and_of_independent_ones_zero():
+    rng = np.random.default_rng(1)
+    m = 4000  # m places, two events each, the second undoing the first (alpha -> -alpha)
+    px, py = rng.random(m) * 100, rng.random(m) * 100
+    a = rng.random(m) * np.pi - np.pi / 2
+    order = rng.permutation(2 * m)  # interleave in time, the first of each pair always earlier
+    x, y, al = np.empty(2 * m), np.empty(2 * m), np.empty(2 * m)
+    first, second = np.sort(order[:m]), np.sort(order[m:])
+    x[first], y[first], al[first] = px, py, a
+    x[second], y[second], al[second] = px, py, -a
+    rho, pairs = est.memory(_events(x, y, al, box=(100.0, 100.0)), radius=1e-6)
+    assert pairs == m and rho == pytest.approx(-1.0, abs=1e-12)
+    # independent orientations at the same places: zero within 4 standard errors
+    al2 = rng.random(2 * m) * np.pi - np.pi / 2
+    rho, pairs = est.memory(_events(x, y, al2, box=(100.0, 100.0)), radius=1e-6)
+    assert abs(rho) < 4 / math.sqrt(pairs)
+
+
+def test_memory_uses_the_next_event_only_and_the_periodic_box():
+    # one place visited three times (+45°, -45°, +45°) across the periodic boundary: pairs (0,1), (1,2)
+    ev = _events([9.99, 0.005, 9.995, 5.0], [0.0, 0.0, 0.0, 5.0], [np.pi / 4, -np.pi / 4, np.pi / 4, 0.3])
+    rho, pairs = est.memory(ev, radius=0.1)
+    assert pairs == 2 and math.isnan(rho)  # below 3 pairs: no number
+
+
+def test_quadrupole_of_events_that_follow_the_earlier_field():
+    """Each event i sits at distance r_k from event i-1 at angle θ, with sin 2α_i = sin(2α_{i-1} − 4θ):
+    Q = Var(sin(2α_j − 4θ)) = 1/2 in the bin of r_k, nothing in the other bins (window 1)."""
+    rng = np.random.default_rng(2)
+    n, r = 20000, 2.0
+    x, y, a = np.zeros(n), np.zeros(n), np.zeros(n)
+    a[0] = 0.3
+    for i in range(1, n):
+        th = rng.random() * 2 * np.pi
+        x[i], y[i] = x[i - 1] + r * np.cos(th), y[i - 1] + r * np.sin(th)
+        target = np.sin(2 * a[i - 1] - 4 * th)
+        a[i] = 0.5 * np.arcsin(target) if rng.random() < 0.5 else np.sign(target) * np.pi / 2 - 0.5 * np.arcsin(target)
+    ev = _events(x, y, a, box=(1e6, 1e6))
+    centres, Q, err = est.quadrupole(ev, window=1)
+    k = int(np.digitize(r, est.R_BINS) - 1)
+    assert Q[k] == pytest.approx(0.5, abs=5 * err[k] + 0.01)
+    assert all(np.isnan(Q[i]) for i in range(len(Q)) if i != k)
+
+
+def test_quadrupole_is_zero_for_independent_orientations():
+    rng = np.random.default_rng(3)
+    n = 20000
+    ev = _events(rng.random(n) * 50, rng.random(n) * 50, rng.random(n) * np.pi - np.pi / 2, box=(50.0, 50.0))
+    _, Q, err = est.quadrupole(ev, window=50)
+    ok = np.isfinite(Q)
+    assert np.all(np.abs(Q[ok]) < 4 * err[ok] + 1e-3)
+
+
+def test_p_plus_and_steps():
+    ev = _events([0, 1, 2, 3], [0, 0, 0, 0], [0.1, -0.2, 0.3, 0.4], step=[0.1, -0.1, 0.2, 0.2])
+    p, e = est.p_plus(ev)
+    assert p == 0.75 and e == pytest.approx(math.sqrt(0.75 * 0.25 / 4))
+    h = est.step_histogram(ev, np.array([-0.15, 0.0, 0.15, 0.25]))
+    assert np.sum(h * np.diff([-0.15, 0.0, 0.15, 0.25])) == pytest.approx(1.0)
+
+
+def test_the_two_readers_agree():
+    """A lattice event table and the same events written as a bubble T1 table give the same Events (in
+    √⟨A⟩₀) and the same statistics; the lattice's same-site memory equals a per-site reference."""
+    rng = np.random.default_rng(4)
+    L, n, site_area = 8, 3000, 4.0
+    ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
+    alpha = rng.random(n) * np.pi - np.pi / 2
+    lat = xr.Dataset({"event_time": ("event", np.sort(rng.random(n))), "event_x": ("event", ix),
+                      "event_y": ("event", iy), "alpha": ("event", alpha), "strength": ("event", np.full(n, 0.5))},
+                     attrs={"run_L": L, "param_site_area": site_area, "param_G": 0.4})
+    a = math.sqrt(site_area)
+    amp = 0.5 / (4 * 0.4 * site_area)
+    bub = xr.Dataset({"t1_time": ("t1", lat.event_time.values), "t1_x": ("t1", ix * a), "t1_y": ("t1", iy * a),
+                      "alpha": ("t1", alpha), "delta_gamma": ("t1", 2 * amp * np.sin(2 * alpha) / L**2),
+                      "mean_area": ("step", [1.0]), "bubbles": ("step", [int(L * L * site_area)])})
+    e1, e2 = est.from_lattice(lat, unit="physical"), est.from_bubble(bub)
+    for f in ("time", "x", "y", "alpha", "step"):
+        np.testing.assert_allclose(getattr(e1, f), getattr(e2, f), rtol=1e-14)
+    assert e1.box == pytest.approx(e2.box)
+    assert est.memory(e1, a / 2) == est.memory(e2, a / 2)
+    # reference: successive events at the same site, by sorting on (site, time)
+    site = iy * L + ix
+    o = np.lexsort((np.arange(n), site))
+    same = site[o][1:] == site[o][:-1]
+    s = np.sin(2 * alpha)
+    ref = np.corrcoef(s[o][1:][same], s[o][:-1][same])[0, 1]
+    rho, pairs = est.memory(est.from_lattice(lat), radius=0.5)
+    assert pairs == int(same.sum()) and rho == pytest.approx(ref, abs=1e-12)
