@@ -12,6 +12,7 @@ import sys
 import time
 
 QUICK = [  # (module, arguments): a few minutes in all on 2 cores
+    ("benchmarks.bench_startup", ["--repeat", "3"]),
     ("benchmarks.bench_lattice", ["--quick"]),
     ("benchmarks.bench_creep", ["--sizes", "100,200", "--t1-events", "10"]),
     ("benchmarks.bench_foam", ["--sizes", "100,400"]),

@@ -44,16 +44,16 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
 
     ``client``: a Dask client (or ``mesofoam.core.parallel.SerialClient``) for the runs; None = a
     LocalCluster of ``cfg.workers`` (or ``cfg.scheduler``). Returns the path of the calibration file."""
-    from .calibrate.calibration import build_calibration, summary, write_calibration
-    from .calibrate.effects import CreepTask
-    from .calibrate.ensemble import run_ensemble
-
     t0 = time.perf_counter()
     out = Path(out)
     runs_dir = calibration_runs_dir(out, cfg) if runs_dir is None else runs_dir
     n_runs = cfg.samples * len(cfg.stress_fractions)
     _log(f"calibrate: {cfg.samples} samples of {cfg.bubbles} bubbles x {len(cfg.stress_fractions)} stresses, "
          f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(cfg.effects)}, seed {cfg.seed}", quiet)
+    from .calibrate.calibration import build_calibration, summary, write_calibration
+    from .calibrate.effects import CreepTask
+    from .calibrate.ensemble import run_ensemble
+
     with P.bar("calibrate", n_runs, "runs", enabled=progress) as bar:
         def report(msg: str):
             if msg.startswith("creep "):

@@ -53,6 +53,8 @@ def register(sub):
 
 
 def _generate(args) -> int:
+    what = "a honeycomb" if args.honeycomb else f"a periodic Voronoi foam ({args.areas} areas, seed {args.seed})"
+    print(f"generate: {what} of about {args.bubbles} bubbles", flush=True)
     from ..calibrate.foam.evolver_io import write_datafile
     from ..calibrate.foam.generate import honeycomb, voronoi_foam
 
@@ -82,21 +84,24 @@ def load_foam(path):
 
 
 def _relax(args) -> int:
-    from ..calibrate.foam.dataset import foam_dataset
-    from ..calibrate.foam.relax import relax
-    from ..core.errors import ConvergenceError
-    from ..core.io import provenance, write_dataset
-
-    foam = load_foam(args.file)
     if not 0 < args.lc < 1:
         raise InputError(f"--lc must be between 0 and 1 (units sqrt<A>), got {args.lc}")
     if not 0 < args.tol < 1e-3:
         raise InputError(f"--tol must be between 0 and 1e-3, got {args.tol}")
+    foam = load_foam(args.file)
     mode, sigma = "strain", 0.0
     if args.strain is not None:
         foam.box.gamma = args.strain
     if args.stress is not None:
         mode, sigma = "stress", args.stress
+    print(f"relax {args.file}: {foam.n_bubbles} bubbles at imposed {mode}"
+          f" {sigma if mode == 'stress' else foam.box.gamma:g}", flush=True)
+
+    from ..calibrate.foam.dataset import foam_dataset
+    from ..calibrate.foam.relax import relax
+    from ..core.errors import ConvergenceError
+    from ..core.io import provenance, write_dataset
+
     try:
         res = relax(foam, mode=mode, sigma=sigma, lc=args.lc, tol=args.tol)
     except ConvergenceError as exc:
@@ -128,16 +133,16 @@ def _yield_stress(foam, lc):
 
 
 def _creep(args) -> int:
-    from ..calibrate.creep import creep, creep_dataset, t1_statistics
-    from ..core.io import provenance, write_dataset
-
-    foam = load_foam(args.file)
     _check_lc(args.lc)
     if not 0 < args.t2_area < 0.5:
         raise InputError(f"--t2-area must be between 0 and 0.5 (units <A>), got {args.t2_area}")
+    foam = load_foam(args.file)
     if not 3 <= args.until_bubbles < foam.n_bubbles:
         raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
                          f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
+    print(f"creep {args.file}: {foam.n_bubbles} bubbles until {args.until_bubbles}", flush=True)
+    from ..calibrate.creep import creep, creep_dataset, t1_statistics
+    from ..core.io import provenance, write_dataset
     from ..core import progress as P
     from ..core.checkpoint import fingerprint, interrupts
 
@@ -193,16 +198,17 @@ def _creep(args) -> int:
 
 
 def _shear(args) -> int:
-    from ..calibrate.shear import shear_dataset, strain_ramp
-    from ..core import progress as P
-    from ..core.io import provenance, write_dataset
-
-    foam = load_foam(args.file)
     _check_lc(args.lc)
     if not 0 < abs(args.max_strain) <= 20:
         raise InputError(f"--max-strain must be non-zero and at most 20 in size, got {args.max_strain}")
     if not 0 < args.step <= 0.1:
         raise InputError(f"--step must be in (0, 0.1], got {args.step}")
+    foam = load_foam(args.file)
+    print(f"shear {args.file}: {foam.n_bubbles} bubbles, strain ramp to {args.max_strain:g} in steps of "
+          f"{args.step:g}", flush=True)
+    from ..calibrate.shear import shear_dataset, strain_ramp
+    from ..core import progress as P
+    from ..core.io import provenance, write_dataset
     n_steps = int(math.ceil(abs(args.max_strain) / args.step))
     with P.bar("shear", n_steps, "steps") as bar:
         res = strain_ramp(foam, args.max_strain, args.step, lc=args.lc,

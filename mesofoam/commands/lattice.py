@@ -27,12 +27,8 @@ def register(subparsers):
 def run(args) -> int:
     import dataclasses
 
-    from ..core.checkpoint import interrupts
     from ..core.errors import InputError, SceneError
-    from ..core.io import provenance, write_dataset
-    from ..lattice.engine import run_fingerprint
     from ..lattice.params import Calibration
-    from ..pipeline import run_lattice
     from ..scene import load
 
     scene = load(args.scene)
@@ -49,6 +45,13 @@ def run(args) -> int:
                          "--calibration FILE (from `mesofoam calibrate`) or run the whole scene with `mesofoam run`")
     if args.seed is not None:
         setup = dataclasses.replace(setup, run=dataclasses.replace(setup.run, seed=args.seed))
+    c = setup.run
+    print(f"lattice {args.scene}: L = {c.L}, {c.n_events} events, sigma = {c.sigma:g} T/sqrt(A) ({c.control} "
+          f"control), effects {', '.join(e.name for e in setup.effects)}, seed {c.seed}", flush=True)
+    from ..core.checkpoint import interrupts
+    from ..core.io import provenance, write_dataset
+    from ..lattice.engine import run_fingerprint
+    from ..pipeline import run_lattice
     control = make_control(args, "lattice", run_fingerprint(setup.run, setup.params(cal), setup.effects))
     t0 = time.perf_counter()
     with interrupts(control):

@@ -19,19 +19,27 @@ def register(subparsers):
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
+def log(text):
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
+
+
 def _accuracy(args) -> int:
     from pathlib import Path
 
-    from ..core.io import provenance, write_dataset, write_text
-    from ..study.accuracy import load_config, plot, run_study, table
+    from ..core.errors import SceneError
+    from ..scene import load
+    from ..study.settings import AccuracyConfig
 
-    cfg = load_config(args.scene)
+    cfg = AccuracyConfig() if args.scene is None else load(args.scene).accuracy
+    if cfg is None:
+        raise SceneError(f"{args.scene}: no [accuracy] table (see runs/accuracy.toml)")
+    log(f"accuracy study ({args.scene or 'built-in settings'}): scales {args.scale}")
+    from ..core.io import provenance, write_dataset, write_text
+    from ..study.accuracy import plot, run_study, table
+
     out = Path(args.out)
     scales = ("bubble", "lattice") if args.scale == "both" else (args.scale,)
-
-    def log(text):
-        sys.stderr.write(text + "\n")
-        sys.stderr.flush()
 
     ds = run_study(cfg, scales, log=log)
     ds.attrs.update(provenance(scene_file=str(args.scene or "built-in")))
@@ -47,5 +55,5 @@ def _accuracy(args) -> int:
 def _interactions(args) -> int:
     from ..study.interactions import main
 
-    main(log=lambda text: (sys.stderr.write(text + "\n"), sys.stderr.flush()))
+    main(log=log)
     return 0

@@ -24,11 +24,13 @@ def register(sub):
 def _sweep(args) -> int:
     from ..core.errors import SceneError
     from ..scene import load
-    from ..sweep import run_sweep
 
     scene = load(args.scene)
     if scene.sweep is None:
         raise SceneError(f"{args.scene}: no [sweep] table; add [sweep] with a [sweep.grid] of lattice or calibrate keys")
+    print(f"sweep {args.scene}: {len(scene.grid_points())} grid points x {scene.sweep.seeds} seeds", flush=True)
+    from ..sweep import run_sweep
+
     _, failures = run_sweep(scene, args.out, scheduler=args.scheduler, workers=args.workers,
                             progress=not args.no_progress)
     return 1 if failures else 0

@@ -57,10 +57,32 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def write_dataset(ds, path: str | os.PathLike) -> Path:
-    """Write an xarray Dataset to netCDF4 atomically (never through a Dask scheduler)."""
-    with atomic_path(path) as tmp, _local_scheduler():
-        ds.to_netcdf(tmp, engine="netcdf4")
+    """Write an in-memory xarray Dataset to netCDF4 atomically.
+
+    The file is what ``ds.to_netcdf(path, engine="netcdf4")`` writes, through xarray's netCDF4 store
+    directly: ``to_netcdf`` first asks Dask which scheduler is active (importing dask.distributed, 0.3 s
+    of every short command) and may then route the write through a distributed client left as the
+    process default; a local file of arrays in memory needs neither."""
+    with atomic_path(path) as tmp:
+        _to_netcdf4(ds, tmp)
     return Path(path)
+
+
+def _to_netcdf4(ds, path) -> None:
+    try:
+        from xarray.backends.common import ArrayWriter
+        from xarray.backends.netCDF4_ import NETCDF4_PYTHON_LOCK, NetCDF4DataStore
+        from xarray.backends.writers import dump_to_store
+    except ImportError:  # another xarray layout: its public writer
+        ds.to_netcdf(path, engine="netcdf4")
+        return
+    store = NetCDF4DataStore.open(str(path), mode="w", format="NETCDF4", lock=NETCDF4_PYTHON_LOCK)
+    try:
+        writer = ArrayWriter()
+        dump_to_store(ds, store, writer)
+        writer.sync()
+    finally:
+        store.close()
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
@@ -69,18 +91,6 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
     with atomic_path(path, suffix=path.suffix or ".png") as tmp:
         fig.savefig(tmp, dpi=dpi)
     return path
-
-
-def _local_scheduler():
-    """xarray takes its write lock from the current Dask scheduler; a distributed client left as the
-    default (e.g. by a sweep in the same process) would make a plain local write go through it."""
-    import sys
-
-    if "dask" not in sys.modules:  # nothing to guard against, and importing dask costs ~0.5 s
-        return contextlib.nullcontext()
-    import dask
-
-    return dask.config.set(scheduler="synchronous")
 
 
 def read_dataset(path: str | os.PathLike):

@@ -40,10 +40,22 @@ from ..core import schema as S
 from ..core.errors import SceneError, YieldError
 from ..core.schema import REQUIRED, Choice, Int, Num, param
 from . import fft as fftmod
-from . import kernels as K
-from . import models as M
 from .events import AgeingRate
 from .greens import VARIANTS
+
+
+def _models():
+    """The stress models (``lattice.models``, numba kernels and FFT plans): loaded when a run is built,
+    not when a scene is read (docs/design.md §2)."""
+    from . import models
+
+    return models
+
+
+def _kernels():
+    from . import kernels
+
+    return kernels
 
 
 @dataclass(kw_only=True)
@@ -130,7 +142,7 @@ class CoarseningEventsFixedStep(CoarseningEvents):
         out_e, sign = np.empty((n, 2)), np.empty(n)
         out_s = np.array(engine.model.local(ev.ix, ev.iy, engine.smean) if ev.ix is not None
                          else np.broadcast_to(engine.smean, (n, 2)), dtype=np.float64)
-        K.binned_choice(out_s, ev.a0, ev.u, ev.amp, engine.law, engine.chi, out_e, sign)
+        _kernels().binned_choice(out_s, ev.a0, ev.u, ev.amp, engine.law, engine.chi, out_e, sign)
         s2_start = engine.smean[1]
         engine.smean -= engine.decay * out_e.sum(axis=0)
         return ev, out_e, out_s, sign, s2_start
@@ -168,7 +180,7 @@ class MeanField(Effect):
     block: int = param(65536, Int(1), "events", "events per vectorised block")
 
     def stress_model(self, L, params):
-        return M.MeanFieldModel(self.block)
+        return _models().MeanFieldModel(self.block)
 
 
 _BACKENDS = ("auto",) + tuple(fftmod.BACKENDS)
@@ -181,7 +193,7 @@ class ElasticInteractions(Effect):
     name: ClassVar[str] = "elastic_interactions"
     role: ClassVar[str] = "stress_model"
     provides: ClassVar[frozenset] = frozenset({"field"})
-    model: ClassVar[type] = M.ElasticModel
+    model: ClassVar[str] = "ElasticModel"  # the class in lattice.models
 
     kernel: str = param("fd", Choice(*VARIANTS), "", "Fourier symbol of the Green's function")
     precision: str = param("float64", Choice("float64", "float32"), "", "floating point type of the field")
@@ -198,7 +210,7 @@ class ElasticInteractions(Effect):
                                               "flush_every", "footprint")}
 
     def stress_model(self, L, params):
-        return self.model(L, params, **self._model_options())
+        return getattr(_models(), self.model)(L, params, **self._model_options())
 
 
 @dataclass(kw_only=True)
@@ -209,7 +221,7 @@ class ElasticInteractionsTruncated(ElasticInteractions):
     cutoff: int = param(REQUIRED, Int(1), "lattice spacing", "interaction radius of pending events")
 
     def stress_model(self, L, params):
-        return M.TruncatedModel(L, params, self.cutoff, **self._model_options())
+        return _models().TruncatedModel(L, params, self.cutoff, **self._model_options())
 
 
 @dataclass(kw_only=True)
@@ -217,7 +229,7 @@ class ElasticInteractionsPerEventFFT(ElasticInteractions):
     """Slow exact reference: the whole field updated by one FFT pair after every event."""
 
     name: ClassVar[str] = "elastic_interactions_per_event_fft"
-    model: ClassVar[type] = M.PerEventFFTModel
+    model: ClassVar[str] = "PerEventFFTModel"
 
 
 @dataclass(kw_only=True)
@@ -225,7 +237,7 @@ class ElasticInteractionsPerEventAdd(ElasticInteractions):
     """Slow exact reference: the real-space kernel added over the whole field after every event (O(N))."""
 
     name: ClassVar[str] = "elastic_interactions_per_event_add"
-    model: ClassVar[type] = M.PerEventAddModel
+    model: ClassVar[str] = "PerEventAddModel"
 
 
 # ------------------------------------------------------------------------------------ observers
@@ -249,6 +261,7 @@ class Yielding(Effect):
                 raise YieldError(f"mean stress |s| = {s:.4g} reached sigma_y = {sy}: every site yields, the "
                                  "foam flows")
             return
+        K = _kernels()
         cap = self.max_avalanche or 10 * engine.N
         bx, by = np.empty(65536, np.int64), np.empty(65536, np.int64)
         total = 0

@@ -30,22 +30,9 @@ import time
 import numpy as np
 import xarray as xr
 
-from ..core.errors import SceneError
 from ..core.io import save_figure
 from ..core.stats import linfit
-from .settings import REFERENCE, AccuracyConfig
-
-def load_config(path=None) -> AccuracyConfig:
-    """The study settings: the built-in defaults, or the ``[accuracy]`` table of a scene file."""
-    if path is None:
-        return AccuracyConfig()
-    from ..scene import load
-
-    acc = load(path).accuracy
-    if acc is None:
-        raise SceneError(f"{path}: no [accuracy] table (see runs/accuracy.toml)")
-    return acc
-
+from .settings import REFERENCE
 
 # ------------------------------------------------------------------------------------ bubble scale
 def _creep_run(n, seed, sigma, until_fraction, tol, lc, theta):
