@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.contract import CALIBRATION_VARIABLES
+from ..core.contract import AGEING_VARIABLES, CALIBRATION_VARIABLES
 from ..core.errors import InputError
 from ..core.io import read_dataset, write_dataset
-from . import fit
+from . import ageing, fit
 
 #: further fitted scalars of the file (name: units)
 OTHER_VARIABLES = {
@@ -26,7 +26,8 @@ OTHER_VARIABLES = {
     "k_binned_R0": "1", "chi_intercept": "1", "chi_sigma_y": "1", "chi_halves_mle": "sqrt(A)/T",
     "chi_two_state_mle": "sqrt(A)/T", "alpha_b_slope": "1", "alpha_b_intercept": "rad", "alpha_b_cos2": "1",
     "fraction_4_to_3": "1", "R_mean": "1/(A time)", "eq7_factor": "1", "loglik_halves": "1",
-    "loglik_two_state": "1", "c_tangent": "1", "G_t1_mean": "T/sqrt(A)",
+    "loglik_two_state": "1", "c_tangent": "1", "G_t1_mean": "T/sqrt(A)", "c_plastic": "1",
+    "lambda_alpha_coupling": "1",
 }
 _RUN_KEYS = ("time", "strain", "bubbles", "mean_area", "stress")
 
@@ -215,6 +216,10 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
                         pooled.run_t1s.values, pooled.run_sample.values, G=G, A=A, chi=chi.value,
                         lambda_mean=lmean.value, n_boot=min(n_boot, 200), seed=seed)
     laws = fit.compare_alpha_laws(alpha, stress)
+    with_moduli = np.all(np.isfinite(Gt))
+    age = ageing.age_table(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
+    cp = ageing.plastic_dipole(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
+    beta = ageing.lambda_alpha_coupling(pooled, n_boot=min(n_boot, 200), seed=seed)
 
     scalars = {
         "G": (G, G_err, "shear modulus (mean over the samples' starting foams)"),
@@ -251,6 +256,11 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "T": (1.0, 0.0, "line tension"),
         "eq7_factor": (eq7["factor"], eq7["factor_err"], "creep strain per T1 over sigma chi T <lambda> / (G A): the O(1) "
                                               "factor of Eq. 7's scaling form"),
+        "c_plastic": (cp.value if cp else np.nan, cp.err if cp else np.nan,
+                      "plastic dipole strength: slope of 2 G(t) A_cal delta_gamma / T against lambda sin 2alpha "
+                      "with an intercept per stress level (the softening strain of the event)"),
+        "lambda_alpha_coupling": (beta.value, beta.err, "beta: lambda / <lambda>(t) = 1 + beta sigma sin 2alpha / "
+                                                        "sigma_y (longer films in the favoured orientation)"),
     }
     units = {**CALIBRATION_VARIABLES, **OTHER_VARIABLES}
     data = {}
@@ -285,6 +295,11 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "age_rate_per_bubble": _var("age_bin", perb["rate"], "1/time", "T1 rate per bubble in the age bin"),
         "age_rate_per_bubble_err": _var("age_bin", perb["rate_err"], "1/time", "Poisson uncertainty"),
     })
+    if age is not None:
+        for name in ageing.COLUMNS:
+            unit, long_name = AGEING_VARIABLES[f"age_{name}"]
+            data[f"age_{name}"] = _var("age", age[name], unit, long_name)
+            data[f"age_{name}_err"] = _var("age", age[f"{name}_err"], unit, "its bootstrap uncertainty")
     coords = {
         "stress_level": _var("stress_level", pm["stress"], "T/sqrt(A)", "imposed shear stress"),
         "alpha_bin": _var("alpha_bin", hist["centres"], "rad", "alpha bin centre"),
@@ -293,6 +308,9 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
                             "lambda bin centre"),
         "age_bin": _var("age_bin", rate["centres"], "time", "foam age bin centre"),
     }
+    if age is not None:
+        coords["age"] = _var("age", age["centres"], "time", "foam age: centre of the bin of the ageing laws")
+        coords["age_edge"] = _var("age_edge", age["edges"], "time", "edges of the age bins")
     fits = xr.Dataset(data, coords=coords)
     out = xr.merge([pooled, fits], combine_attrs="override")
     out.attrs = {**(attrs or {}), "alpha_law": laws["preferred"],

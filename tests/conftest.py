@@ -225,11 +225,13 @@ def fold(a):
 
 def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], chi=TRUE["chi"], R0=TRUE["R0"],
               tau=TRUE["tau"], beta=TRUE["beta"], lam=TRUE["lam"], G=TRUE["G"], f43=TRUE["f43"], noise=2e-4,
-              corrupt=0.1, ab_noise=0.05, g_decay=0.0):
+              corrupt=0.1, ab_noise=0.05, g_decay=0.0, coupling=0.0, sigma_y=0.24, softening=0.0):
     """One synthetic creep Dataset at imposed stress ``sigma`` with slope ``k`` (already per sample).
 
     ``g_decay`` > 0: the foam's modulus falls as G(t) = G (1 + g_decay t)^(−1/2) (bubbles growing as t)
-    and each step is δγ = k (G / G(t)) λ sin 2α (the dipole strength fixed, the modulus softer)."""
+    and each step is δγ = k (G / G(t)) λ sin 2α (the dipole strength fixed, the modulus softer).
+    ``coupling`` β: λ scaled by 1 + β σ sin 2α / σ_y (longer films in the favoured orientation);
+    ``softening``: every step gains σ · softening (the elastic strain of a softening event, no dipole)."""
     area = float(n0)
     big = area * R0 * tau * ((1 + duration / tau) ** (1 - beta) - 1) / (1 - beta)
     n = rng.poisson(big)
@@ -237,8 +239,9 @@ def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], c
     t = tau * ((1 + u * (1 - beta) / (area * R0 * tau)) ** (1 / (1 - beta)) - 1)
     lamv = rng.gamma(3.0, lam / 3.0, n)
     alpha = alpha_law(rng, n, law, chi, sigma)
+    lamv = lamv * (1 + coupling * sigma * np.sin(2 * alpha) / sigma_y)
     Gt = G * (1 + g_decay * t) ** -0.5
-    dg = k * (G / Gt) * lamv * np.sin(2 * alpha) + noise * rng.standard_normal(n)
+    dg = k * (G / Gt) * lamv * np.sin(2 * alpha) + sigma * softening + noise * rng.standard_normal(n)
     bad = rng.random(n) < corrupt  # T1s after a T2: their δγ is the event's, not theirs
     dg[bad] *= 3.0
     ab = fold(alpha + ab_noise * rng.standard_normal(n))
@@ -273,6 +276,7 @@ def creep_run(rng, sigma, *, law="halves", n0=100, duration=40.0, k=TRUE["k"], c
 
 def ensemble(seed, samples=8, stresses=(-0.1, 0.0, 0.1), law="halves", spread=0.1, sigma_y=0.24, **kw):
     """Creep Datasets of ``samples`` foams × ``stresses``, and the per-sample G, σ_y: pool_runs arguments."""
+    kw.setdefault("sigma_y", sigma_y)
     rng = np.random.default_rng(seed)
     k = kw.pop("k", TRUE["k"])
     G = kw.pop("G", TRUE["G"])

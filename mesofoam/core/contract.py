@@ -25,6 +25,17 @@ CALIBRATION_VARIABLES = {
     "G": "T/sqrt(A)", "sigma_y": "T/sqrt(A)", "k": "1/sqrt(A)", "A_cal": "A", "c": "1", "chi": "sqrt(A)/T",
     "R": "1/(A time)", "R_age_time": "time", "R_age_exponent": "1", "lambda_mean": "sqrt(A)", "T": "T",
 }
+#: the laws of an ageing foam (over the dimension ``age``; coordinate ``age``, bin centres in time), read by
+#: the lattice's ageing_material effect: name -> (units, meaning)
+AGEING_VARIABLES = {
+    "age_mean_area": ("A", "mean bubble area <A>(t) over the age bin"),
+    "age_t1_rate_per_bubble": ("1/time", "T1s per bubble per unit time in the age bin"),
+    "age_G": ("T/sqrt(A)", "tangent shear modulus at the T1s of the age bin"),
+    "age_lambda_mean": ("sqrt(A)", "mean length of the new films of the age bin"),
+    "age_chi": ("sqrt(A)/T", "susceptibility P+ - P- = chi sigma fitted in the age bin"),
+}
+#: scalars the ageing_material effect reads besides the laws: name -> units
+AGEING_SCALARS = {"c_plastic": "1", "lambda_alpha_coupling": "1"}
 #: the orientation laws; the index is the code the lattice kernels use
 ALPHA_LAWS = ("two_state", "halves")
 

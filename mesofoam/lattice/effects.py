@@ -5,8 +5,10 @@ unit, default, doc — the ``[lattice.NAME]`` table of a scene). The engine (``e
 every hook of every effect it was given and never asks for an effect by name; a hook an effect does
 not override does nothing. Hooks:
 
-    ``rate(rate, params, area)``    the event rate law R(t) (a ``events.ConstantRate`` to start with)
-    ``orientation_bias(params)``    added to the coefficient the orientation law multiplies stress by
+    ``rate(rate, engine)``          the event rate law R(t) (a ``events.ConstantRate`` to start with)
+    ``material(params)``            a law of the material in time (``lattice.ageing.AgeingLaw``), or None
+    ``orientation_bias(params, m)`` added to the coefficient the orientation law multiplies stress by
+                                    (``m``: the material now, a ``lattice.ageing.State``)
     ``stress_model(L, params)``     the model that gives each event its local stress (``models``)
     ``next_block(engine, limit)``   the next events, their local stresses and orientations (the source)
     ``block_limit(done)``           the most events the next block may hold (a cadence)
@@ -37,6 +39,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..core import schema as S
+from ..core.contract import chi_coefficient
 from ..core.errors import SceneError, YieldError
 from ..core.schema import REQUIRED, Choice, Int, Num, param
 from . import fft as fftmod
@@ -68,10 +71,13 @@ class Effect:
     requires: ClassVar[frozenset] = frozenset()
 
     # -- hooks (defaults: nothing)
-    def rate(self, rate, params, area: float):
+    def rate(self, rate, engine):
         return rate
 
-    def orientation_bias(self, params) -> float:
+    def material(self, params):
+        return None
+
+    def orientation_bias(self, params, state) -> float:
         return 0.0
 
     def stress_model(self, L: int, params):
@@ -156,8 +162,8 @@ class StressBias(Effect):
 
     name: ClassVar[str] = "stress_bias"
 
-    def orientation_bias(self, params) -> float:
-        return params.chi_law
+    def orientation_bias(self, params, state) -> float:
+        return chi_coefficient(params.alpha_law, state.chi)
 
 
 @dataclass(kw_only=True)
@@ -166,8 +172,44 @@ class Ageing(Effect):
 
     name: ClassVar[str] = "ageing"
 
-    def rate(self, rate, params, area):
-        return AgeingRate(params.R, area, params.R_age_time, params.R_age_exponent)
+    def rate(self, rate, engine):
+        p = engine.p
+        return AgeingRate(p.R, engine.area, p.R_age_time, p.R_age_exponent)
+
+
+@dataclass(kw_only=True)
+class AgeingMaterial(Effect):
+    """The calibrated laws of the coarsening foam (``lattice.ageing``): the event rate r(t)/⟨A⟩(t), the
+    modulus G(t) (in the elastic strain σ/G(t), the strain of each event and the stress of the field), the
+    film length ⟨λ⟩(t), the plastic dipole strength and χ(t). Needs a calibration with those laws, and
+    creep (control = "stress"). The material is updated ``updates`` times over the run (between blocks)."""
+
+    name: ClassVar[str] = "ageing_material"
+    updates: int = param(1000, Int(1), "1", "material updates over the run (the laws are applied between blocks)")
+
+    def material(self, params):
+        if isinstance(params.ageing, str):  # why the calibration gave no laws
+            raise SceneError(f"ageing_material: {params.ageing}")
+        return params.ageing
+
+    def start(self, engine):
+        if engine.cfg.control != "stress":
+            raise SceneError("ageing_material runs creep only: lattice.control must be \"stress\"")
+        self.per_block = max(1, math.ceil(engine.cfg.n_events / self.updates))
+        self.law, self.box_area = engine.p.ageing, engine.area
+
+    def block_limit(self, done):
+        return self.per_block
+
+    def rate(self, rate, engine):
+        return engine.p.ageing.rate(engine.area, engine.cfg.n_events)
+
+    def dataset(self, ds):
+        t = ds.time.values
+        area = self.law.mean_area_at(t)
+        ds["mean_area"] = ("sample", area)
+        ds["bubbles"] = ("sample", self.box_area / area)
+        ds["modulus"] = ("sample", np.array([self.law.state(x).G for x in t]))
 
 
 # --------------------------------------------------------------------------------- stress models
@@ -340,7 +382,7 @@ class FieldSnapshots(Effect):
 
 
 EFFECTS = {cls.name: cls for cls in (
-    CoarseningEvents, CoarseningEventsFixedStep, StressBias, Ageing, MeanField, ElasticInteractions,
+    CoarseningEvents, CoarseningEventsFixedStep, StressBias, Ageing, AgeingMaterial, MeanField, ElasticInteractions,
     ElasticInteractionsTruncated, ElasticInteractionsPerEventFFT, ElasticInteractionsPerEventAdd, Yielding,
     FieldSnapshots)}
 

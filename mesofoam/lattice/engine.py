@@ -52,6 +52,9 @@ VARIABLES = {  # name: (CF units, long_name) of every variable a run writes
     "field_s2": (_S, "stress sxy"),
     "x": ("lattice spacing", "site x"),
     "y": ("lattice spacing", "site y"),
+    "mean_area": ("A", "mean bubble area <A>(t) of the ageing material"),
+    "bubbles": ("1", "expected number of bubbles in the box, box area / <A>(t)"),
+    "modulus": (_S, "shear modulus G(t) of the ageing material"),
 }
 
 
@@ -126,7 +129,7 @@ class Recorder:
 def run_fingerprint(config: RunConfig, params: LatticeParams, effects) -> str:
     """A hash of everything that defines a run (config, parameters, effects): a checkpoint's identity."""
     return fingerprint(config, sorted(params.as_attrs().items()), params.lambda_samples,
-                       [e.describe() for e in effects])
+                       [e.describe() for e in effects], params.ageing)
 
 
 class Engine:
@@ -142,17 +145,21 @@ class Engine:
         L = config.L
         self.N = L * L
         self.area = self.N * params.site_area
+        # the material: constant (the parameters), or a law in time an effect gives (lattice.ageing)
+        self.ageing = next((m for e in self.effects if (m := e.material(params)) is not None), None)
+        self.state = self._state_at(0.0)
         rate = ConstantRate(params.R, self.area)
         for e in self.effects:
-            rate = e.rate(rate, params, self.area)
+            rate = e.rate(rate, self)
         self.rate = rate
         self.law = law_code(params.alpha_law)
-        self.chi = sum(e.orientation_bias(params) for e in self.effects)
+        self.chi = self._chi()
         self.model = next(m for e in self.effects if (m := e.stress_model(L, params)) is not None)
         self.source = next(e for e in self.effects if e.role == "source")
         self.decay = 2 * params.G / self.N if config.control == "strain" else 0.0
         self.smean = np.array([0.0, float(config.sigma)])
-        self.gamma = config.sigma / params.G
+        self.plastic = 0.0  # the box strain the events made (Eq. 3); gamma = sigma / G(t) + plastic
+        self.gamma = config.sigma / self.state.G
         self.rng = streams(config.seed)
         self._lambda_samples = np.asarray(params.lambda_samples, dtype=float)
         self.t = 0.0
@@ -160,6 +167,27 @@ class Engine:
         self.done = self.done_before = 0  # coarsening events so far / before the current block
         for e in self.effects:
             e.start(self)
+
+    # -- the material
+    def _state_at(self, t: float):
+        from .ageing import State
+
+        p = self.p
+        if self.ageing is None:
+            return State(G=p.G, c=p.c, lambda_mean=p.lambda_mean, chi=p.chi, mean_area=1.0)
+        return self.ageing.state(t)
+
+    def _chi(self) -> float:
+        return sum(e.orientation_bias(self.p, self.state) for e in self.effects)
+
+    def _age(self) -> None:
+        """Between blocks: the material at the current time; the field's stress follows the modulus
+        (the eigenstrains of past events are frozen, their stress is G(t) times theirs)."""
+        old = self.state
+        self.state = self._state_at(self.t)
+        self.chi = self._chi()
+        if self.model.field is not None and self.state.G != old.G:
+            self.model.field *= self.state.G / old.G
 
     # -- what the effects use
     def draw(self, n: int, t=None) -> Block:
@@ -173,13 +201,17 @@ class Engine:
         # interleaved draws: the streams do not depend on how the run is cut into blocks
         au = g["orientations"].random((n, 2))
         a0, u = au[:, 0] * (np.pi / 2), au[:, 1].copy()
-        if self.p.lambda_law == "fixed":
-            strength = np.full(n, self.p.strength)
-        elif self.p.lambda_law == "exponential":
-            strength = self.p.c * self.p.T * g["lengths"].exponential(self.p.lambda_mean, n)
-        else:  # empirical: resample the measured lengths
-            strength = self.p.c * self.p.T * g["lengths"].choice(self._lambda_samples, n)
-        ev = Block(t=t, a0=a0, u=u, strength=strength, amp=self.p.eigenstrain(strength))
+        m, p = self.state, self.p
+        if p.lambda_law == "fixed":
+            strength = np.full(n, m.c * p.T * m.lambda_mean)
+        elif p.lambda_law == "exponential":
+            strength = m.c * p.T * g["lengths"].exponential(m.lambda_mean, n)
+        else:  # empirical: resample the measured lengths (scaled to the mean of the moment)
+            scale = m.lambda_mean / self._lambda_samples.mean()
+            strength = m.c * p.T * scale * g["lengths"].choice(self._lambda_samples, n)
+        # amplitudes in the kernels' units, (p1 - p2)/(4 G_ref a^2) with G_ref = params.G: the stress of the
+        # event as it is made; its eigenstrain (strain) is that times G_ref/G(t) (``account``)
+        ev = Block(t=t, a0=a0, u=u, strength=strength, amp=p.eigenstrain(strength))
         if self.model.field is not None:
             xy = g["sites"].integers(0, self.cfg.L, (n, 2))
             ev.ix, ev.iy = xy[:, 0].copy(), xy[:, 1].copy()
@@ -188,9 +220,10 @@ class Engine:
     def account(self, e, s2_start):
         """Box strain and mean stress after each event of a block, from its eigenstrains (q = 0 mode)."""
         if self.cfg.control == "stress":
-            gamma = self.gamma + np.cumsum(e[:, 1]) * (2.0 / self.N)
+            plastic = self.plastic + np.cumsum(e[:, 1]) * ((2.0 / self.N) * (self.p.G / self.state.G))
+            gamma = self.cfg.sigma / self.state.G + plastic
             sbar2 = np.full(e.shape[0], s2_start)
-            self.gamma = float(gamma[-1])
+            self.plastic, self.gamma = float(plastic[-1]), float(gamma[-1])
         else:
             gamma = np.full(e.shape[0], self.gamma)
             sbar2 = s2_start - self.decay * np.cumsum(e[:, 1])
@@ -208,12 +241,15 @@ class Engine:
         r["series"] = {k: [np.concatenate(v)] for k, v in rec.series.items()}
         r["table"] = {k: ([np.concatenate(v)] if v else []) for k, v in rec.table.items()}
         return {"done": self.done, "t": self.t, "lam": self.lam, "smean": self.smean.copy(),
-                "gamma": self.gamma, "rng": {k: g.bit_generator.state for k, g in self.rng.items()},
+                "gamma": self.gamma, "plastic": self.plastic, "state": self.state,
+                "rng": {k: g.bit_generator.state for k, g in self.rng.items()},
                 "field": None if self.model.field is None else self.model.field.copy(),
                 "recorder": r, "effects": [e.state() for e in self.effects]}
 
     def _restore(self, st, rec) -> None:
         self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
+        self.plastic, self.state = st["plastic"], st["state"]
+        self.chi = self._chi()
         self.smean[:] = st["smean"]
         for k, g in self.rng.items():
             g.bit_generator.state = st["rng"][k]
@@ -238,6 +274,8 @@ class Engine:
             if st is not None:
                 self._restore(st, rec)
         while self.done < cfg.n_events:
+            if self.ageing is not None:
+                self._age()
             limit = cfg.n_events - self.done
             for e in self.effects:
                 lim = e.block_limit(self.done)

@@ -50,6 +50,8 @@ class LatticeParams:
     lambda_samples: tuple = param((), Seq(_pos, allowed="a list of lengths > 0"), "sqrt(A)",
                                   "measured lambdas, resampled with lambda_law = empirical", shown_default="()")
     source: dict = field(default_factory=dict, compare=False)  # provenance of the values (not a scene key)
+    #: the ageing laws of the calibration (``lattice.ageing.AgeingLaw``), or why there are none (a str)
+    ageing: object = field(default="no calibration file read", compare=False)
 
     def __post_init__(self):
         for name, p in S.params(type(self)).items():  # also when built in code, not from a scene
@@ -100,7 +102,8 @@ class LatticeParams:
         values = dict(calibration.values) if calibration is not None else {}
         values.update(overrides)
         source = calibration.source if calibration is not None else {}
-        return S.build(cls, {**values, "source": source}, "[lattice.material]")
+        ageing = calibration.ageing if calibration is not None else "no calibration file read"
+        return S.build(cls, {**values, "source": source, "ageing": ageing}, "[lattice.material]")
 
     @classmethod
     def from_calibration(cls, path, overrides: dict | None = None) -> "LatticeParams":
@@ -115,6 +118,7 @@ class Calibration:
     values: dict
     path: str
     sha256: str
+    ageing: object = None  # lattice.ageing.AgeingLaw, or the one line saying what the file lacks for it
 
     @property
     def source(self) -> dict:
@@ -157,9 +161,15 @@ class Calibration:
                 raise InputError(f"{path}: alpha_law {law!r} unknown; allowed: {', '.join(ALPHA_LAWS)}")
             values["alpha_law"] = law
         digest = sha256 if sha256 is not None else hashlib.sha256(path.read_bytes()).hexdigest()
-        return cls(values, str(path), digest)
+        from .ageing import AgeingLaw
+
+        try:
+            ageing = AgeingLaw.from_calibration(ds, str(path))
+        except InputError as exc:
+            ageing = str(exc)
+        return cls(values, str(path), digest, ageing)
 
 
 def names() -> list[str]:
     """The ``[lattice.material]`` keys."""
-    return [f.name for f in dataclasses.fields(LatticeParams) if f.name != "source"]
+    return list(S.params(LatticeParams))

@@ -1,0 +1,105 @@
+"""The ageing material on the lattice (lattice.ageing, effect ageing_material): in mean field the creep
+follows the calibrated laws exactly — events at the rate r(t)/<A>(t) per area, the elastic strain
+sigma/G(t), each event's plastic strain c T lambda(t) <sin 2alpha>(t) / (2 G(t) A_box); the field of
+interacting events follows G(t); a calibration without the laws is refused in one line."""
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from mesofoam.core.contract import chi_coefficient, mean_sin2alpha
+from mesofoam.core.errors import SceneError
+from mesofoam.lattice.ageing import AgeingLaw
+from mesofoam.lattice.config import RunConfig
+from mesofoam.lattice.effects import build_effects
+from mesofoam.lattice.engine import Engine
+from mesofoam.lattice.params import LatticeParams
+
+T = np.array([0.1, 0.5, 1.0, 1.5, 2.0])
+AREA = 1.0 + 0.5 * T
+LAW = AgeingLaw(time=tuple(T), mean_area=tuple(AREA), t1_rate_per_bubble=tuple(1.4 * 0.5 / AREA),
+                G=tuple(0.42 / np.sqrt(AREA)), lambda_mean=tuple(0.5 * np.sqrt(AREA)), chi=tuple(5.0 + 0 * T),
+                c_plastic=1.5, lambda_alpha_coupling=0.0)
+P = dict(G=0.42, c=1.5, lambda_mean=0.5, chi=5.0, R=1.0, sigma_y=0.25)
+SIGMA = 0.05
+
+
+def _run(effects, L=64, n=3000, seed=3, **kw):
+    params = LatticeParams(**P, ageing=LAW)
+    return Engine(RunConfig(L=L, n_events=n, sigma=SIGMA, seed=seed, series_points=200, **kw), params,
+                  build_effects(effects)).run()
+
+
+def _expected_strain(t):
+    """sigma (1/G(t) - 1/G(0)) + the integral of the mean plastic strain rate, for the box of L^2 sites."""
+    def rate(s):  # events per unit time in the box times the mean plastic strain per event
+        st = LAW.state(s)
+        per_event = st.c * st.lambda_mean * mean_sin2alpha("two_state", chi_coefficient("two_state", st.chi), 0.0,
+                                                           SIGMA) / (2 * st.G)
+        return float(LAW.rate_per_area(s)) * per_event  # the box area cancels
+    plastic = integrate.quad(rate, 0, t, limit=200)[0]
+    return SIGMA * (1 / LAW.state(t).G - 1 / LAW.state(0).G) + plastic
+
+
+def test_mean_field_creep_follows_the_laws():
+    ds = _run(["coarsening_events", "stress_bias", "mean_field", "ageing_material"])
+    t, g = ds.time.values, ds.strain.values - ds.strain.values[0]
+    # the events come at the law's rate: the time of the last event is where Lambda reaches n
+    N = 64 * 64
+    lam = N * integrate.quad(lambda s: float(LAW.rate_per_area(s)), 0, t[-1], limit=200)[0]
+    assert lam == pytest.approx(3000, rel=4 / math.sqrt(3000))
+    # the strain at 4 times: within 4 standard deviations of the event noise (each event's plastic strain
+    # is +-c lambda / (2 G A) with probability near 1/2: sd of the sum ~ that times sqrt(events))
+    for k in (50, 100, 150, len(t) - 1):
+        expect = _expected_strain(t[k])
+        st = LAW.state(t[k])
+        sd = st.c * st.lambda_mean / (2 * st.G * N) * math.sqrt(ds.events.values[k])
+        assert abs(g[k] - expect) < 4 * sd, (t[k], g[k], expect, sd)
+    # the outputs of the effect: <A>(t), expected bubbles, G(t)
+    np.testing.assert_allclose(ds.mean_area.values, LAW.mean_area_at(t))
+    np.testing.assert_allclose(ds.bubbles.values, N * 1.0 / LAW.mean_area_at(t))
+    assert ds.modulus.values[-1] < ds.modulus.values[0]
+
+
+def test_elastic_strain_alone_without_events_bias():
+    """Without stress_bias the plastic strain averages to zero: the mean creep is the softening alone."""
+    out = [_run(["coarsening_events", "mean_field", "ageing_material"], seed=s) for s in range(8)]
+    g = np.array([ds.strain.values[-1] - ds.strain.values[0] for ds in out])
+    t_end = np.array([ds.time.values[-1] for ds in out])
+    soft = SIGMA * (1 / LAW.state(t_end.mean()).G - 1 / LAW.state(0).G)
+    assert abs(g.mean() - soft) < 4 * g.std(ddof=1) / math.sqrt(len(g)) + 1e-3 * soft
+
+
+def test_interacting_field_follows_the_modulus():
+    """With interactions the field is rescaled to G(t) between blocks; the fast update still equals the
+    per-event reference event by event (orientations, local stresses, the final field)."""
+    runs = {}
+    for model in ("elastic_interactions", "elastic_interactions_per_event_add"):
+        eng = Engine(RunConfig(L=24, n_events=400, sigma=SIGMA, seed=5, series_points=20),
+                     LatticeParams(**P, ageing=LAW), build_effects(["coarsening_events", "stress_bias", model,
+                                                                    "ageing_material"], {"ageing_material": {"updates": 40}}))
+        runs[model] = (eng.run(), eng)
+    (a, ea), (b, eb) = runs.values()
+    np.testing.assert_array_equal(a.alpha.values, b.alpha.values)
+    assert np.abs(a.local_s2.values - b.local_s2.values).max() < 1e-10
+    assert np.abs(ea.model.field - eb.model.field).max() < 1e-10
+    assert ea.state.G < 0.85 * LAW.state(0).G  # the modulus did fall over the run
+
+
+def test_a_box_makes_only_so_many_events():
+    """The bubbles of a box coarsen away: ~ nu N events in all (here r/(d<A>/dt) = 1.4 per bubble)."""
+    total = LAW.total_events(4096.0)
+    assert 1.2 * 4096 < total < 1.6 * 4096
+    with pytest.raises(Exception, match="makes about .* coarsening events in all"):
+        _run(["coarsening_events", "mean_field", "ageing_material"], n=int(total) + 1)
+
+
+def test_a_calibration_without_the_laws_is_refused():
+    params = LatticeParams(**P)
+    with pytest.raises(SceneError, match="ageing_material: no calibration file read"):
+        Engine(RunConfig(L=8, n_events=10, sigma=SIGMA), params,
+               build_effects(["coarsening_events", "mean_field", "ageing_material"]))
+    with pytest.raises(SceneError, match="creep only"):
+        Engine(RunConfig(L=8, n_events=10, sigma=SIGMA, control="strain"), LatticeParams(**P, ageing=LAW),
+               build_effects(["coarsening_events", "mean_field", "ageing_material"]))
