@@ -64,7 +64,7 @@ def _specs(cfg: CalibrateConfig):
     return [{**base, "sample": i, "seed": s} for i, s in enumerate(sample_seeds(cfg))]
 
 
-def _spec_key(spec) -> str:
+def spec_key(spec) -> str:
     """A stable text of everything that determines a task's result (seeds as their entropy and key)."""
     import json
 
@@ -83,7 +83,7 @@ def _save_ramps(runs_dir, ramps, specs):
 
     ds = xr.Dataset({k: ("foam", np.array([r[k] for r in ramps], float), {"units": "T/sqrt(A)"})
                      for k in ("G", "sigma_y", "sigma_y_err")},
-                    attrs={"task_specs": "\n".join(_spec_key(sp) for sp in specs)})
+                    attrs={"task_specs": "\n".join(spec_key(sp) for sp in specs)})
     write_dataset(ds, runs_dir / "ramps.nc")
 
 
@@ -91,7 +91,7 @@ def _load_ramps(runs_dir, cfg, specs):
     if runs_dir is None or not (runs_dir / "ramps.nc").is_file():
         return None
     ds = read_dataset(runs_dir / "ramps.nc")
-    if ds.sizes["foam"] != cfg.samples or ds.attrs.get("task_specs") != "\n".join(_spec_key(sp) for sp in specs):
+    if ds.sizes["foam"] != cfg.samples or ds.attrs.get("task_specs") != "\n".join(spec_key(sp) for sp in specs):
         return None  # made for another configuration: redo
     return [{k: float(ds[k][i]) for k in ("G", "sigma_y", "sigma_y_err")} for i in range(cfg.samples)]
 
@@ -126,7 +126,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
             if path is not None and path.is_file():
                 ds = read_dataset(path)
                 # resume only a run made for exactly this task (sample, seed, sizes, lengths, stress)
-                if ds.attrs.get("task_spec") == _spec_key(t):
+                if ds.attrs.get("task_spec") == spec_key(t):
                     results[i] = ds
                     continue
             todo.append(i)
@@ -137,7 +137,7 @@ def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = Non
         for fut in parallel.as_completed(futures, cl):
             i = futures[fut]
             results[i] = ds = fut.result()
-            ds.attrs["task_spec"] = _spec_key(tasks[i])
+            ds.attrs["task_spec"] = spec_key(tasks[i])
             done += 1
             if runs_dir is not None:
                 write_dataset(ds, runs_dir / names[i])

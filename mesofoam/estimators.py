@@ -57,7 +57,10 @@ def from_lattice(ds, unit: str = "lattice") -> Events:
         raise InputError("event statistics need the event table (lattice.event_table_every > 0)")
     L = int(ds.attrs["run_L"])
     a = math.sqrt(float(ds.attrs["param_site_area"])) if unit == "physical" else 1.0
-    G, N = float(ds.attrs["param_G"]), L * L
+    N = L * L
+    G = float(ds.attrs["param_G"])
+    if "modulus" in ds:  # an ageing material: each event's eigenstrain answers to G at its time
+        G = np.interp(ds.event_time.values, ds.time.values, ds.modulus.values)
     amp = ds.strength.values / (4.0 * G * float(ds.attrs["param_site_area"]))  # eigenstrain amplitude
     step = 2.0 * amp * np.sin(2 * ds.alpha.values) / N
     return Events(ds.event_time.values, ds.event_x.values * a, ds.event_y.values * a, ds.alpha.values, step,

@@ -13,6 +13,7 @@
     [sweep.grid]
     "lattice.L" = [32, 64]
     [accuracy]                    # the accuracy study (mesofoam study accuracy)   (mesofoam.study.settings)
+    [multiscale]                  # the multiscale validation (mesofoam study multiscale)
 
 Every table is checked before any work starts, with one parameter type (``mesofoam.core.schema``):
 an unknown key, a wrong type, a value out of range, an unknown effect, an unreadable calibration file
@@ -40,7 +41,7 @@ from .core.schema import Bool, Choice, Int, Num, Text, param
 from .lattice.config import RunConfig, check_creep_stress, events_for
 from .lattice.effects import EFFECTS, build_effects, with_stress_model
 from .lattice.params import Calibration, LatticeParams
-from .study.settings import AccuracyConfig
+from .study.settings import AccuracyConfig, MultiscaleConfig
 
 DEFAULT_CALIBRATION = "calibration.nc"
 
@@ -207,6 +208,7 @@ class Scene:
     analysis: AnalysisConfig = AnalysisConfig()
     sweep: SweepConfig | None = None
     accuracy: AccuracyConfig | None = None
+    multiscale: MultiscaleConfig | None = None
 
     @property
     def stages(self) -> list[str]:
@@ -292,7 +294,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
     """Validate a scene given as a dict (the parsed TOML)."""
     where = _where(path)
     base = Path(base) if base is not None else (Path(path).parent if path else Path("."))
-    tables = ("calibrate", "lattice", "analysis", "sweep", "accuracy")
+    tables = ("calibrate", "lattice", "analysis", "sweep", "accuracy", "multiscale")
     S.check_keys(doc, S.keys(Top) + list(tables), where.rstrip(": "))
     for t in tables:
         if t in doc and not isinstance(doc[t], dict):
@@ -301,7 +303,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
                   name=Path(path).stem if path else "scene")
     scene = Scene(name=top.name, output=Path(top.output or f"out/{top.name}"), seed=top.seed, path=str(path),
                   text=text, base=base)
-    cal = lat = sweep = acc = None
+    cal = lat = sweep = acc = ms = None
     analysis = AnalysisConfig()
     if "calibrate" in doc:
         cal = S.parse(CalibrateConfig, doc["calibrate"], f"{where}[calibrate]", seed=top.seed)
@@ -313,7 +315,9 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
         analysis = S.parse(AnalysisConfig, doc["analysis"], f"{where}[analysis]")
     if "accuracy" in doc:
         acc = S.parse(AccuracyConfig, doc["accuracy"], f"{where}[accuracy]")
-    scene = dataclasses.replace(scene, calibrate=cal, lattice=lat, analysis=analysis, accuracy=acc)
+    if "multiscale" in doc:
+        ms = S.parse(MultiscaleConfig, doc["multiscale"], f"{where}[multiscale]", seed=top.seed)
+    scene = dataclasses.replace(scene, calibrate=cal, lattice=lat, analysis=analysis, accuracy=acc, multiscale=ms)
     if "sweep" in doc:
         if lat is None:
             raise SceneError(f"{where}[sweep] needs a [lattice] table to sweep over")
@@ -328,7 +332,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
                 _check_material(p.lattice, label, known=cal is None)
             except MesofoamError as exc:
                 raise SceneError(_one_line(str(exc) if str(exc).startswith(label) else f"{label} {exc}")) from None
-    if cal is None and lat is None and acc is None:
+    if cal is None and lat is None and acc is None and ms is None:
         raise SceneError(f"{where}nothing to run: give a [calibrate] or a [lattice] table")
     return scene
 
@@ -378,6 +382,7 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
                  "needs [calibrate]: one calibration per distinct [calibrate] table, in OUT/calibrations/KEY/ "
                  "(shared and reused), read by its lattice tasks; dimension calibrate_KEY"))
     rows += S.rows(AccuracyConfig, "accuracy.")
+    rows += S.rows(MultiscaleConfig, "multiscale.")
     return rows
 
 

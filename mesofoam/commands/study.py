@@ -16,6 +16,10 @@ def register(subparsers):
     a.set_defaults(func=_accuracy)
     i = ss.add_parser("interactions", help="what elastic interactions change against mean field (docs/lattice.md)")
     i.set_defaults(func=_interactions)
+    m = ss.add_parser("multiscale", help="calibrate on small foams, predict larger ones, simulate them (docs/multiscale.md)")
+    m.add_argument("scene", help="TOML file with a [multiscale] table (runs/multiscale.toml)")
+    m.add_argument("--out", required=True, help="output folder (resumed from what is there)")
+    m.set_defaults(func=_multiscale)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -56,4 +60,19 @@ def _interactions(args) -> int:
     from ..study.interactions import main
 
     main(log=log)
+    return 0
+
+
+def _multiscale(args) -> int:
+    from ..core.errors import SceneError
+    from ..scene import load
+
+    scene = load(args.scene)
+    if scene.multiscale is None:
+        raise SceneError(f"{args.scene}: no [multiscale] table (see runs/multiscale.toml)")
+    log(f"multiscale study ({args.scene}) -> {args.out}")
+    from ..study.multiscale import run_study, table
+
+    ds = run_study(scene.multiscale, args.out, log=log, scene_text=scene.text)
+    print(table(ds))
     return 0

@@ -106,11 +106,15 @@ class AgeingLaw:
         """R(t) = r(t)/⟨A⟩(t), events per area per time."""
         return self._law(self.t1_rate_per_bubble, t, -1.0) / self.mean_area_at(t)
 
+    def events_by(self, area: float, t: float) -> float:
+        """The expected number of events in a box of ``area`` by time ``t``."""
+        return float(TabulatedRate(self, area, t).cumulative(t))
+
     def total_events(self, area: float) -> float:
         """All the events a box of ``area`` ever makes: A ∫₀^∞ R (finite: beyond the last bin R ∝ ⟨A⟩^−2
         and ⟨A⟩ grows linearly — the bubbles coarsen away)."""
         t_last = self.time[-1]
-        head = TabulatedRate(self, area, t_last).cumulative(t_last)
+        head = self.events_by(area, t_last)
         return float(head + area * self.rate_per_area(t_last) * self.mean_area[-1] / self._area_slope())
 
     def rate(self, area: float, events: int) -> "TabulatedRate":

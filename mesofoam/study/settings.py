@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..core.errors import SceneError
 from ..core.schema import Choice, Int, Num, Seq, param, table
 
 _pos = Num(0, lo_open=True)
@@ -78,3 +79,33 @@ class AccuracyConfig:
 #: the reference setting of each knob (the most accurate one)
 REFERENCE = {"tol": 1e-13, "lc": 0.0125, "theta": 0.9, "sites_per_bubble": 64.0, "kernel": "fd",
              "precision": "float64", "flush_every": 128, "cutoff": 0, "events_per_step": 0}
+
+
+@dataclass(frozen=True)
+class MultiscaleConfig:
+    """The ``[multiscale]`` table: calibrate on small foams, predict larger ones, simulate them directly
+    (``mesofoam study multiscale``, docs/multiscale.md)."""
+
+    bubbles: int = param(100, Int(10), "bubbles", "N_cal: bubbles of the calibration's foams")
+    samples: int = param(10, Int(2), "foams", "calibration samples (independent foams)")
+    calibration_stresses: tuple = param((-0.25, -0.125, 0.0, 0.125, 0.25, 0.4),
+                                        Seq(Num(-1, 1, lo_open=True, hi_open=True), 2, True), "sigma_y",
+                                        "imposed stresses of the calibration, over its sigma_y")
+    sizes: tuple = param((1, 4, 16), Seq(Int(1), 1, True), "N_cal", "foam sizes predicted and simulated, in N_cal")
+    direct_samples: tuple = param((16, 8, 4), Seq(Int(2), 1), "foams",
+                                  "direct bubble-scale samples per size (one number per size)")
+    stresses: tuple = param((-0.25, -0.125, 0.125, 0.25, 0.4), Seq(Num(-1, 1, lo_open=True, hi_open=True), 1, True),
+                            "sigma_y", "imposed stresses of the predictions and direct runs, over sigma_y")
+    until_fraction: float = param(0.5, Num(0, 1, lo_open=True, hi_open=True), "1",
+                                  "every run coarsens until this fraction of its bubbles remains")
+    lattice_samples: int = param(48, Int(2), "samples", "lattice samples per prediction")
+    models: tuple = param(("mean_field", "elastic_interactions"),
+                          Seq(Choice("mean_field", "elastic_interactions"), 1, True), "", "lattice models compared")
+    seed: int = param(13, Int(0), "", "entropy: the calibration's foams, the direct foams (other seeds), the lattice",
+                      shown_default="the top-level seed")
+    workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes for the bubble-scale runs")
+    n_boot: int = param(200, Int(50), "draws", "bootstrap draws of the calibration")
+
+    def __post_init__(self):
+        if len(self.direct_samples) != len(self.sizes):
+            raise SceneError(f"direct_samples gives {len(self.direct_samples)} numbers for {len(self.sizes)} sizes")

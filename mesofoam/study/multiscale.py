@@ -1,0 +1,320 @@
+"""The multiscale validation: calibrate on N_cal-bubble foams, predict the creep of foams of N_cal, 4 N_cal,
+16 N_cal bubbles with the lattice, simulate those foams directly at the bubble scale, and compare.
+
+    mesofoam study multiscale runs/multiscale.toml --out out/multiscale      # docs/multiscale.md
+
+Everything is a file in ``OUT`` and is resumed from there: the calibration (``OUT/calibration/``: its
+creep runs by key), each direct bubble-scale run (``OUT/direct/N<N>_f<stress>_s<sample>.nc``, made again
+only if its task changed), each lattice prediction (``OUT/predict/…``). The direct foams are not the
+calibration's: their Voronoi seeds are spawned from ``SeedSequence([seed, 1, N])``.
+
+The comparison (``OUT/multiscale.nc``, ``OUT/multiscale.md``, ``OUT/figures/``), per size N, stress σ and
+lattice model, at the time t_c all direct runs of (N, σ) reach (the earliest of their end times): the
+creep strain γ(t_c) − γ(0) (mean ± standard error over samples), its sample-to-sample spread, P+ − P−, the
+strain steps per event, the memory of successive events at one place and Q(r) — the last three through
+``mesofoam.estimators`` for both scales alike, positions in √⟨A⟩₀. The verdict per row: the lattice
+agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .. import estimators as est
+from ..calibrate.budget import PARTS, budget_table
+from ..calibrate.config import CalibrateConfig
+from ..calibrate.effects import CreepTask
+from ..calibrate.ensemble import spec_key
+from ..core import parallel
+from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
+from ..lattice.params import Calibration
+from ..pipeline import run_calibration
+from ..predict import predict
+
+MEMORY_RADIUS = 0.5  # √⟨A⟩₀: "the same place" (half a bubble's size; on the lattice, the same site)
+STEP_EDGES = np.linspace(-0.02, 0.02, 41)  # strain steps of events, per unit strain, in N_cal boxes
+
+
+def calibration_config(cfg) -> CalibrateConfig:
+    return CalibrateConfig(samples=cfg.samples, bubbles=cfg.bubbles, stress_fractions=cfg.calibration_stresses,
+                           until_bubbles=max(3, round(cfg.bubbles * cfg.until_fraction)), seed=cfg.seed,
+                           n_boot=cfg.n_boot, workers=cfg.workers, figures=True)
+
+
+def direct_specs(cfg, sigma_y: float) -> list[dict]:
+    """Every direct bubble-scale run: size, sample, stress (the calibration's foam settings)."""
+    cal = calibration_config(cfg)
+    specs = []
+    for size, n in zip(cfg.sizes, cfg.direct_samples):
+        N = size * cfg.bubbles
+        seeds = np.random.SeedSequence([cfg.seed, 1, N]).spawn(n)
+        for f in cfg.stresses:
+            for j, s in enumerate(seeds):
+                specs.append({"bubbles": N, "seed": s, "areas": cal.areas, "polydispersity": cal.polydispersity,
+                              "lc": cal.lc, "t2_area": cal.t2_area, "until_bubbles": max(3, round(N * cfg.until_fraction)),
+                              "sigma": f * sigma_y, "sample": j, "fraction": f})
+    return specs
+
+
+def _direct_name(spec) -> str:
+    return f"N{spec['bubbles']}_f{spec['fraction']:+.3f}_s{spec['sample']:02d}.nc"
+
+
+def run_direct(specs, folder: Path, client, log) -> dict:
+    """The direct runs (resumed from ``folder``), largest first on ``client``: {file name: Dataset}."""
+    folder = Path(folder)
+    done, todo = {}, []
+    for sp in specs:
+        f = folder / _direct_name(sp)
+        if f.is_file():
+            ds = read_dataset(f)
+            if ds.attrs.get("task_spec") == spec_key(sp):
+                done[f.name] = ds
+                continue
+        todo.append(sp)
+    if todo:
+        log(f"multiscale: {len(todo)} direct bubble-scale runs to do ({len(done)} found in {folder})")
+    todo.sort(key=lambda sp: -sp["bubbles"])
+    task = CreepTask()
+    futures = {client.submit(task, sp, pure=False): sp for sp in todo}
+    t0 = time.perf_counter()
+    for k, fut in enumerate(parallel.as_completed(futures, client), 1):
+        sp = futures[fut]
+        ds = fut.result()
+        ds.attrs["task_spec"] = spec_key(sp)
+        write_dataset(ds, folder / _direct_name(sp))
+        done[_direct_name(sp)] = ds
+        log(f"  direct {k}/{len(todo)}: {sp['bubbles']} bubbles, sigma {sp['fraction']:+.3f} sigma_y, sample "
+            f"{sp['sample']}: {ds.sizes.get('t1', 0)} T1s [{time.perf_counter() - t0:.0f} s]")
+    return done
+
+
+def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path):
+    """A lattice prediction and the statistics of its events (cached in ``folder``)."""
+    name = f"N{N}_f{f:+.3f}_{model}.nc"
+    path = folder / name
+    key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "samples": cfg.lattice_samples,
+                      "seed": cfg.seed, "until": cfg.until_fraction})
+    if path.is_file():
+        ds = read_dataset(path)
+        if ds.attrs.get("task") == key:
+            return ds
+    pred, tables = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
+                           samples=cfg.lattice_samples, model=model, seed=cfg.seed, events=True)
+    pred = pred.assign(**_event_statistics(tables, "sample"))
+    pred.attrs["task"] = key
+    write_dataset(pred, path)
+    return pred
+
+
+def _event_statistics(tables, dim) -> dict:
+    """P+ − P−, memory, Q(r) and the step density of a list of Events (one per sample): per-sample values
+    over ``dim`` for the first two, pooled for Q and the steps."""
+    pm = np.array([2 * est.p_plus(ev)[0] - 1 for ev in tables])
+    mem = np.array([est.memory(ev, MEMORY_RADIUS)[0] for ev in tables])
+    q = [est.quadrupole(ev, window=50) for ev in tables]
+    r = q[0][0]
+    Q = np.nanmean(np.array([x[1] for x in q]), axis=0)
+    steps = est.Events(*(np.concatenate([getattr(ev, a) for ev in tables]) for a in ("time", "x", "y", "alpha", "step")),
+                       tables[0].box)
+    return {"p_plus_minus": (dim, pm, {"units": "1", "long_name": "P+ - P- of the sample's events"}),
+            "memory": (dim, mem, {"units": "1", "long_name": "correlation of sin 2alpha of successive events "
+                                                            f"within {MEMORY_RADIUS} sqrt(A) of each other"}),
+            "Q": ("r", Q, {"units": "1", "long_name": "quadrupolar correlation Q(r) (mean over samples)"}),
+            "r": ("r", r, {"units": "sqrt(A)", "long_name": "pair distance bin centre"}),
+            "step_density": ("step_bin", est.step_histogram(steps, STEP_EDGES),
+                             {"units": "1", "long_name": "density of the strain steps of events"})}
+
+
+def _direct_stats(runs, t_c):
+    """Creep strain at t_c per run, and the event statistics of the runs (their T1s up to t_c)."""
+    strain = np.array([np.interp(t_c, ds.time.values, ds.strain.values) - float(ds.strain.values[0]) for ds in runs])
+    tables = []
+    for ds in runs:
+        ev = est.from_bubble(ds)
+        keep = ev.time <= t_c
+        tables.append(est.Events(ev.time[keep], ev.x[keep], ev.y[keep], ev.alpha[keep], ev.step[keep], ev.box))
+    return strain, _event_statistics(tables, "direct_sample")
+
+
+def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, log) -> xr.Dataset:
+    """The comparison Dataset over (size, stress, model) — see the module docstring."""
+    rows = []
+    curves = {}
+    for size in cfg.sizes:
+        N = size * cfg.bubbles
+        for f in cfg.stresses:
+            runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
+            t_c = min(float(ds.time.values[-1]) for ds in runs)
+            d_strain, d_stats = _direct_stats(runs, t_c)
+            grid = np.linspace(0, t_c, 100)
+            d_curves = np.array([np.interp(grid, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
+                                 for ds in runs])
+            curves[(N, f, "direct")] = (grid, d_curves.mean(0), d_curves.std(0, ddof=1) / math.sqrt(len(runs)))
+            for model in cfg.models:
+                pred = _prediction(cal, cfg, N, f, sigma_y, model, folder)
+                samples = pred.sample_strain.values
+                l_strain = np.array([np.interp(t_c, pred.time.values, s) - s[0] for s in samples])
+                curves[(N, f, model)] = (pred.time.values, pred.creep_strain.values, pred.strain_err.values)
+                dm, dse = d_strain.mean(), d_strain.std(ddof=1) / math.sqrt(len(d_strain))
+                lm, lse = l_strain.mean(), l_strain.std(ddof=1) / math.sqrt(len(l_strain))
+                comb = math.hypot(dse, lse)
+                ok = abs(lm - dm) <= max(0.1 * abs(dm), 2 * comb)
+                spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
+                rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
+                             "direct_sd": d_strain.std(ddof=1), "direct_runs": len(runs), "lattice": lm,
+                             "lattice_err": lse, "lattice_sd": l_strain.std(ddof=1), "ratio": lm / dm,
+                             "sigmas": (lm - dm) / comb, "agrees": ok, "spread_ratio": spread,
+                             "spread_ok": abs(spread - 1) <= 0.3,
+                             "pm_direct": float(np.mean(d_stats["p_plus_minus"][1])),
+                             "pm_direct_err": float(np.std(d_stats["p_plus_minus"][1], ddof=1) / math.sqrt(len(runs))),
+                             "pm_lattice": float(np.mean(pred.p_plus_minus.values)),
+                             "pm_lattice_err": float(np.std(pred.p_plus_minus.values, ddof=1)
+                                                     / math.sqrt(pred.sizes["sample"])),
+                             "memory_direct": float(np.nanmean(d_stats["memory"][1])),
+                             "memory_lattice": float(np.nanmean(pred.memory.values)),
+                             "Q1_direct": float(d_stats["Q"][1][0]), "Q1_lattice": float(pred.Q.values[0]),
+                             "step_density_direct": d_stats["step_density"][1],
+                             "step_density_lattice": pred.step_density.values})
+            log(f"multiscale: N = {N}, sigma = {f:+.3f} sigma_y: direct {dm:+.4f} +- {dse:.2g}; "
+                + ", ".join(f"{r['model']} {r['lattice']:+.4f} ({r['sigmas']:+.1f} s.e.)"
+                            for r in rows[-len(cfg.models):]))
+    return _dataset(cfg, rows), curves
+
+
+def _dataset(cfg, rows) -> xr.Dataset:
+    sizes = [s * cfg.bubbles for s in cfg.sizes]
+    shape = (len(sizes), len(cfg.stresses), len(cfg.models))
+    index = {(r["size"], r["stress"], r["model"]): r for r in rows}
+
+    def grid(key, dtype=float):
+        a = np.empty(shape, dtype)
+        for i, N in enumerate(sizes):
+            for j, f in enumerate(cfg.stresses):
+                for k, m in enumerate(cfg.models):
+                    a[i, j, k] = index[(N, f, m)][key]
+        return a
+
+    dims = ("size", "stress", "model")
+    spec = {"t_c": ("time", "time of the comparison: the earliest end of the direct runs"),
+            "direct": ("1", "creep strain gamma(t_c) - gamma(0), direct bubble-scale runs (mean)"),
+            "direct_err": ("1", "its standard error over samples"), "direct_sd": ("1", "sample-to-sample sd"),
+            "lattice": ("1", "creep strain at t_c, lattice prediction (mean over lattice samples)"),
+            "lattice_err": ("1", "its standard error"), "lattice_sd": ("1", "sample-to-sample sd of the lattice"),
+            "ratio": ("1", "lattice / direct"), "sigmas": ("1", "(lattice - direct) / combined standard error"),
+            "spread_ratio": ("1", "lattice sd / direct sd"),
+            "pm_direct": ("1", "P+ - P- of the direct runs' T1s"), "pm_direct_err": ("1", "its standard error"),
+            "pm_lattice": ("1", "P+ - P- of the lattice events"), "pm_lattice_err": ("1", "its standard error"),
+            "memory_direct": ("1", "memory of successive T1s at one place"),
+            "memory_lattice": ("1", "memory of successive events at one site"),
+            "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice")}
+    data = {k: (dims, grid(k), {"units": u, "long_name": ln}) for k, (u, ln) in spec.items()}
+    data["agrees"] = (dims, grid("agrees", np.int8), {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.)"})
+    data["spread_ok"] = (dims, grid("spread_ok", np.int8), {"units": "1", "long_name": "1 if spread within 30 %"})
+    data["direct_runs"] = (dims, grid("direct_runs", np.int32), {"units": "1", "long_name": "direct samples"})
+    sd = np.empty(shape + (len(STEP_EDGES) - 1,))
+    sl = np.empty_like(sd)
+    for i, N in enumerate(sizes):
+        for j, f in enumerate(cfg.stresses):
+            for k, m in enumerate(cfg.models):
+                sd[i, j, k] = index[(N, f, m)]["step_density_direct"]
+                sl[i, j, k] = index[(N, f, m)]["step_density_lattice"]
+    data["step_density_direct"] = (dims + ("step_bin",), sd, {"units": "1", "long_name": "density of T1 strain steps"})
+    data["step_density_lattice"] = (dims + ("step_bin",), sl, {"units": "1", "long_name": "density of event strain steps"})
+    coords = {"size": ("size", sizes, {"long_name": "bubbles at the start"}),
+              "stress": ("stress", list(cfg.stresses), {"units": "sigma_y", "long_name": "imposed stress over sigma_y"}),
+              "model": ("model", list(cfg.models)),
+              "step_bin": ("step_bin", 0.5 * (STEP_EDGES[1:] + STEP_EDGES[:-1]), {"units": "1"})}
+    return xr.Dataset(data, coords=coords)
+
+
+def figure(cfg, curves, sigma_y, path):
+    """J(t) = γ(t)/σ of both scales, with bands of one standard error, one panel per size."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(cfg.sizes), figsize=(4.6 * len(cfg.sizes), 4), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    styles = {"mean_field": "--", "elastic_interactions": ":"}
+    for ax, size in zip(axes[0], cfg.sizes):
+        N = size * cfg.bubbles
+        for j, f in enumerate(cfg.stresses):
+            col = cmap(j / max(1, len(cfg.stresses) - 1))
+            s = f * sigma_y
+            t, m, e = curves[(N, f, "direct")]
+            ax.fill_between(t, (m - e) / s, (m + e) / s, color=col, alpha=0.3, lw=0)
+            ax.plot(t, m / s, "-", color=col, lw=1.5, label=f"{f:+.3g} σ_y direct")
+            for model in cfg.models:
+                t, m, e = curves[(N, f, model)]
+                ax.plot(t, m / s, styles[model], color=col, lw=1)
+        ax.set_title(f"{N} bubbles (lines: direct; -- mean field, ·· interactions)", fontsize=8)
+        ax.set_xlabel(r"time [$1/(\kappa T)$]")
+        ax.set_ylabel(r"creep compliance $(\gamma(t)-\gamma(0))/\sigma$ [$\sqrt{A}/T$]")
+    axes[0][0].legend(fontsize=6)
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def table(ds: xr.Dataset) -> str:
+    lines = ["| bubbles | σ/σ_y | model | direct creep strain | lattice | lattice/direct | s.e. apart | agrees | "
+             "spread ratio | P+−P− direct | P+−P− lattice |",
+             "| ---: | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+    for N in ds["size"].values:
+        for f in ds.stress.values:
+            for m in ds.model.values:
+                d = ds.sel(size=N, stress=f, model=m)
+                lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.direct):+.4f} ± {float(d.direct_err):.4f} | "
+                             f"{float(d.lattice):+.4f} ± {float(d.lattice_err):.4f} | {float(d.ratio):.3f} | "
+                             f"{float(d.sigmas):+.1f} | {'yes' if int(d.agrees) else 'no'} | "
+                             f"{float(d.spread_ratio):.2f} | {float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f} | "
+                             f"{float(d.pm_lattice):+.3f} ± {float(d.pm_lattice_err):.3f} |")
+    return "\n".join(lines)
+
+
+def budget_markdown(runs, samples) -> str:
+    tab = budget_table(runs, samples)
+    lines = ["| σ (T/√A) | runs | T1s per run | " + " | ".join(PARTS) + " |",
+             "| ---: | ---: | ---: | " + " | ".join("---:" for _ in PARTS) + " |"]
+    for s, e in tab.items():
+        lines.append(f"| {s:+.4f} | {e['runs']} | {e['t1s']:.0f} | "
+                     + " | ".join(f"{e[p]:+.4f} ± {e[p + '_err']:.4f}" for p in PARTS) + " |")
+    return "\n".join(lines)
+
+
+def run_study(cfg, out, *, client=None, log=print, scene_text: str = "") -> xr.Dataset:
+    """The whole study into ``out`` (resumed from what is there); returns the comparison Dataset."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    with parallel.client(cfg.workers, "", given=client) as cl:
+        cal_cfg = calibration_config(cfg)
+        cal_path = out / "calibration" / "calibration.nc"
+        if not (cal_path.is_file() and read_dataset(cal_path).attrs.get("calibration_key") == cal_cfg.key()):
+            run_calibration(cal_cfg, out / "calibration", client=cl, progress=False, quiet=True,
+                            command="study multiscale")
+        cal = Calibration.read(cal_path)
+        sigma_y = cal.values["sigma_y"]
+        log(f"multiscale: calibration on {cfg.samples} x {cfg.bubbles} bubbles: sigma_y = {sigma_y:.4g}, "
+            f"c_plastic = {read_dataset(cal_path).c_plastic.item():.4g} [{time.perf_counter() - t0:.0f} s]")
+        direct = run_direct(direct_specs(cfg, sigma_y), out / "direct", cl, log)
+    ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log)
+    ds.attrs.update(provenance(scene=scene_text, calibration_file=str(cal_path), calibration_sha256=cal.sha256,
+                               sigma_y=sigma_y, settings=json.dumps(dataclasses.asdict(cfg), default=str),
+                               wall_time_s=round(time.perf_counter() - t0, 1)))
+    write_dataset(ds, out / "multiscale.nc")
+    figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
+    text = "# Multiscale validation\n\n" + table(ds) + "\n\n## Where the direct runs' creep comes from\n"
+    for size in cfg.sizes:
+        runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
+        text += (f"\n{size * cfg.bubbles} bubbles:\n\n"
+                 + budget_markdown(runs, [int(r.attrs.get("sample", 0)) for r in runs]) + "\n")
+    write_text(out / "multiscale.md", text)
+    return ds

@@ -1,0 +1,78 @@
+"""A small version of the multiscale study (mesofoam study multiscale, docs/multiscale.md): calibration on
+3 x 20 bubbles, predictions and direct runs of 20 and 40 bubbles at +0.25 sigma_y; files written, the
+comparison's numbers consistent with the files they come from, the strain budget adding up, and a re-run
+that only reads what is there."""
+import numpy as np
+import pytest
+import xarray as xr
+
+from mesofoam.calibrate.budget import budget
+from mesofoam.cli import main
+
+SCENE = """
+seed = 5
+[multiscale]
+bubbles = 20
+samples = 3
+calibration_stresses = [-0.25, 0.0, 0.25]
+sizes = [1, 2]
+direct_samples = [3, 2]
+stresses = [0.25]
+lattice_samples = 6
+workers = 2
+n_boot = 50
+"""
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ms")
+    scene = d / "ms.toml"
+    scene.write_text(SCENE)
+    assert main(["study", "multiscale", str(scene), "--out", str(d / "out")]) == 0
+    return d, scene
+
+
+def test_files_and_the_comparison(study):
+    d, _ = study
+    out = d / "out"
+    for f in ("multiscale.nc", "multiscale.md", "figures/compliance.png", "calibration/calibration.nc"):
+        assert (out / f).is_file(), f
+    ds = xr.open_dataset(out / "multiscale.nc")
+    assert list(ds["size"].values) == [20, 40] and list(ds.model.values) == ["mean_field", "elastic_interactions"]
+    # the direct creep strain is the mean over its runs of gamma(t_c) - gamma(0)
+    runs = sorted((out / "direct").glob("N40_*.nc"))
+    assert len(runs) == 2
+    t_c = float(ds.t_c.sel(size=40, stress=0.25, model="mean_field"))
+    strains = []
+    for f in runs:
+        r = xr.open_dataset(f)
+        strains.append(np.interp(t_c, r.time.values, r.strain.values) - float(r.strain[0]))
+        b = budget(r)  # the budget adds up to the run's strain
+        parts = b["single_t1"] + b["cascade"] + b["t2"] + b["smooth"]
+        assert parts == pytest.approx(b["total"], abs=1e-12)
+        assert b["plastic"] + b["softening"] == pytest.approx(b["total"], abs=1e-12)
+    assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(np.mean(strains), rel=1e-12)
+    # the lattice number is the prediction file's, at the same time
+    p = xr.open_dataset(next((out / "predict").glob("N40_*mean_field.nc")))
+    lat = np.mean([np.interp(t_c, p.time.values, s) - s[0] for s in p.sample_strain.values])
+    assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(lat, rel=1e-12)
+    assert p.attrs["calibration_sha256"] and p.attrs["model"] == "mean_field"
+    # a creep under positive stress: both scales strain forward
+    assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
+    assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
+    assert "| 40 | +0.25 | mean_field |" in (out / "multiscale.md").read_text()
+
+
+def test_a_rerun_only_reads(study, capsys):
+    d, scene = study
+    before = {f: f.stat().st_mtime_ns for f in (d / "out" / "direct").glob("*.nc")}
+    before.update({f: f.stat().st_mtime_ns for f in (d / "out" / "predict").glob("*.nc")})
+    ref = xr.open_dataset(d / "out" / "multiscale.nc").drop_attrs()
+    capsys.readouterr()
+    assert main(["study", "multiscale", str(scene), "--out", str(d / "out")]) == 0
+    err = capsys.readouterr().err
+    assert "direct bubble-scale runs to do" not in err
+    after = {f: f.stat().st_mtime_ns for f in before}
+    assert after == before
+    xr.testing.assert_identical(ref, xr.open_dataset(d / "out" / "multiscale.nc").drop_attrs())
