@@ -13,11 +13,11 @@ SOURCES = {"mesofoam": ROOT / "mesofoam", "mesofoam.calibrate": ROOT / "calibrat
 LAYERS = [
     ("mesofoam.core", 0),
     ("mesofoam.lattice", 1), ("mesofoam.calibrate", 1), ("mesofoam.study.settings", 1), ("mesofoam.runs", 1),
-    ("mesofoam.analysis", 2), ("mesofoam.scene", 2), ("mesofoam.pipeline", 2), ("mesofoam.sweep", 2),
-    ("mesofoam.scaling", 2), ("mesofoam.study", 2),
+    ("mesofoam.estimators", 2), ("mesofoam.analysis", 2), ("mesofoam.scene", 2), ("mesofoam.pipeline", 2),
+    ("mesofoam.sweep", 2), ("mesofoam.predict", 2), ("mesofoam.scaling", 2), ("mesofoam.study", 2),
     ("mesofoam.cli", 3), ("mesofoam.commands", 3), ("mesofoam.__main__", 3),
-    ("mesofoam", 0),  # the package root: version and thread settings only
 ]
+ROOT_MODULE = "mesofoam"  # the package root: version and thread settings only (layer 0)
 #: packages that may not import each other although both are in layer 1
 SIBLINGS_APART = [("mesofoam.lattice", "mesofoam.calibrate")]
 
@@ -39,6 +39,8 @@ MODULES = _modules()
 
 
 def _layer(name: str) -> int:
+    if name == ROOT_MODULE:
+        return 0
     for prefix, layer in LAYERS:
         if name == prefix or name.startswith(prefix + "."):
             return layer
