@@ -4,7 +4,8 @@
 bubble areas (A = ⟨A⟩₀, the calibration's initial mean area) with the calibrated material and its ageing
 laws (``lattice.ageing``), at imposed shear stress S (T/√⟨A⟩₀), for as long as the calibrated coarsening
 law takes the box from N to M bubbles: ⟨A⟩(t_end) = N/M. The lattice has about one bubble per site
-(L = round(√N), site_area = N/L²): the resolution at which the model is defined (docs/multiscale.md).
+(L = round(√N), site_area = N/L²) unless told otherwise: the resolution at which the model is defined
+(docs/multiscale.md measures the others).
 
 The result is a Dataset over ``time`` (1/(κT)): ``bubbles`` (the expected count N/⟨A⟩(t)), ``strain``
 (mean over samples of the box shear strain γ(t), the elastic σ/G(t) included), ``creep_strain``
@@ -44,7 +45,8 @@ def duration(law, bubbles: int, until_bubbles: int) -> float:
 
 
 def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, samples: int = 24,
-            model: str = "mean_field", seed: int = 0, progress=None, events: bool = False):
+            model: str = "mean_field", seed: int = 0, progress=None, events: bool = False,
+            sites_per_bubble: float = 1.0):
     """K lattice samples of the creep of an N-bubble foam (module docstring); ``calibration``: a path or a
     :class:`~mesofoam.lattice.params.Calibration`. With ``events``: also the events of each sample up to
     t_end (``mesofoam.estimators.Events``, positions in √⟨A⟩₀), returned as (Dataset, [Events])."""
@@ -59,7 +61,9 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
         raise InputError(f"--until-bubbles must be a whole number from 1 to {bubbles - 1}, got {until_bubbles!r}")
     if not (isinstance(samples, int) and samples >= 2):
         raise InputError(f"--samples must be a whole number >= 2 (the spread needs two), got {samples!r}")
-    L = max(2, int(round(math.sqrt(bubbles))))
+    if not (isinstance(sites_per_bubble, (int, float)) and 0 < sites_per_bubble <= 1e4):
+        raise InputError(f"--sites-per-bubble must be a number in (0, 10000], got {sites_per_bubble!r}")
+    L = max(2, int(round(math.sqrt(bubbles * sites_per_bubble))))
     params = LatticeParams.resolve({"site_area": bubbles / L**2}, cal)
     check_creep_stress(stress, params.sigma_y, where="predict")
     law = params.ageing

@@ -18,6 +18,8 @@ def register(sub):
     p.add_argument("--model", choices=["mean_field", "elastic_interactions"], default="mean_field",
                    help="stress model of the lattice (default: mean_field, the one the validation supports)")
     p.add_argument("--seed", type=whole(0, name="--seed"), default=0, help="SeedSequence entropy of the samples")
+    p.add_argument("--sites-per-bubble", type=finite, default=1.0,
+                   help="lattice resolution (default 1: the model's definition, docs/multiscale.md)")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
     p.set_defaults(func=_predict)
 
@@ -34,7 +36,8 @@ def _predict(args) -> int:
     t0 = time.perf_counter()
     with P.bar("predict", args.samples, "samples") as bar:
         ds = predict(args.calibration, bubbles=args.bubbles, stress=args.stress, until_bubbles=args.until_bubbles,
-                     samples=args.samples, model=args.model, seed=args.seed, progress=lambda k: bar.update(k - bar.n))
+                     samples=args.samples, model=args.model, seed=args.seed, sites_per_bubble=args.sites_per_bubble,
+                     progress=lambda k: bar.update(k - bar.n))
     write_dataset(ds, args.out)
     c = ds.creep_strain
     print(f"predict: creep strain at t = {float(ds.time[-1]):.4g}: {float(c[-1]):+.4g} +- {float(ds.strain_err[-1]):.2g} "

@@ -95,18 +95,19 @@ def run_direct(specs, folder: Path, client, log) -> dict:
     return done
 
 
-def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path):
+def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: float = 1.0):
     """A lattice prediction and the statistics of its events (cached in ``folder``)."""
-    name = f"N{N}_f{f:+.3f}_{model}.nc"
+    name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
     key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "samples": cfg.lattice_samples,
-                      "seed": cfg.seed, "until": cfg.until_fraction})
+                      "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble})
     if path.is_file():
         ds = read_dataset(path)
         if ds.attrs.get("task") == key:
             return ds
     pred, tables = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
-                           samples=cfg.lattice_samples, model=model, seed=cfg.seed, events=True)
+                           samples=cfg.lattice_samples, model=model, seed=cfg.seed, events=True,
+                           sites_per_bubble=sites_per_bubble)
     pred = pred.assign(**_event_statistics(tables, "sample"))
     pred.attrs["task"] = key
     write_dataset(pred, path)
@@ -234,6 +235,24 @@ def _dataset(cfg, rows) -> xr.Dataset:
     return xr.Dataset(data, coords=coords)
 
 
+def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
+    """The prediction against the lattice's resolution (sites per bubble) at the largest size and the
+    largest stress within 0.25 σ_y, at the comparison time t_c, each model: a markdown table."""
+    N = max(cfg.sizes) * cfg.bubbles
+    f = max((x for x in cfg.stresses if abs(x) <= 0.25), key=abs, default=cfg.stresses[0])
+    runs = [ds for name, ds in direct.items() if name.startswith(f"N{N}_f{f:+.3f}_")]
+    t_c = min(float(ds.time.values[-1]) for ds in runs)
+    lines = [f"Creep strain at t_c = {t_c:.4g} of {N} bubbles at {f:+.3g} σ_y against the lattice's resolution "
+             f"({cfg.lattice_samples} lattice samples each):", "",
+             "| model | sites per bubble | lattice creep strain |", "| --- | ---: | ---: |"]
+    for model in cfg.models:
+        for spb in cfg.resolutions:
+            pred = _prediction(cal, cfg, N, f, sigma_y, model, folder, sites_per_bubble=spb)
+            v = np.array([np.interp(t_c, pred.time.values, s) - s[0] for s in pred.sample_strain.values])
+            lines.append(f"| {model} | {spb:g} | {v.mean():+.4f} ± {v.std(ddof=1) / math.sqrt(v.size):.4f} |")
+    return "\n".join(lines)
+
+
 def figure(cfg, curves, sigma_y, path):
     """J(t) = γ(t)/σ of both scales, with bands of one standard error, one panel per size."""
     import matplotlib
@@ -311,7 +330,8 @@ def run_study(cfg, out, *, client=None, log=print, scene_text: str = "") -> xr.D
                                wall_time_s=round(time.perf_counter() - t0, 1)))
     write_dataset(ds, out / "multiscale.nc")
     figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
-    text = "# Multiscale validation\n\n" + table(ds) + "\n\n## Where the direct runs' creep comes from\n"
+    text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## Resolution of the lattice\n\n"
+            + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
         text += (f"\n{size * cfg.bubbles} bubbles:\n\n"

@@ -99,6 +99,8 @@ class MultiscaleConfig:
     until_fraction: float = param(0.5, Num(0, 1, lo_open=True, hi_open=True), "1",
                                   "every run coarsens until this fraction of its bubbles remains")
     lattice_samples: int = param(48, Int(2), "samples", "lattice samples per prediction")
+    resolutions: tuple = param((0.25, 1.0, 4.0), Seq(Num(0, lo_open=True), 1, True), "sites per bubble",
+                               "lattice resolutions compared (at the largest size and the largest |stress| <= 0.25)")
     models: tuple = param(("mean_field", "elastic_interactions"),
                           Seq(Choice("mean_field", "elastic_interactions"), 1, True), "", "lattice models compared")
     seed: int = param(13, Int(0), "", "entropy: the calibration's foams, the direct foams (other seeds), the lattice",
