@@ -23,6 +23,12 @@ from ..core.errors import SceneError
 from ..core.schema import Bool, Choice, Int, Num, Seq, Text, param
 from . import effects as bubble
 
+def run_bytes(bubbles: int) -> float:
+    """Memory of one creep run of a foam of ``bubbles`` at its peak (measured: 125 MiB at 400 bubbles,
+    710 MiB at 10 000: about 70 KiB per bubble above the interpreter's 100 MiB)."""
+    return 100e6 + 72e3 * bubbles
+
+
 #: settings that do not change a calibration's numbers (left out of its key)
 NOT_IN_KEY = ("workers", "scheduler", "figures")
 
@@ -60,6 +66,9 @@ class CalibrateConfig:
             raise SceneError(f"until_bubbles = {self.until_bubbles} must be below bubbles = {self.bubbles}")
         if self.areas != "polydisperse" and self.polydispersity != 0:
             raise SceneError("polydispersity is only allowed with areas = \"polydisperse\"")
+
+    def run_bytes(self) -> float:
+        return run_bytes(self.bubbles)
 
     def key(self) -> str:
         """The calibration's identity: a hash of every setting that changes its numbers (not workers,

@@ -23,6 +23,8 @@ import numpy as np
 from .core import progress as P
 from .core.errors import InputError
 from .core.io import provenance, read_dataset, save_figure, write_dataset
+from .core.lock import lock
+from .core.resources import check_memory
 from .lattice.params import Calibration
 
 
@@ -50,6 +52,7 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
     n_runs = cfg.samples * len(cfg.stress_fractions)
     _log(f"calibrate: {cfg.samples} samples of {cfg.bubbles} bubbles x {len(cfg.stress_fractions)} stresses, "
          f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(cfg.effects)}, seed {cfg.seed}", quiet)
+    check_memory(cfg.run_bytes(), f"a calibration of {cfg.bubbles}-bubble foams", copies=cfg.workers)
     from .calibrate.calibration import build_calibration, summary, write_calibration
     from .calibrate.effects import CreepTask
     from .calibrate.ensemble import run_ensemble
@@ -212,15 +215,16 @@ def run(scene, out: str | Path | None = None, *, progress: bool = True, quiet: b
     out.mkdir(parents=True, exist_ok=True)
     written = {}
     cal = None
-    if scene.calibrate is not None:
-        fn = calibration_fn or (lambda s, o: run_calibration(s.calibrate, o, scene=s, progress=progress,
-                                                             quiet=quiet))
-        cal = written["calibration"] = Path(fn(scene, out))
-    if scene.lattice is not None:
-        written["lattice"], ds = stage_lattice(scene, out, cal, progress=progress, quiet=quiet)
-        written["analysis"], _, figs = stage_analysis(scene, out, ds, calibration=cal, quiet=quiet)
-        for f in figs:
-            written[f.stem] = f
+    with lock(out):
+        if scene.calibrate is not None:
+            fn = calibration_fn or (lambda s, o: run_calibration(s.calibrate, o, scene=s, progress=progress,
+                                                                 quiet=quiet))
+            cal = written["calibration"] = Path(fn(scene, out))
+        if scene.lattice is not None:
+            written["lattice"], ds = stage_lattice(scene, out, cal, progress=progress, quiet=quiet)
+            written["analysis"], _, figs = stage_analysis(scene, out, ds, calibration=cal, quiet=quiet)
+            for f in figs:
+                written[f.stem] = f
     _log(f"results in {out.resolve()} [{time.perf_counter() - t0:.0f} s]:", quiet)
     for k, p in written.items():
         _log(f"  {k:<12} {p}", quiet)

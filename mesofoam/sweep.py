@@ -45,6 +45,9 @@ from .core import schema as S
 from .core.contract import CALIBRATION_VARIABLES
 from .core.errors import InputError, SceneError
 from .core.io import provenance, read_dataset, write_dataset
+from .core.lock import lock
+from .core.resources import check_memory
+from .lattice.memory import estimate_bytes
 from .lattice.params import Calibration
 from .pipeline import run_calibration, run_lattice
 from .scene import dim_name
@@ -175,6 +178,11 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
               client=None, progress: bool = True, quiet: bool = False):
     """Run the missing tasks of the sweep; returns (combined Dataset, list of failure lines)."""
     out = Path(out if out is not None else scene.output)
+    with lock(out):
+        return _run_sweep(scene, out, scheduler, workers, client, progress, quiet)
+
+
+def _run_sweep(scene, out, scheduler, workers, client, progress, quiet):
     folder = out / "tasks"
     todo, results = [], {}
     all_tasks = tasks(scene)
@@ -192,6 +200,11 @@ def run_sweep(scene, out: str | Path | None = None, *, scheduler: str | None = N
         f" x {scene.sweep.seeds} seeds); {len(all_tasks) - len(todo)} already in {folder}, {len(todo)} to run")
     failures = []
     if todo:
+        n_workers = workers or scene.sweep.workers
+        biggest = max(todo, key=lambda t: estimate_bytes(scene.at(t.point).lattice.run, scene.at(t.point).lattice.effects))
+        lat = scene.at(biggest.point).lattice
+        check_memory(estimate_bytes(lat.run, lat.effects), f"the sweep's largest task ({_label(biggest)})",
+                     copies=min(n_workers, len(todo)))
         t0 = time.perf_counter()
         address = scheduler if scheduler is not None else scene.sweep.scheduler
         with parallel.client(workers or scene.sweep.workers, address, given=client) as cl:

@@ -35,5 +35,9 @@ def _calibrate(args) -> int:
         cfg = dataclasses.replace(cfg, workers=args.workers)
     if args.scheduler is not None:
         cfg = dataclasses.replace(cfg, scheduler=args.scheduler)
-    run_calibration(cfg, out_folder(args.out), scene=scene, progress=not args.no_progress, command="calibrate")
+    from ..core.lock import lock
+
+    out = out_folder(args.out)
+    with lock(out):
+        run_calibration(cfg, out, scene=scene, progress=not args.no_progress, command="calibrate")
     return 0

@@ -141,6 +141,10 @@ def _creep(args) -> int:
         raise InputError(f"--until-bubbles must be between 3 and {foam.n_bubbles - 1} "
                          f"(the foam has {foam.n_bubbles}), got {args.until_bubbles}")
     print(f"creep {args.file}: {foam.n_bubbles} bubbles until {args.until_bubbles}", flush=True)
+    from ..calibrate.config import run_bytes
+    from ..core.resources import check_memory
+
+    check_memory(run_bytes(foam.n_bubbles), f"a creep run of {foam.n_bubbles} bubbles")
     from ..calibrate.creep import creep, creep_dataset, t1_statistics
     from ..core.io import provenance, write_dataset
     from ..core import progress as P

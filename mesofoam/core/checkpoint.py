@@ -27,6 +27,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .io import write_bytes
+from .lock import lock
 
 MAGIC = "mesofoam-checkpoint"
 VERSION = 1
@@ -101,12 +102,21 @@ class RunControl:
 
 @contextlib.contextmanager
 def interrupts(control: RunControl):
-    """While active, a first Ctrl-C (SIGINT) asks ``control`` to stop at its next safe point; a second
-    one raises KeyboardInterrupt at once. Outside the main thread it does nothing."""
-    if threading.current_thread() is not threading.main_thread():
+    """While active: the checkpoint file is locked against a second process (``core.lock``); a first
+    Ctrl-C (SIGINT) asks ``control`` to stop at its next safe point, a second one raises
+    KeyboardInterrupt at once (outside the main thread, signals are left alone)."""
+    with contextlib.ExitStack() as stack:
+        if control.path is not None:
+            stack.enter_context(lock(control.path))
+        if threading.current_thread() is not threading.main_thread():
+            yield control
+            return
+        stack.enter_context(_sigint(control))
         yield control
-        return
 
+
+@contextlib.contextmanager
+def _sigint(control: RunControl):
     def handler(signum, frame):
         if control.stop_requested:
             raise KeyboardInterrupt

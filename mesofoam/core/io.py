@@ -27,21 +27,40 @@ def _folder(path: Path) -> Path:
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ".tmp"):
-    """Yield a temporary path beside ``path``; on success it replaces ``path``, on any error it is removed.
+    """Yield a temporary path beside ``path``; on success it replaces ``path``, on any error it is removed
+    and ``path`` is left as it was. A full disk, a read-only folder or a permission problem is one
+    InputError line naming the file and the cause.
 
     ``suffix`` keeps the file type a writer infers from the name (``.png`` for matplotlib)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=_folder(path))
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=_folder(path))
+    except OSError as exc:
+        raise InputError(_cannot_write(path, exc)) from None
     os.close(fd)
     try:
         yield Path(tmp)
         with open(tmp, "rb+") as fh:  # the bytes on disk before the rename: a crash leaves old or new
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        raise InputError(_cannot_write(path, exc)) from None
     except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _remove(tmp) -> None:
+    with contextlib.suppress(OSError):
         if os.path.exists(tmp):
             os.unlink(tmp)
-        raise
+
+
+def _cannot_write(path: Path, exc: OSError) -> str:
+    cause = exc.strerror or type(exc).__name__
+    kept = "; the earlier file there is unchanged" if path.exists() else "; nothing was written"
+    return f"cannot write {path}: {cause}{kept}"
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -25,9 +25,11 @@ import xarray as xr
 
 from ..core.checkpoint import fingerprint
 from ..core.contract import law_code
+from ..core.resources import check_memory
 from .config import RunConfig, check_creep_stress
 from .events import ConstantRate, streams
 from .greens import kappa_prime
+from .memory import estimate_bytes
 from .models import Block
 from .params import LatticeParams
 
@@ -141,6 +143,7 @@ class Engine:
     def __init__(self, config: RunConfig, params: LatticeParams, effects: list):
         self.cfg, self.p = config, params
         check_creep_stress(config.sigma, params.sigma_y, config.control)
+        check_memory(estimate_bytes(config, effects), f"a lattice of L = {config.L} with {config.n_events} events")
         self.effects = [copy.copy(e) for e in effects]
         L = config.L
         self.N = L * L

@@ -33,6 +33,7 @@ from ..calibrate.effects import CreepTask
 from ..calibrate.ensemble import spec_key
 from ..core import parallel
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
+from ..core.lock import lock
 from ..lattice.params import Calibration
 from ..pipeline import run_calibration
 from ..predict import predict
@@ -312,6 +313,11 @@ def budget_markdown(runs, samples) -> str:
 def run_study(cfg, out, *, client=None, log=print, scene_text: str = "") -> xr.Dataset:
     """The whole study into ``out`` (resumed from what is there); returns the comparison Dataset."""
     out = Path(out)
+    with lock(out):
+        return _run_study(cfg, out, client, log, scene_text)
+
+
+def _run_study(cfg, out, client, log, scene_text):
     t0 = time.perf_counter()
     with parallel.client(cfg.workers, "", given=client) as cl:
         cal_cfg = calibration_config(cfg)

@@ -1,0 +1,37 @@
+"""How much memory a lattice run needs, estimated from its configuration before anything is allocated.
+
+Counted (bytes): with a stress field, the field (2 L²), the FFT buffers (2 L² real, 2 L (L/2+1) complex),
+the Fourier kernel (4 L (L/2+1)), the real-space kernel table (4 L²) and the temporaries of building the
+kernels (~8 L²), all in the field's precision; the snapshots (2 L² float32 each); the event table (8
+columns of 8 bytes per recorded event) and the time series; the blocks of events in flight. Measured: an
+L = 4096 run with interactions in float64 peaked at 1.9 GiB; this estimate gives 2.5 GiB for it.
+"""
+from __future__ import annotations
+
+import math
+
+BLOCK_BYTES = 80  # per event of a block in flight (about ten float64 arrays)
+
+
+def estimate_bytes(config, effects) -> float:
+    """Bytes a run of ``config`` (RunConfig) with ``effects`` will need at its peak."""
+    L = config.L
+    n = config.n_events
+    total = 50e6  # the interpreter, numpy, numba and the rest
+    field = [e for e in effects if "field" in e.provides]
+    if field:
+        item = 4 if getattr(field[0], "precision", "float64") == "float32" else 8
+        spec = L * (L // 2 + 1)
+        total += item * (2 * L * L + 2 * L * L + 4 * spec + 4 * L * L + 8 * L * L) + 2 * item * 2 * spec
+        block = getattr(field[0], "flush_every", 0) or 4 * L
+    else:
+        block = getattr(next((e for e in effects if e.role == "stress_model"), None), "block", 65536)
+    total += BLOCK_BYTES * min(block, n)
+    for e in effects:
+        every = getattr(e, "every", None)
+        if e.name == "field_snapshots" and every:
+            total += (n // every) * 2 * L * L * 4
+    if config.event_table_every:
+        total += 64 * math.ceil(n / config.event_table_every)
+    total += 40 * config.series_points
+    return float(total)

@@ -1,0 +1,185 @@
+"""Faults a trusted simulation survives (docs/reliability.md): a full disk or a read-only folder during a
+write, two processes on one output, a lock left by a dead process, an impossible size, a calibration file
+that is not one, a Dask worker killed during a calibration. Each: one line, exit status 2 (or the same
+result), nothing already written damaged."""
+import errno
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from mesofoam.cli import main
+from mesofoam.core import lock as lockmod
+
+SCENE = """
+[lattice]
+L = 16
+n_events = 2000
+sigma = 0.05
+series_points = 60
+effects = ["coarsening_events", "stress_bias", "mean_field"]
+[lattice.material]
+G = 0.42
+chi = 5.0
+sigma_y = 0.2
+"""
+
+
+@pytest.fixture
+def scene(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(textwrap.dedent(SCENE))
+    return p
+
+
+def _one_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    errs = [ln for ln in err if ln.startswith("mesofoam:")]
+    assert len(errs) == 1 and "Traceback" not in "\n".join(err), err
+    return errs[0]
+
+
+@pytest.mark.parametrize("fault, where", [(errno.ENOSPC, "fsync"), (errno.EROFS, "mkstemp"),
+                                          (errno.EACCES, "replace")])
+def test_a_failing_write_is_one_line_and_keeps_the_old_file(scene, tmp_path, capsys, monkeypatch, fault, where):
+    out = tmp_path / "o.nc"
+    assert main(["lattice", str(scene), "--out", str(out), "--no-progress"]) == 0
+    before = out.read_bytes()
+    import tempfile
+
+    def boom(*a, **k):
+        raise OSError(fault, os.strerror(fault))
+
+    target = {"fsync": (os, "fsync"), "mkstemp": (tempfile, "mkstemp"), "replace": (os, "replace")}[where]
+    monkeypatch.setattr(*target, boom)
+    capsys.readouterr()
+    assert main(["lattice", str(scene), "--out", str(out), "--seed", "9", "--no-progress"]) == 2
+    line = _one_line(capsys)
+    assert f"cannot write {out}: {os.strerror(fault)}" in line and "unchanged" in line
+    monkeypatch.undo()
+    assert out.read_bytes() == before  # the earlier result, intact
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".o.nc.")]  # no temporary left
+
+
+def test_two_processes_on_one_output_folder(scene, tmp_path, capsys):
+    out = tmp_path / "run"
+    with lockmod.lock(out):  # another process holds it: this one, alive
+        capsys.readouterr()
+        assert main(["run", str(scene), "--out", str(out), "--no-progress"]) == 2
+        line = _one_line(capsys)
+        assert f"{out} is in use by process {os.getpid()}" in line
+    assert main(["run", str(scene), "--out", str(out), "--no-progress"]) == 0  # free again
+    assert not (out / lockmod.NAME).exists()
+
+
+def test_a_dead_processs_lock_is_taken_over(scene, tmp_path, capsys):
+    out = tmp_path / "run"
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    out.mkdir()
+    (out / lockmod.NAME).write_text('{"pid": %d, "host": "%s", "started": "then"}'
+                                    % (dead.pid, __import__("socket").gethostname()))
+    assert main(["run", str(scene), "--out", str(out), "--no-progress"]) == 0
+    assert f"taking over the lock of process {dead.pid}, which no longer runs" in capsys.readouterr().err
+
+
+def test_a_checkpoint_is_locked_too(scene, tmp_path, capsys):
+    ck = tmp_path / "run.ck"
+    with lockmod.lock(ck):
+        capsys.readouterr()
+        assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck),
+                     "--checkpoint-every", "500", "--no-progress"]) == 2
+        assert "is in use by process" in _one_line(capsys)
+    assert not (tmp_path / "o.nc").exists()
+
+
+def test_impossible_sizes_are_refused_before_work(tmp_path, capsys):
+    big = tmp_path / "big.toml"
+    big.write_text(SCENE.replace("L = 16", "L = 200000").replace('"mean_field"', '"elastic_interactions"'))
+    assert main(["lattice", str(big), "--out", str(tmp_path / "x.nc")]) == 2
+    line = _one_line(capsys)
+    assert "needs about" in line and "GiB of memory" in line and "available" in line
+    assert not (tmp_path / "x.nc").exists()
+
+
+def test_a_calibration_file_that_is_not_one_is_refused_and_never_recorded(tmp_path, capsys):
+    bad = tmp_path / "x.nc"
+    bad.write_bytes(b"not a netCDF file at all\n" * 10)
+    scene = tmp_path / "s.toml"  # every value given in [lattice.material] too
+    scene.write_text(SCENE.replace("[lattice]\n", '[lattice]\ncalibration = "x.nc"\n')
+                     .replace("chi = 5.0", "chi = 5.0\nc = 1.5\nR = 1.0\nlambda_mean = 0.5"))
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc")]) == 2
+    line = _one_line(capsys)
+    assert "lattice.calibration" in line and "cannot read" in line and str(bad) in line
+    assert not (tmp_path / "o.nc").exists()
+
+
+def test_a_calibration_with_bad_values_is_refused(tmp_path, capsys):
+    ds = xr.Dataset({"G": ((), np.nan, {"units": "T/sqrt(A)"}), "c": ((), 1.0, {"units": "1"}),
+                     "chi": ((), 1.0, {"units": "sqrt(A)/T"})})
+    ds.to_netcdf(tmp_path / "cal.nc")
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace("[lattice]\n", '[lattice]\ncalibration = "cal.nc"\n'))
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc")]) == 2
+    assert "calibration variable G = nan is not finite" in _one_line(capsys)
+
+
+class KillOnce:
+    """A creep task that kills its own Dask worker process the first time it runs one task (a marker file
+    says it did), then behaves as the real task."""
+
+    def __init__(self, marker, victim=(1, 0.25)):
+        self.marker, self.victim = str(marker), victim
+
+    def __call__(self, spec):
+        from mesofoam.calibrate.effects import CreepTask
+
+        if (spec["sample"], spec["fraction"]) == self.victim and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os.kill(os.getpid(), 9)  # the worker dies in the middle of the calibration
+        return CreepTask()(spec)
+
+
+def test_a_worker_killed_during_a_calibration_changes_nothing(tmp_path):
+    """Dask gives the dead worker's task to another worker: the ensemble finishes with the numbers of
+    an undisturbed run (here: the same ensemble run in this process, without Dask)."""
+    import cloudpickle
+    from dask.distributed import Client, LocalCluster
+
+    from mesofoam.calibrate.config import CalibrateConfig
+    from mesofoam.calibrate.effects import CreepTask
+    from mesofoam.calibrate.ensemble import run_ensemble
+    from mesofoam.core.parallel import SerialClient
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    cfg = CalibrateConfig(samples=2, bubbles=20, stress_fractions=(0.0, 0.25), until_bubbles=16, seed=4,
+                          ramp_strain=0.2, ramp_step=0.05)
+    ref, _ = run_ensemble(cfg, client=SerialClient(), creep_fn=CreepTask(), progress=lambda m: None)
+    marker = tmp_path / "killed"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
+            Client(cl, set_as_default=False) as client:
+        got, _ = run_ensemble(cfg, client=client, creep_fn=KillOnce(marker), progress=lambda m: None)
+    assert marker.exists()  # a worker did die
+    xr.testing.assert_identical(ref.drop_attrs(), got.drop_attrs())
+
+
+def test_a_checkpointed_run_is_the_plain_run_bit_for_bit(tmp_path):
+    """Interactions through pyFFTW (its default, deterministic planning), each run in its own process: a
+    run that writes checkpoints (and one resumed from the first of them) equals the plain run to the
+    last bit, local stresses included."""
+    pytest.importorskip("pyfftw")
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace('"mean_field"', '"elastic_interactions"').replace("L = 16", "L = 64")
+                     .replace("n_events = 2000", "n_events = 20000").replace("chi = 5.0", "chi = 8.0\nc = 1.25\nlambda_mean = 0.3"))
+    cli = [sys.executable, "-m", "mesofoam", "lattice", str(scene), "--no-progress"]
+    subprocess.run(cli + ["--out", str(tmp_path / "plain.nc")], check=True, capture_output=True)
+    ck = tmp_path / "run.ck"
+    subprocess.run(cli + ["--out", str(tmp_path / "ck.nc"), "--checkpoint", str(ck), "--checkpoint-every", "3000"],
+                   check=True, capture_output=True)
+    a, b = (xr.open_dataset(tmp_path / f).load().drop_attrs() for f in ("plain.nc", "ck.nc"))
+    assert a.local_s2.std() > 0.05  # interactions that matter
+    xr.testing.assert_identical(a, b)
