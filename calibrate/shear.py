@@ -20,6 +20,7 @@ from mesofoam.calibrate.foam.geometry import energy, stress_tensor
 from mesofoam.calibrate.foam.network import Foam
 from mesofoam.calibrate.foam.relax import relax
 from mesofoam.calibrate.foam.remap import remap_box
+from mesofoam.core.errors import ConvergenceError
 
 
 @dataclass
@@ -58,15 +59,12 @@ def strain_ramp(
     gamma0 = offset + foam.box.gamma
     strain, stress, en, nt1 = [gamma0], [stress_tensor(foam)[0, 1]], [energy(foam)], [0]
     for i in range(n):
-        # affine shear of the vertices with the box: x2 += δγ x1
-        foam.pos[:, 1] += step * foam.pos[:, 0]
-        foam.box.gamma += step
-        res = relax(foam, "strain", lc=lc, tol=tol)
+        t1s = _shear_step(foam, step, lc, tol)
         offset += remap_box(foam)
         strain.append(offset + foam.box.gamma)
         stress.append(stress_tensor(foam)[0, 1])
         en.append(energy(foam))
-        nt1.append(len(res.t1s))
+        nt1.append(t1s)
         if progress is not None:
             progress(i + 1, n)
     strain, stress = np.array(strain), np.array(stress)
@@ -76,6 +74,28 @@ def strain_ramp(
     sy = float(plateau.mean())
     err = float(plateau.std(ddof=1) / np.sqrt(len(plateau))) if len(plateau) > 1 else float("nan")
     return ShearResult(strain, stress, np.array(en), np.array(nt1), float(G), sy, err, float(pf), foam.n_bubbles)
+
+
+def _shear_step(foam: Foam, step: float, lc: float, tol: float, depth: int = 0) -> int:
+    """Shear by ``step`` (an affine shear of the vertices with the box, x2 += δγ x1, then relax): the T1s
+    it took. Where the relaxation fails (a step that crosses an avalanche), the step is made again from
+    the state before in two halves, down to a 64th of it."""
+    before = foam.copy()
+    foam.pos[:, 1] += step * foam.pos[:, 0]
+    foam.box.gamma += step
+    try:
+        return len(relax(foam, "strain", lc=lc, tol=tol).t1s)
+    except ConvergenceError:
+        if depth >= 6:
+            raise
+        _adopt(foam, before)
+        return _shear_step(foam, step / 2, lc, tol, depth + 1) + _shear_step(foam, step / 2, lc, tol, depth + 1)
+
+
+def _adopt(foam: Foam, other: Foam) -> None:
+    """Make ``foam`` (in place) the state of ``other``."""
+    for k, v in vars(other).items():
+        setattr(foam, k, v)
 
 
 def shear_dataset(res: ShearResult, **attrs) -> xr.Dataset:
