@@ -1,8 +1,11 @@
 """``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob;
-``mesofoam study interactions``: what elastic interactions change against mean field."""
+``mesofoam study interactions``: what elastic interactions change against mean field;
+``mesofoam study evolver-t1 --out DIR``: the T1 stress jumps of a creep run against Surface Evolver."""
 from __future__ import annotations
 
 import sys
+
+from ._args import finite, out_folder, whole
 
 
 def register(subparsers):
@@ -20,6 +23,16 @@ def register(subparsers):
     m.add_argument("scene", help="TOML file with a [multiscale] table (runs/multiscale.toml)")
     m.add_argument("--out", required=True, help="output folder (resumed from what is there)")
     m.set_defaults(func=_multiscale)
+    e = ss.add_parser("evolver-t1", help="T1 stress jumps of a creep run against Surface Evolver (docs/calibration.md)")
+    e.add_argument("--bubbles", type=whole(20, 2000, "--bubbles"), default=150, metavar="N",
+                   help="bubbles of the Voronoi foam (default 150)")
+    e.add_argument("--t1s", type=whole(1, 1000, "--t1s"), default=24, metavar="K", help="single T1s to check (default 24)")
+    e.add_argument("--seed", type=whole(0, name="--seed"), default=1, metavar="S", help="foam seed (default 1)")
+    e.add_argument("--stress", type=finite, default=0.06, metavar="SIGMA",
+                   help="imposed shear stress, T/sqrt<A> (default 0.06, about 0.25 sigma_y)")
+    e.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder: evolver_t1.nc, evolver_t1.md, evolver/ (Evolver's files and logs)")
+    e.set_defaults(func=_evolver_t1)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -75,4 +88,23 @@ def _multiscale(args) -> int:
 
     ds = run_study(scene.multiscale, args.out, log=log, scene_text=scene.text)
     print(table(ds))
+    return 0
+
+
+def _evolver_t1(args) -> int:
+    out = out_folder(args.out)
+    log(f"evolver-t1 check: {args.bubbles} bubbles, {args.t1s} single T1s, seed {args.seed}, "
+        f"stress {args.stress:g} -> {out}")
+    from ..core.io import provenance, write_dataset, write_text
+    from ..study.evolver_t1 import run_check, summary, table
+
+    ds = run_check(args.bubbles, args.t1s, args.seed, args.stress, folder=out / "evolver", log=log)
+    command = (f"mesofoam study evolver-t1 --bubbles {args.bubbles} --t1s {args.t1s} --seed {args.seed} "
+               f"--stress {args.stress:g} --out {args.out}")
+    ds.attrs.update(provenance(command=command))
+    write_dataset(ds, out / "evolver_t1.nc")
+    write_text(out / "evolver_t1.md", f"`{command}`\n\n" + table(ds))
+    mx, md = summary(ds)["rel_diff_dsigma"]
+    print(f"evolver-t1: {ds.sizes['t1']} T1s, stress jumps agree to {mx:.1e} (max), {md:.1e} (median) "
+          f"relative -> {out}/evolver_t1.nc, evolver_t1.md")
     return 0
