@@ -21,7 +21,9 @@ T1 (unrelaxed, new film 1.5 l_c). Evolver's σ12 is Eq. 5 evaluated on its dump:
 Evolver's own vertices and midpoints (not its pressures), σ12 = (T/A) Σ ∫ t1 t2 dl (the pressure term
 is isotropic). Checked per state: Evolver kept every film between the same two bodies, reversed no
 film, has no negative Hessian eigenvalue (``eigenprobe``; ``ritz`` gives the lowest one past the two
-translations), and its arcs' curvatures equal its pressure jumps.
+translations), and its arcs' curvatures equal its pressure jumps. During the relaxation Evolver keeps vertex 1 fixed: the two
+translations of the torus are zero modes that make its Hessian singular, and with them free its Newton
+steps once stalled at a vertex force of 1e-5 (Δσ off by 2e-6 relative) while the energy agreed to 6e-15.
 
 Compared: σ_before, σ_after and Δσ = σ_after − σ_before from both codes, and δγ_implied = −Δσ/G
 (G = ``shear_modulus`` of the after state at γ_pre) against the δγ the run recorded at imposed stress
@@ -60,11 +62,14 @@ DEFAULT_STRESS = 0.06
 
 #: Evolver commands: relax at fixed PERIODS without T1s, then report (read by ``read "mf_relax.cmd"``)
 EVOLVER_COMMANDS = r"""// mesofoam study evolver-t1: relax at fixed periods (fixed box strain), no topological change.
+// Vertex 1 is pinned (the torus' two translations, zero modes, make Evolver's Hessian singular and its
+// Newton steps stall at vertex forces ~1e-5); mf_unpin frees it before the dump.
 // Conjugate-gradient g steps until 50 steps change the energy by less than 1e-11 of it, then Newton:
-// hessian_seek until the energy stops changing (1e-15), then two plain hessian steps.
+// hessian_seek until the energy stops changing (1e-15), then three plain hessian steps.
 mf_relax := {
    local eold, enew, kk;
    quiet on;
+   fix vertex[1];
    conj_grad on;
    enew := total_energy; kk := 0;
    do { eold := enew; g 50; enew := total_energy; kk += 1 } while (abs(eold - enew) > 1e-11*enew and kk < 200);
@@ -72,15 +77,16 @@ mf_relax := {
    kk := 0;
    do { eold := enew; hessian_seek; enew := total_energy; kk += 1 } while (abs(eold - enew) > 1e-15*enew and kk < 20);
    mf_seeks := kk;
-   hessian; hessian;
+   hessian; hessian; hessian;
    quiet off;
    printf "MF ENERGY %.17g\n", total_energy;
    printf "MF STEPS %d %d\n", mf_gsteps, mf_seeks;
    printf "MF MAXDA %.6e\n", max(body, abs(volume-target));
    printf "MF COUNTS %d %d %d\n", vertex_count, edge_count, body_count;
 }
+mf_unpin := { unfix vertex[1] }
 """
-#: eigenvalues below this count as negative (the two translations sit at |λ| < 1e-8, the softest
+#: Hessian eigenvalues below this count as negative (the two translations sit at |λ| < 1e-9, the softest
 #: genuine mode of these foams at ~1e-2)
 EIGEN_NEGATIVE = -1e-7
 
@@ -180,7 +186,7 @@ class EvolverState:
     max_area_error: float  # Evolver's max |volume − target|
     curvature_mismatch: float  # max |κ through the midpoint − Δp| over films
     negative_eigenvalues: int  # Hessian eigenvalues < EIGEN_NEGATIVE (eigenprobe)
-    lowest_eigenvalue: float  # the third-lowest (past the two translations), ritz
+    lowest_eigenvalue: float  # the lowest past the two translations (ritz, vertex 1 free again)
     topology_kept: bool  # every edge between the same two bodies, same counts
     reversed_films: int  # films whose chord turned by more than 90° from the start
     gsteps: int
@@ -196,11 +202,10 @@ def relax_in_evolver(foam: Foam, folder: Path, name: str, evolver: str = EVOLVER
     start.bubble_id = np.arange(1, foam.n_bubbles + 1)  # Evolver body k is bubble k − 1
     fe = write_datafile(start, folder / f"{name}.fe")
     cmd = folder / "mf_relax.cmd"
-    if not cmd.exists():
-        cmd.write_text(EVOLVER_COMMANDS)
+    cmd.write_text(EVOLVER_COMMANDS)
     dmp = folder / f"{name}.dmp"
-    stdin = "\n".join([f'read "{cmd.name}"', "mf_relax", f"eigenprobe {EIGEN_NEGATIVE!r}", "ritz(-0.01, 3)",
-                       f'dump "{dmp.name}"', "q", "q"]) + "\n"
+    stdin = "\n".join([f'read "{cmd.name}"', "mf_relax", "mf_unpin", f"eigenprobe {EIGEN_NEGATIVE!r}",
+                       "ritz(-0.01, 3)", f'dump "{dmp.name}"', "q", "q"]) + "\n"
     t0 = time.perf_counter()
     out = subprocess.run([evolver, "-x", fe.name], input=stdin, capture_output=True, text=True,
                          timeout=timeout, cwd=folder).stdout
@@ -236,7 +241,7 @@ def relax_in_evolver(foam: Foam, folder: Path, name: str, evolver: str = EVOLVER
         sigma12=float(stress_integrals(geo).sum(axis=0)[0, 1] / f.box.area),
         sigma12_pressures=float(stress_tensor(f)[0, 1]), energy=e_ev, max_force=float(np.abs(force).max()),
         max_area_error=maxda, curvature_mismatch=float(np.abs(geo_kappa(geo) - film_curvatures(f)).max()),
-        negative_eigenvalues=neg, lowest_eigenvalue=ritz[2] if len(ritz) >= 3 else math.nan,
+        negative_eigenvalues=neg, lowest_eigenvalue=sorted(ritz)[2] if len(ritz) == 3 else math.nan,
         topology_kept=same, reversed_films=rev, gsteps=gsteps, newton_steps=seeks, wall_time=wall, foam=f)
 
 
@@ -327,7 +332,7 @@ for _s in ("before", "after"):
         f"evolver_max_area_error_{_s}": ("<A>_0", f"Evolver's largest |area - target|, {_s}"),
         f"evolver_curvature_mismatch_{_s}": ("1/sqrt(<A>_0)", f"largest |curvature through the midpoint - pressure jump| over films, {_s}"),
         f"evolver_negative_eigenvalues_{_s}": ("1", f"Evolver Hessian eigenvalues below {EIGEN_NEGATIVE:g}, {_s}"),
-        f"evolver_lowest_eigenvalue_{_s}": ("T/<A>_0", f"lowest Evolver Hessian eigenvalue past the two translations, {_s}"),
+        f"evolver_lowest_eigenvalue_{_s}": ("T/<A>_0", f"lowest Evolver Hessian eigenvalue past the translations past the two translations, {_s}"),
         f"evolver_reversed_films_{_s}": ("1", f"films whose chord reversed in Evolver's relaxation, {_s}"),
         f"evolver_gsteps_{_s}": ("1", f"Evolver conjugate-gradient g steps, {_s}"),
         f"evolver_newton_steps_{_s}": ("1", f"Evolver hessian_seek steps, {_s}"),
@@ -405,6 +410,6 @@ def table(ds: xr.Dataset) -> str:
     checks = (f"Evolver kept the topology in {int(ds.evolver_topology_kept.sum())}/{ds.sizes['t1']} T1s; "
               f"negative Hessian eigenvalues: {int(ds.evolver_negative_eigenvalues_before.sum() + ds.evolver_negative_eigenvalues_after.sum())}; "
               f"largest Evolver vertex force {float(max(ds.evolver_max_force_before.max(), ds.evolver_max_force_after.max())):.1e}; "
-              f"lowest Evolver eigenvalue past the translations {float(min(ds.evolver_lowest_eigenvalue_before.min(), ds.evolver_lowest_eigenvalue_after.min())):.3g}"
+              f"lowest Evolver Hessian eigenvalue past the translations {float(min(ds.evolver_lowest_eigenvalue_before.min(), ds.evolver_lowest_eigenvalue_after.min())):.3g}"
               if ds.sizes.get("t1", 0) else "no T1s")
     return "\n".join(lines + ["", checks, ""])

@@ -24,7 +24,7 @@ def test_t1_stress_jumps_agree_with_evolver(tmp_path):
         assert (ds[f"evolver_reversed_films_{s}"] == 0).all()
         assert (ds[f"evolver_negative_eigenvalues_{s}"] == 0).all()
         assert (ds[f"evolver_lowest_eigenvalue_{s}"] > 0).all()
-        assert float(ds[f"evolver_max_force_{s}"].max()) < 1e-7  # Evolver at its equilibrium
+        assert float(ds[f"evolver_max_force_{s}"].max()) < 1e-9  # Evolver at its equilibrium (vertex 1 pinned)
     # every T1 moves the stress, and the jumps agree to 1e-4 relative (the target)
     assert (np.abs(ds.dsigma_mesofoam) > 1e-5).all()
     assert float(ds.rel_diff_dsigma.max()) < 1e-4
