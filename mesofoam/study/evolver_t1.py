@@ -240,14 +240,9 @@ def relax_in_evolver(foam: Foam, folder: Path, name: str, evolver: str = EVOLVER
     return EvolverState(
         sigma12=float(stress_integrals(geo).sum(axis=0)[0, 1] / f.box.area),
         sigma12_pressures=float(stress_tensor(f)[0, 1]), energy=e_ev, max_force=float(np.abs(force).max()),
-        max_area_error=maxda, curvature_mismatch=float(np.abs(geo_kappa(geo) - film_curvatures(f)).max()),
+        max_area_error=maxda, curvature_mismatch=float(np.abs(2 * np.sin(geo.beta) / geo.L - film_curvatures(f)).max()),
         negative_eigenvalues=neg, lowest_eigenvalue=sorted(ritz)[2] if len(ritz) == 3 else math.nan,
         topology_kept=same, reversed_films=rev, gsteps=gsteps, newton_steps=seeks, wall_time=wall, foam=f)
-
-
-def geo_kappa(geo) -> np.ndarray:
-    """Signed curvature 2 sin β / L of each arc."""
-    return 2 * np.sin(geo.beta) / geo.L
 
 
 def _jitter(foam: Foam, amplitude: float, seed: int) -> Foam:
