@@ -64,6 +64,7 @@ def register(sub):
     c.add_argument("--out", required=True, help="output netCDF file")
     from .lattice import add_checkpoint_options
     add_checkpoint_options(c, "coarsening steps and events")
+    add_frame_options(c)
     c.set_defaults(func=_creep)
     h = fs.add_parser("shear", help="quasistatic strain ramp: stress-strain curve, G and sigma_y")
     h.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
@@ -72,6 +73,7 @@ def register(sub):
     h.add_argument("--lc", type=_finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
     h.add_argument("--out", required=True, help="output netCDF file")
     h.set_defaults(func=_shear)
+    register_drawing(fs)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -186,6 +188,7 @@ def _creep(args) -> int:
         args.until_bubbles, args.lc, args.t2_area))
     saved = control.load()
     report = _Progress()
+    frames = frame_recorder(args, saved)
     sigma_y = args.yield_stress
     if saved is not None:
         sigma_y = saved["sigma_y"]
@@ -206,13 +209,15 @@ def _creep(args) -> int:
         sigma = args.stress
 
     def progress(run, final=False):
+        if frames is not None:
+            frames(run)
         report(f"creep at sigma = {sigma:.4g}: {run.foam.n_bubbles} bubbles (until {args.until_bubbles}), "
                f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, {len(run.t2s)} T2s", final)
 
     with interrupts(control):
         run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
                     control=control, resume=None if saved is None else saved["run"],
-                    extra={"sigma_y": sigma_y})
+                    extra={"sigma_y": sigma_y, "frames": frames})
     progress(run, final=True)
     complete = int(run.foam.n_bubbles <= args.until_bubbles)
     ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
@@ -220,6 +225,7 @@ def _creep(args) -> int:
                                          command="foam creep"), complete=complete)
     if control.resumed_from is not None:
         ds.attrs["resumed_from_steps"] = control.resumed_from
+    ds = add_frames(ds, frames, run)
     write_dataset(ds, args.out)
     if not complete:
         interrupted_message(f"{len(run.series) - 1} steps and events ({run.foam.n_bubbles} bubbles, "
@@ -250,4 +256,82 @@ def _shear(args) -> int:
     write_dataset(ds, args.out)
     print(f"G = {res.G:.5g}, sigma_y = {res.sigma_y:.5g} +- {res.sigma_y_err:.2g} T/sqrt<A> "
           f"({int(res.t1s.sum())} T1s); wrote {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------ frames and pictures (issue #16)
+def add_frame_options(c):
+    """``foam creep --frames-every DT``: store foam states along the run."""
+    c.add_argument("--frames-every", type=_finite, default=None, metavar="DT",
+                   help="store the foam every DT time units (1/(kappa T)) in the output, for "
+                        "'mesofoam foam animate' (docs/gallery.md)")
+
+
+def frame_recorder(args, saved):
+    """The run's FrameRecorder (None without --frames-every); a resumed run goes on with the checkpoint's."""
+    from mesofoam.calibrate.frames import FrameRecorder
+
+    old = None if saved is None else saved.get("frames")
+    if saved is not None and (None if old is None else old.every) != args.frames_every:
+        was = "without --frames-every" if old is None else f"with --frames-every {old.every:g}"
+        raise InputError(f"the checkpoint {args.checkpoint} was made {was}: resume with the same "
+                         "--frames-every, or start again without the checkpoint")
+    if old is not None:
+        return old
+    return None if args.frames_every is None else FrameRecorder(args.frames_every)
+
+
+def add_frames(ds, frames, run):
+    """The creep Dataset with the recorded frames (and the final state) merged in."""
+    if frames is None:
+        return ds
+    from mesofoam.calibrate.frames import with_frames
+
+    frames.finish(run)
+    return with_frames(ds, frames)
+
+
+def register_drawing(fs):
+    """``foam draw FILE --out PIC`` and ``foam animate RUN.nc --out MOVIE``."""
+    d = fs.add_parser("draw", help="draw a foam (.fe, .dmp, relaxed or creep Dataset) as PNG, SVG or PDF")
+    d.add_argument("file", help="Evolver datafile or dump, or a foam Dataset (.nc)")
+    d.add_argument("--out", required=True, help="picture to write: .png, .svg or .pdf")
+    d.add_argument("--color", default="sides", help="colour bubbles by: sides (default), pressure, area")
+    d.add_argument("--tile", type=int, default=1, metavar="K", help="draw K x K periodic images (default 1)")
+    d.add_argument("--frame", type=int, default=None, help="frame of a creep trajectory (default the last)")
+    d.add_argument("--dpi", type=_finite, default=150, help="resolution of PNGs (default 150)")
+    d.set_defaults(func=_draw)
+    a = fs.add_parser("animate", help="movie of a creep run stored with --frames-every (.mp4 or .gif)")
+    a.add_argument("file", help="creep Dataset with frames (foam creep --frames-every DT)")
+    a.add_argument("--out", required=True, help="movie to write: .mp4 (ffmpeg, else GIF) or .gif")
+    a.add_argument("--color", default="sides", help="colour bubbles by: sides (default), pressure, area")
+    a.add_argument("--fps", type=_finite, default=8, help="frames per second (default 8)")
+    a.add_argument("--dpi", type=_finite, default=80, help="resolution (default 80)")
+    a.set_defaults(func=_animate)
+
+
+def _check_dpi(dpi):
+    if not 10 <= dpi <= 1200:
+        raise InputError(f"--dpi must be between 10 and 1200, got {dpi:g}")
+
+
+def _draw(args) -> int:
+    from mesofoam.calibrate.foam.draw import draw_foam
+
+    _check_dpi(args.dpi)
+    path = draw_foam(args.file, args.out, color=args.color, tile=args.tile, frame=args.frame, dpi=args.dpi)
+    print(f"wrote {path}")
+    return 0
+
+
+def _animate(args) -> int:
+    from mesofoam.calibrate.animate import animate_creep
+
+    _check_dpi(args.dpi)
+    if not 0.1 <= args.fps <= 120:
+        raise InputError(f"--fps must be between 0.1 and 120, got {args.fps:g}")
+    path, writer, n = animate_creep(args.file, args.out, color=args.color, fps=args.fps, dpi=args.dpi)
+    how = "ffmpeg" if writer == "ffmpeg" else "Pillow, as GIF" + (
+        "" if str(args.out).lower().endswith(".gif") else ": ffmpeg is not installed")
+    print(f"wrote {path}: {n} frames with {how}")
     return 0

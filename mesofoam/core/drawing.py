@@ -1,0 +1,101 @@
+"""Figures and animations on disk, for both scales: matplotlib without pyplot (no global backend, no
+figure registry), checked output formats, atomic writes (a temporary file in the same folder, then
+``os.replace``: a failed or refused write leaves nothing behind and any earlier file untouched).
+
+matplotlib is imported inside the functions: importing this module costs nothing.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import InputError
+
+PICTURE_FORMATS = (".png", ".svg", ".pdf")
+MOVIE_FORMATS = (".mp4", ".gif")
+
+
+def new_figure(width: float, height: float, dpi: float = 100, layout: str | None = "constrained"):
+    """A matplotlib Figure on an off-screen Agg canvas (size in inches).
+
+    The canvas ignores ``draw_idle``: nothing is on screen, and every picture or movie frame is drawn by
+    the ``savefig`` that writes it (an Agg canvas would otherwise draw each movie frame twice).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    class OffscreenCanvas(FigureCanvasAgg):
+        def draw_idle(self, *args, **kwargs):
+            pass
+
+    fig = Figure(figsize=(width, height), dpi=dpi, layout=layout)
+    OffscreenCanvas(fig)
+    return fig
+
+
+def check_suffix(path, allowed) -> Path:
+    """``path`` as a Path if its suffix is one of ``allowed``, else a one-line InputError."""
+    path = Path(path)
+    if path.suffix.lower() not in allowed:
+        raise InputError(f"cannot write {path}: unknown format {path.suffix or '(no suffix)'!r}; "
+                         f"allowed: {', '.join(allowed)}")
+    return path
+
+
+@contextmanager
+def atomic_path(path: Path):
+    """A temporary file name beside ``path`` (same suffix), moved onto ``path`` if the block succeeds."""
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder {folder}: {exc.strerror}") from None
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file (mkstemp makes it private)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def save_figure(fig, path, dpi: float | None = None) -> Path:
+    """Write ``fig`` to ``path`` (.png, .svg or .pdf, by suffix) atomically."""
+    path = check_suffix(path, PICTURE_FORMATS)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi or fig.dpi, format=path.suffix[1:].lower())
+    return path
+
+
+def movie_writer(path) -> tuple[Path, str]:
+    """Where a movie asked for at ``path`` goes and with which writer: ``.mp4`` through ffmpeg when it is
+    installed, else the same name as ``.gif`` through Pillow; ``.gif`` always through Pillow."""
+    from matplotlib import animation
+
+    path = check_suffix(path, MOVIE_FORMATS)
+    if path.suffix.lower() == ".mp4":
+        if animation.writers.is_available("ffmpeg"):
+            return path, "ffmpeg"
+        return path.with_suffix(".gif"), "pillow"
+    return path, "pillow"
+
+
+def save_animation(anim, path, fps: float, dpi: float) -> tuple[Path, str]:
+    """Write a matplotlib Animation atomically (see :func:`movie_writer`); returns (path written, writer)."""
+    from matplotlib import animation
+
+    path, kind = movie_writer(path)
+    if kind == "ffmpeg":  # h264 in yuv420p needs even frame sizes: pad by one pixel where odd
+        writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=[
+            "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p"])
+    else:
+        writer = animation.PillowWriter(fps=fps)
+    with atomic_path(path) as tmp:
+        anim.save(tmp, writer=writer, dpi=dpi)
+    return path, kind
