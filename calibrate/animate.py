@@ -38,10 +38,11 @@ def trajectory(source) -> xr.Dataset:
 
 
 def _new_films(foam, out, ds, rows):
-    """(arcs as drawn, points of T1s whose new film is gone) of the T1 table rows ``rows`` in ``foam``."""
+    """The new films of the T1 table rows ``rows`` in ``foam``: {row: arc as drawn (a piece of bubble
+    gain_a's outline)}, and the places (t1_x, t1_y) of the T1s whose film is gone since."""
     index = {int(b): i for i, b in enumerate(foam.bubble_id)}
     eb = foam.edge_bubbles()
-    arcs, gone = [], []
+    arcs, gone = {}, []
     for r in rows:
         a, b = (index.get(int(x)) for x in ds.t1_bubble_id.values[r, 2:])
         entry = None
@@ -54,7 +55,7 @@ def _new_films(foam, out, ds, rows):
         if entry is None:
             gone.append((float(ds.t1_x.values[r]), float(ds.t1_y.values[r])))
         else:
-            arcs.append(out.arc(entry))
+            arcs[int(r)] = out.arc(entry)
     return arcs, gone
 
 
@@ -74,10 +75,9 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
     Bad input (no frames, an unknown colour key or movie format) raises InputError before anything is
     written. ``.mp4`` becomes ``.gif`` (same name) when ffmpeg is not installed.
     """
-    from matplotlib.animation import FuncAnimation
     from matplotlib.collections import LineCollection
 
-    from mesofoam.core.drawing import movie_writer, new_figure, save_animation
+    from mesofoam.core.drawing import movie_writer, new_figure, write_movie
 
     movie_writer(path)
     check_color(color)
@@ -113,9 +113,6 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
     sigma = float(ds.imposed_stress) if "imposed_stress" in ds else float("nan")
     axs.set_title(f"creep at σ = {sigma:.3g} T/√⟨A⟩₀", fontsize=10)
     fig.get_layout_engine().set(rect=(0, 0.09, 1, 0.91))
-    fig.canvas.draw()
-    fig.set_layout_engine("none")  # positions fixed once: no re-layout (and no jitter) per frame
-
     time, strain = ds.time.values, ds.strain.values
 
     def update(k):
@@ -129,7 +126,7 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
         rows = np.arange(t1_at[k], t1_at[k + 1])
         t2_rows = np.arange(t2_at[k], t2_at[k + 1])
         arcs, gone = _new_films(foam, out, ds, rows)
-        films.set_segments(arcs)
+        films.set_segments(list(arcs.values()))
         lost.set_offsets(np.array(gone).reshape(-1, 2))
         x2 = np.stack([ds.t2_x.values[t2_rows], ds.t2_y.values[t2_rows]], axis=1) if len(t2_rows) else np.zeros((0, 2))
         t2s.set_offsets(wrap_points(foam, x2) if len(x2) else x2)
@@ -141,6 +138,5 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
         text.set_text(_caption(ds, k, rows, t2_rows, foam))
         return []
 
-    anim = FuncAnimation(fig, update, frames=nf, blit=False, repeat=False)
-    written, writer = save_animation(anim, Path(path), fps=fps, dpi=dpi)
+    written, writer = write_movie(fig, update, nf, Path(path), fps=fps, dpi=dpi)
     return written, writer, nf

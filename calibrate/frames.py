@@ -27,7 +27,8 @@ FRAME_VARIABLES = {
 
 
 class FrameRecorder:
-    """Record the foam every ``every`` time units of a run (``every`` > 0, units 1/(κT)).
+    """Record the foam every ``every`` time units of a run (``every`` > 0, units 1/(κT); ``math.inf``: the
+    first and the final state only).
 
     Call it with the run (``.time``, ``.strain``, ``.foam``, ``.t1s``, ``.t2s``, ``.series``) after every
     step or event; :meth:`finish` adds the final state; :meth:`dataset` gives the frames. Picklable (a
@@ -35,8 +36,8 @@ class FrameRecorder:
     """
 
     def __init__(self, every: float):
-        if not (isinstance(every, (int, float)) and math.isfinite(every) and every > 0):
-            raise InputError(f"--frames-every must be a finite time > 0 (units 1/(kappa T)), got {every}")
+        if not (isinstance(every, (int, float)) and every > 0):  # inf: the first and the final state only
+            raise InputError(f"--frames-every must be a time > 0 (units 1/(kappa T)), got {every}")
         self.every = float(every)
         self.states: list[dict] = []
         self.info: list[tuple] = []

@@ -89,6 +89,7 @@ def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=Non
             write_figures = None
         if write_figures is not None:
             write_figures(ds, Path(out) / "figures")
+            _foam_picture(runs_dir, Path(out) / "figures", quiet)
     _log("calibration:\n  " + summary(ds).replace("\n", "\n  "), quiet)
     _log(f"calibrate: wrote {path} [{time.perf_counter() - t0:.0f} s]", quiet)
     return path
@@ -233,12 +234,29 @@ def stage_analysis(scene, out: Path, ds, *, calibration: Path | None = None, qui
     summ.attrs.update(provenance(scene_file=scene.path, stage="analysis"))
     path = write_dataset(summ, out / "analysis.nc")
     figs = lattice_figures(ds, summ, out / "figures") if a.figures else []
+    figs += _field_picture(ds, out / "figures") if a.figures else []
     _log(eq7_report(summ, calibration), quiet)
     if "p_plus" in summ:
         _log(f"events: P+ = {float(summ.p_plus):.4f} ± {float(summ.p_plus_err):.4f}, "
              f"sd of local s2 = {float(summ.local_s2_sd):.3g} T/sqrt(A), same-site memory "
              f"{float(summ.same_site_memory):+.3f}", quiet)
     return path, summ, figs
+
+
+# ------------------------------------------------------------------ pictures of both scales (#16)
+def _foam_picture(runs_dir: Path, folder: Path, quiet: bool) -> None:
+    """figures/calibration_foam.png: one calibration foam at its start and end (re-made, ~5 s)."""
+    from mesofoam.calibrate.gallery import calibration_foam_picture
+
+    path = calibration_foam_picture(runs_dir, folder / "calibration_foam.png")
+    _log(f"calibrate: drew {path}" if path else "calibrate: no calibration foam picture (no default run)", quiet)
+
+
+def _field_picture(ds, folder: Path) -> list[Path]:
+    """figures/lattice_field.png: the last stress-field snapshot, if the run stored snapshots."""
+    from .lattice.draw import draw_field
+
+    return [draw_field(ds, folder / "lattice_field.png")] if "field_s1" in ds else []
 
 
 # ------------------------------------------------------------------------------------- the whole

@@ -119,9 +119,14 @@ def has_state(ds: xr.Dataset) -> bool:
     return all(k in ds for k in LAYOUT if k != "film_curvature")
 
 
+def is_trajectory(ds: xr.Dataset) -> bool:
+    """True if ``ds`` holds frames (possibly none), False for a single state."""
+    return "frame_vertices" in ds
+
+
 def n_frames(ds: xr.Dataset) -> int:
-    """Frames in ``ds``: 0 for a single state (no ``frame`` dimension)."""
-    return int(ds.sizes.get("frame", 0)) if "frame_vertices" in ds else 0
+    """Frames in ``ds``: 0 for a single state (no ``frame`` dimension) or an empty trajectory."""
+    return int(ds.sizes.get("frame", 0)) if is_trajectory(ds) else 0
 
 
 def foam_from_dataset(ds: xr.Dataset, frame: int | None = None) -> Foam:
@@ -136,6 +141,8 @@ def foam_from_dataset(ds: xr.Dataset, frame: int | None = None) -> Foam:
                          f"{', ...' if len(missing) > 4 else ''}): expected the foam-state layout of "
                          "docs/gallery.md (a relaxed foam, or a creep run with --frames-every)")
     nf = n_frames(ds)
+    if is_trajectory(ds) and nf == 0:
+        raise InputError("the trajectory is empty (0 frames): no foam to read")
     if nf == 0:
         if frame not in (None, 0, -1):
             raise InputError(f"the Dataset holds one foam state, not frames: frame {frame} does not exist")

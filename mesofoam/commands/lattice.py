@@ -64,12 +64,15 @@ def interrupted_message(what: str, out: str, control) -> None:
 
 def register(subparsers):
     p = subparsers.add_parser("lattice", help="run the mesoscale force-dipole lattice of a scene",
-                              description=__doc__.splitlines()[0])
+                              description=__doc__.splitlines()[0],
+                              epilog="Also: mesofoam lattice draw OUT.nc --out field.png [--animate] "
+                                     "(mesofoam lattice draw --help)")
     p.add_argument("scene", help="TOML scene file with a [lattice] table")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
     p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
     add_checkpoint_options(p, "events (at the next block boundary)")
     p.set_defaults(func=run)
+    register_draw(p)
 
 
 def run(args) -> int:
@@ -100,4 +103,52 @@ def run(args) -> int:
         interrupted_message(f"{n} of {scene.config.n_events} events", args.out, control)
         return 130
     print(f"lattice: {n} events in {wall:.2f} s ({n / max(wall, 1e-9):.3g} events/s) -> {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------- lattice draw (#16)
+def register_draw(p):
+    """``mesofoam lattice draw OUT.nc --out PIC``: a first word ``draw`` goes to its own parser, any other
+    is the scene of a run (so ``mesofoam lattice SCENE --out X`` is unchanged)."""
+    d = type(p)(prog=f"{p.prog} draw", description="maps of a lattice run's stored stress field (sigma_xy "
+                "and (sxx - syy)/2) with the events of the last window marked; --animate: a movie over the "
+                "snapshots")
+    d.add_argument("file", help="lattice Dataset with field snapshots (effect field_snapshots)")
+    d.add_argument("--out", required=True, help="picture (.png, .svg, .pdf) or, with --animate, movie (.mp4, .gif)")
+    d.add_argument("--snapshot", type=int, default=None, help="which snapshot (default the last)")
+    d.add_argument("--animate", action="store_true", help="a movie over all snapshots instead")
+    d.add_argument("--events", type=int, default=400, metavar="N",
+                   help="mark at most the last N events of each window (default 400)")
+    d.add_argument("--fps", type=float, default=4, help="movie frames per second (default 4)")
+    d.add_argument("--dpi", type=float, default=None, help="resolution (default 120, movies 80)")
+    d.set_defaults(func=draw)
+    scene_parser = type(p)
+
+    class LatticeParser(scene_parser):
+        def parse_known_args(self, args=None, namespace=None):
+            if args and args[0] == "draw":
+                return d.parse_known_args(args[1:], namespace)
+            return super().parse_known_args(args, namespace)
+
+    p.__class__ = LatticeParser
+
+
+def draw(args) -> int:
+    from ..lattice.draw import animate_field, draw_field
+
+    if args.snapshot is not None and args.animate:
+        raise InputError("--snapshot draws one snapshot; --animate shows them all: give one of the two")
+    if args.events < 0:
+        raise InputError(f"--events must be >= 0, got {args.events}")
+    dpi = args.dpi or (80 if args.animate else 120)
+    if not 10 <= dpi <= 1200 or not 0.1 <= args.fps <= 120:
+        raise InputError(f"--dpi must be in [10, 1200] and --fps in [0.1, 120], got {dpi:g} and {args.fps:g}")
+    if args.animate:
+        path, writer, n = animate_field(args.file, args.out, max_events=args.events, fps=args.fps, dpi=dpi)
+        how = "ffmpeg" if writer == "ffmpeg" else "Pillow, as GIF" + (
+            "" if str(args.out).lower().endswith(".gif") else ": ffmpeg is not installed")
+        print(f"wrote {path}: {n} frames with {how}")
+    else:
+        path = draw_field(args.file, args.out, snapshot=args.snapshot, max_events=args.events, dpi=dpi)
+        print(f"wrote {path}")
     return 0

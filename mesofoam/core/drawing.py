@@ -99,3 +99,15 @@ def save_animation(anim, path, fps: float, dpi: float) -> tuple[Path, str]:
     with atomic_path(path) as tmp:
         anim.save(tmp, writer=writer, dpi=dpi)
     return path, kind
+
+
+def write_movie(fig, update, frames: int, path, fps: float, dpi: float) -> tuple[Path, str]:
+    """A movie of ``frames`` frames, ``update(k)`` putting frame k on ``fig``: the layout is computed once
+    on frame 0 and then fixed (no jitter, no re-layout per frame). Returns (path written, writer)."""
+    from matplotlib.animation import FuncAnimation
+
+    update(0)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+    anim = FuncAnimation(fig, update, frames=frames, blit=False, repeat=False)
+    return save_animation(anim, path, fps=fps, dpi=dpi)

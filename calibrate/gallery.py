@@ -1,0 +1,84 @@
+"""The calibration's foam picture (``make run``): one creep run of the ensemble, its foam at the start
+and at the end side by side.
+
+The ensemble stores the creep runs' tables, not their foams, so the run is made again from its stored
+``task_spec`` (the ensemble's runs are deterministic in it) with a :class:`~mesofoam.calibrate.frames.
+FrameRecorder` as its progress hook; the picture says whether the re-run has the stored run's T1 and T2
+counts. Cost: one creep run (about 5 s for 80 → 40 bubbles).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+#: the effects for which ``creep.creep`` is the ensemble's run (``mesofoam.bubble.CreepTask``)
+DEFAULT_EFFECTS = "coarsening, imposed_stress, t1_records"
+
+
+def _spec(text: str) -> dict:
+    spec = json.loads(text)
+    seed = spec["seed"]
+    spec["seed"] = np.random.SeedSequence(int(seed["entropy"]), spawn_key=tuple(seed["spawn_key"]))
+    return spec
+
+
+def pick_run(runs_dir) -> Path | None:
+    """Sample 0's creep run at the highest stress in ``runs_dir`` (None if there is none)."""
+    from mesofoam.core.io import read_dataset
+
+    runs = sorted(Path(runs_dir).glob("sample000_stress*.nc"))
+    if not runs:
+        return None
+    return max(runs, key=lambda p: float(read_dataset(p).attrs.get("stress_fraction", 0.0)))
+
+
+def rerun(path):
+    """Make the stored ensemble run ``path`` again, recording its first and final foam: (stored Dataset,
+    FrameRecorder, Coarsening run); None if the run was made with other bubble-scale effects."""
+    from mesofoam.calibrate.creep import creep
+    from mesofoam.calibrate.ensemble import make_foam
+    from mesofoam.calibrate.frames import FrameRecorder
+    from mesofoam.core.io import read_dataset
+
+    ds = read_dataset(path)
+    if "task_spec" not in ds.attrs or ds.attrs.get("effects", DEFAULT_EFFECTS) != DEFAULT_EFFECTS:
+        return None
+    spec = _spec(ds.attrs["task_spec"])
+    frames = FrameRecorder(math.inf)
+    run = creep(make_foam(spec), float(spec["sigma"]), int(spec["until_bubbles"]), lc=spec["lc"],
+                a_min=spec["t2_area"], progress=frames)
+    frames.finish(run)
+    return ds, frames, run
+
+
+def calibration_foam_picture(runs_dir, path, color: str = "sides", dpi: float = 110) -> Path | None:
+    """Write the start and end foams of one ensemble run (:func:`pick_run`) as one picture; None (nothing
+    written) if ``runs_dir`` has no run that can be made again."""
+    from mesofoam.calibrate.foam.draw import bubble_values, colour_scale, plot_foam
+    from mesofoam.calibrate.foam.state import foam_from_dataset
+    from mesofoam.core.drawing import new_figure, save_figure
+
+    chosen = pick_run(runs_dir)
+    made = rerun(chosen) if chosen is not None else None
+    if made is None:
+        return None
+    stored, frames, run = made
+    traj = frames.dataset()
+    foams = [foam_from_dataset(traj, 0), foam_from_dataset(traj, -1)]
+    scale = colour_scale(color, np.concatenate([bubble_values(f, color) for f in foams]))
+    fig = new_figure(11.0, 5.6, dpi=dpi)
+    axes = fig.subplots(1, 2)
+    for ax, foam, k, when in zip(axes, foams, (0, -1), ("start", "end")):
+        art = plot_foam(foam, ax, color=color, scale=scale, colorbar=False)
+        ax.set_title(f"{when}: t = {float(traj.frame_time[k]):.3g}, {foam.n_bubbles} bubbles, "
+                     f"strain {float(traj.frame_strain[k]):+.3f}", fontsize=10)
+    fig.colorbar(art.collections[0], ax=list(axes), label=scale[2], ticks=scale[3], shrink=0.8)
+    same = (len(run.t1s), len(run.t2s)) == (stored.sizes.get("t1", 0), stored.sizes.get("t2", 0))
+    check = "re-run = stored run" if same else (f"re-run has {len(run.t1s)} T1s / {len(run.t2s)} T2s, the "
+                                                f"stored run {stored.sizes.get('t1', 0)} / {stored.sizes.get('t2', 0)}")
+    fig.suptitle(f"calibration foam {chosen.stem}: creep at σ = {float(run.sigma):.3g} T/√⟨A⟩₀, "
+                 f"{len(run.t1s)} T1s, {len(run.t2s)} T2s ({check})", fontsize=10)
+    return save_figure(fig, path, dpi=dpi)
