@@ -23,12 +23,9 @@ CAPTION_T1S = 3
 
 def trajectory(source) -> xr.Dataset:
     """The creep Dataset of ``source`` (a path or a Dataset), checked to hold at least one frame."""
-    if isinstance(source, xr.Dataset):
-        ds, name = source, "the Dataset"
-    else:
-        from mesofoam.core.io import read_dataset
+    from mesofoam.core.drawing import dataset_of
 
-        ds, name = read_dataset(source), str(source)
+    ds, name = dataset_of(source)
     if not has_state(ds) or "frame_time" not in ds:
         raise InputError(f"{name} holds no foam frames: write them with 'mesofoam foam creep ... "
                          "--frames-every DT'")

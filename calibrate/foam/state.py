@@ -129,6 +129,17 @@ def n_frames(ds: xr.Dataset) -> int:
     return int(ds.sizes.get("frame", 0)) if is_trajectory(ds) else 0
 
 
+def select_frames(ds: xr.Dataset, start: int, stop: int) -> xr.Dataset:
+    """Frames ``start`` … ``stop − 1`` of a trajectory, as a trajectory (ragged rows cut to match)."""
+    nf = n_frames(ds)
+    start, stop, _ = slice(start, stop).indices(nf)
+    cut = {}
+    for dim, count in RAGGED.items():
+        c = np.concatenate([[0], np.cumsum(ds[count].values.astype(np.int64))])
+        cut[dim] = slice(int(c[start]), int(c[max(stop, start)]))
+    return ds.isel(frame=slice(start, stop), **cut)
+
+
 def foam_from_dataset(ds: xr.Dataset, frame: int | None = None) -> Foam:
     """The Foam of a single-state Dataset, or of frame ``frame`` (negative from the end) of a trajectory.
 

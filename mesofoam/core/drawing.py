@@ -35,6 +35,17 @@ def new_figure(width: float, height: float, dpi: float = 100, layout: str | None
     return fig
 
 
+def dataset_of(source):
+    """(Dataset, name for messages) of ``source``: an xarray Dataset, or a path read fully into memory."""
+    import xarray as xr
+
+    if isinstance(source, xr.Dataset):
+        return source, "the Dataset"
+    from .io import read_dataset
+
+    return read_dataset(source), str(source)
+
+
 def check_suffix(path, allowed) -> Path:
     """``path`` as a Path if its suffix is one of ``allowed``, else a one-line InputError."""
     path = Path(path)

@@ -23,12 +23,9 @@ MAX_EVENTS = 400
 
 def field_dataset(source) -> xr.Dataset:
     """The lattice Dataset of ``source`` (path or Dataset), checked to hold stress-field snapshots."""
-    if isinstance(source, xr.Dataset):
-        ds, name = source, "the Dataset"
-    else:
-        from ..core.io import read_dataset
+    from ..core.drawing import dataset_of
 
-        ds, name = read_dataset(source), str(source)
+    ds, name = dataset_of(source)
     if "field_s1" not in ds or "field_s2" not in ds:
         raise InputError(f"{name} has no stress-field snapshots (field_s1, field_s2): run the lattice with "
                          "the field_snapshots effect ([lattice.field_snapshots] every = N)")

@@ -1,7 +1,5 @@
 """Shared inputs of the drawing tests: a relaxed sheared foam, a short creep run stored with frames, and
 a small lattice run with stress-field snapshots (each made once per session, a few seconds in all)."""
-import textwrap
-
 import pytest
 
 from mesofoam.calibrate.creep import creep, creep_dataset
@@ -10,24 +8,6 @@ from mesofoam.calibrate.foam.relax import relax
 from mesofoam.calibrate.frames import FrameRecorder, with_frames
 from mesofoam.core.io import write_dataset
 
-LATTICE_SCENE = """
-[lattice]
-L = 24
-n_events = 6000
-sigma = 0.05
-seed = 3
-series_points = 40
-event_table_every = 1
-effects = ["coarsening_events", "stress_bias", "elastic_interactions", "field_snapshots"]
-[lattice.material]
-G = 0.42
-c = 1.25
-lambda_mean = 0.3
-chi = 2.0
-sigma_y = 0.15
-[lattice.field_snapshots]
-every = 1500
-"""
 
 
 @pytest.fixture(scope="session")
@@ -55,11 +35,12 @@ def creep_frames(tmp_path_factory):
 @pytest.fixture(scope="session")
 def lattice_run(tmp_path_factory):
     """A 24 x 24 lattice run of 6000 events with 4 field snapshots (path of its Dataset)."""
-    from mesofoam.cli import main
+    from mesofoam.lattice.effects import build_effects
+    from mesofoam.lattice.engine import Engine, RunConfig
+    from mesofoam.lattice.params import LatticeParams
 
-    folder = tmp_path_factory.mktemp("lattice")
-    scene = folder / "scene.toml"
-    scene.write_text(textwrap.dedent(LATTICE_SCENE))
-    out = folder / "lattice.nc"
-    assert main(["lattice", str(scene), "--out", str(out)]) == 0
-    return out
+    effects = build_effects(["coarsening_events", "stress_bias", "elastic_interactions", "field_snapshots"],
+                            {"field_snapshots": {"every": 1500}})
+    ds = Engine(RunConfig(L=24, n_events=6000, sigma=0.05, seed=3, series_points=40),
+                LatticeParams(G=0.42, c=1.25, lambda_mean=0.3, chi=2.0, sigma_y=0.15), effects).run()
+    return write_dataset(ds, tmp_path_factory.mktemp("lattice") / "lattice.nc")

@@ -9,9 +9,14 @@ from PIL import Image
 
 from mesofoam.calibrate.animate import _new_films, animate_creep
 from mesofoam.calibrate.foam.draw import outlines
-from mesofoam.calibrate.foam.state import foam_from_dataset, n_frames
+from mesofoam.calibrate.foam.state import foam_from_dataset, n_frames, select_frames
 from mesofoam.cli import main
 from mesofoam.core.io import read_dataset
+
+
+def assert_same_foam(a, b):
+    for name in ("pos", "edges", "shift", "ptr", "loops", "pressure", "bubble_id"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
 def gif_frames(path) -> int:
@@ -26,12 +31,11 @@ def test_a_movie_of_k_frames_has_k_frames(creep_frames, tmp_path, capsys):
     assert f"{len(rec)} frames with Pillow" in capsys.readouterr().out
     # a movie of part of the run: K frames in, K frames out
     ds = read_dataset(path)
-    k = 3
-    part = ds.isel(frame=slice(0, k), **{d: slice(0, int(ds[c].values[:k].sum())) for d, c in
-                                         (("vertex", "frame_vertices"), ("film", "frame_films"),
-                                          ("bubble", "frame_bubbles"), ("loop_entry", "frame_loop_entries"))})
+    part = select_frames(ds, 2, 5)
+    for k in range(3):
+        assert_same_foam(foam_from_dataset(part, k), foam_from_dataset(ds, k + 2))
     written, writer, n = animate_creep(part, tmp_path / "part.gif", dpi=30)
-    assert (writer, n, gif_frames(written)) == ("pillow", k, k)
+    assert (writer, n, gif_frames(written)) == ("pillow", 3, 3)
 
 
 @pytest.mark.skipif(shutil.which("ffmpeg") is None or shutil.which("ffprobe") is None, reason="no ffmpeg")

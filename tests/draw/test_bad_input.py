@@ -7,11 +7,10 @@ import pytest
 
 from mesofoam.calibrate.creep import creep_dataset
 from mesofoam.calibrate.foam.dataset import foam_dataset
+from mesofoam.calibrate.foam.state import RAGGED, select_frames
 from mesofoam.cli import main
 from mesofoam.core.io import read_dataset, write_dataset
 
-RAGGED = (("vertex", "frame_vertices"), ("film", "frame_films"), ("bubble", "frame_bubbles"),
-          ("loop_entry", "frame_loop_entries"))
 
 
 @pytest.fixture(scope="module")
@@ -22,9 +21,8 @@ def inputs(tmp_path_factory, creep_frames, sheared_foam, lattice_run):
     write_dataset(foam_dataset(sheared_foam), d / "relaxed.nc")
     write_dataset(creep_dataset(creep_frames[1]), d / "noframes.nc")
     ds = read_dataset(creep_frames[0])
-    empty = ds.isel(frame=slice(0, 0), **{dim: slice(0, 0) for dim, _ in RAGGED})
     # netCDF stores empty dimensions only as unlimited ones
-    empty.to_netcdf(d / "empty.nc", unlimited_dims=["frame"] + [dim for dim, _ in RAGGED])
+    select_frames(ds, 0, 0).to_netcdf(d / "empty.nc", unlimited_dims=["frame", *RAGGED])
     return {"dir": d, "creep": str(creep_frames[0]), "lattice": str(lattice_run),
             **{p.stem: str(p) for p in d.iterdir()}}
 

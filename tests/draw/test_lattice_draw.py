@@ -43,9 +43,13 @@ def test_cli_draws_a_map_and_a_movie_of_k_snapshots(lattice_run, tmp_path, capsy
     assert "4 frames with Pillow" in capsys.readouterr().out
 
 
-def test_lattice_scene_runs_are_unchanged(lattice_run, tmp_path):
-    """`mesofoam lattice SCENE --out X` beside the draw action: the fixture made its run through it."""
-    scene = lattice_run.parent / "scene.toml"
-    out = tmp_path / "again.nc"
-    assert main(["lattice", str(scene), "--out", str(out), "--seed", "3"]) == 0
-    np.testing.assert_array_equal(read_dataset(out).field_s2.values, read_dataset(lattice_run).field_s2.values)
+def test_lattice_scene_runs_are_unchanged():
+    """`mesofoam lattice SCENE --out X` still runs a scene (tests/lattice/test_cli.py runs it); only a
+    first word `draw` is the drawing action."""
+    from mesofoam.cli import build_parser
+    from mesofoam.commands import lattice
+
+    args = build_parser().parse_args(["lattice", "scene.toml", "--out", "x.nc", "--seed", "2"])
+    assert (args.func, args.scene, args.out, args.seed) == (lattice.run, "scene.toml", "x.nc", 2)
+    args = build_parser().parse_args(["lattice", "draw", "x.nc", "--out", "f.png", "--snapshot", "1"])
+    assert (args.func, args.file, args.out, args.snapshot) == (lattice.draw, "x.nc", "f.png", 1)

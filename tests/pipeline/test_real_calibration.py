@@ -46,7 +46,7 @@ NUM = r"([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)"
 CAL_FIGURES = {"fig2a_delta_gamma_vs_alpha.png", "fig2b_p_plus_minus.png", "fig3a_delta_gamma_vs_lambda_sin2alpha.png",
                "fig3b_binned_delta_gamma_over_sin2alpha.png", "fig4a_alpha_vs_alpha_b.png",
                "fig4b_p_plus_minus_vs_stress.png", "creep_curves.png", "t1_rate_ageing.png",
-               "distributions_lambda_alpha.png"}
+               "distributions_lambda_alpha.png", "calibration_foam.png"}
 
 
 def test_run_with_the_real_calibration_stage(scene_file, tmp_path, capsys):
