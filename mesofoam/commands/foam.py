@@ -1,4 +1,5 @@
-"""``mesofoam foam generate|relax|creep|shear``: bubble-scale foams (Evolver datafiles in, Datasets out)."""
+"""``mesofoam foam generate|relax|creep|shear|draw|animate``: bubble-scale foams (Evolver datafiles in,
+Datasets out; pictures and movies of them)."""
 from __future__ import annotations
 
 import argparse
@@ -31,7 +32,7 @@ def _finite(text):
 
 
 def register(sub):
-    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear")
+    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear, draw, animate")
     fs = p.add_subparsers(dest="foam_command", metavar="ACTION", parser_class=type(p))
     g = fs.add_parser("generate", help="write a periodic Voronoi foam or honeycomb as an Evolver datafile")
     g.add_argument("--bubbles", type=_positive_int, default=100, help="number of bubbles (10 to 1e6)")
