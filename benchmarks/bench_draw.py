@@ -11,7 +11,9 @@
    step and event until it has 200 frames, then ``animate_creep`` to GIF (and to mp4 where ffmpeg is
    installed), the writer's own time included.
 
-Prints a Markdown table for docs/benchmarks.md ("Drawing").
+Prints a Markdown table for docs/benchmarks.md ("Drawing"), wall and CPU seconds: on the shared 2-core
+machine the wall time depends on the other jobs, the CPU time much less (on an idle machine the two agree
+for this single-threaded work).
 """
 from __future__ import annotations
 
@@ -45,26 +47,40 @@ def big_foam(n: int, raw: bool):
     return foam, time.perf_counter() - t0
 
 
-def bench_picture(foam, folder: Path) -> list[tuple[str, float]]:
+class Clock:
+    """Wall and CPU seconds of a block (CPU of this process and of the children it waited for)."""
+
+    def __enter__(self):
+        t = os.times()
+        self.w, self.c = time.perf_counter(), t.user + t.system + t.children_user + t.children_system
+        return self
+
+    def __exit__(self, *exc):
+        t = os.times()
+        self.wall = time.perf_counter() - self.w
+        self.cpu = t.user + t.system + t.children_user + t.children_system - self.c
+
+
+def bench_picture(foam, folder: Path) -> list[tuple[str, Clock]]:
     rows = []
-    times = []
+    best = None
     for _ in range(3):
-        t0 = time.perf_counter()
-        draw_foam(foam, folder / "foam.png")
-        times.append(time.perf_counter() - t0)
-    rows.append(("draw_foam → PNG (best of 3)", min(times)))
+        with Clock() as c:
+            draw_foam(foam, folder / "foam.png")
+        best = c if best is None or c.wall < best.wall else best
+    rows.append(("draw_foam → PNG (best of 3)", best))
     for suffix in ("svg", "pdf"):
-        t0 = time.perf_counter()
-        draw_foam(foam, folder / f"foam.{suffix}")
-        rows.append((f"draw_foam → {suffix.upper()}", time.perf_counter() - t0))
-    t0 = time.perf_counter()
-    out = outlines(foam)
-    rows.append((f"of which the arc samples ({len(out.points)} points)", time.perf_counter() - t0))
+        with Clock() as c:
+            draw_foam(foam, folder / f"foam.{suffix}")
+        rows.append((f"draw_foam → {suffix.upper()}", c))
+    with Clock() as c:
+        out = outlines(foam)
+    rows.append((f"of which the arc samples ({len(out.points)} points)", c))
     nc = write_dataset(foam_dataset(foam), folder / "relaxed.nc")
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "mesofoam", "foam", "draw", str(nc), "--out", str(folder / "cli.png")],
-                   check=True, capture_output=True)
-    rows.append(("`mesofoam foam draw relaxed.nc --out foam.png` (fresh process)", time.perf_counter() - t0))
+    with Clock() as c:
+        subprocess.run([sys.executable, "-m", "mesofoam", "foam", "draw", str(nc), "--out", str(folder / "cli.png")],
+                       check=True, capture_output=True)
+    rows.append(("`mesofoam foam draw relaxed.nc --out foam.png` (fresh process)", c))
     return rows
 
 
@@ -85,23 +101,20 @@ def bench_movie(n: int, frames: int, folder: Path) -> list[tuple[str, float]]:
         if len(rec) >= frames:
             raise Enough
 
-    t0 = time.perf_counter()
-    try:
-        creep(voronoi_foam(n, 2, areas="voronoi"), 0.05, n // 4, progress=progress)
-    except Enough:
-        pass
-    wall = time.perf_counter() - t0
-    run = state["run"]
-    ds = with_frames(creep_dataset(run), rec)
-    rows = [(f"(the creep run {n} → {int(ds.frame_bubbles[-1])} bubbles, {len(rec)} frames: {wall:.0f} s)", wall)]
+    with Clock() as made:
+        try:
+            creep(voronoi_foam(n, 2, areas="voronoi"), 0.05, n // 4, progress=progress)
+        except Enough:
+            pass
+    ds = with_frames(creep_dataset(state["run"]), rec)
+    rows = [(f"(the creep run {n} → {int(ds.frame_bubbles[-1])} bubbles, {len(rec)} frames)", made)]
     for suffix in ("gif", "mp4"):
-        t0 = time.perf_counter()
-        path, writer, k = animate_creep(ds, folder / f"run.{suffix}")
-        dt = time.perf_counter() - t0
+        with Clock() as c:  # ffmpeg's own CPU time is a child's: counted when it has been waited for
+            path, writer, k = animate_creep(ds, folder / f"run.{suffix}")
         if suffix == "mp4" and writer != "ffmpeg":
             break  # no ffmpeg here: the mp4 request was a GIF again
         rows.append((f"animate_creep → {path.suffix[1:].upper()} via {writer} ({k} frames, "
-                     f"{path.stat().st_size / 1e6:.1f} MB)", dt))
+                     f"{path.stat().st_size / 1e6:.1f} MB)", c))
     return rows
 
 
@@ -122,9 +135,9 @@ def main(argv=None) -> int:
         rows += [(f"**{a.frames}-frame movie of a {a.movie_bubbles}-bubble run (target ≤ 60 s)**", None)]
         rows += bench_movie(a.movie_bubbles, a.frames, folder)
         print(f"load after the movie: {load()}\n")
-    print("| what | wall time |\n| --- | --- |")
-    for name, t in rows:
-        print(f"| {name} | {'' if t is None else f'{t:.2f} s'} |")
+    print("| what | wall time | CPU time |\n| --- | --- | --- |")
+    for name, c in rows:
+        print(f"| {name} | " + (" |" if c is None else f"{c.wall:.2f} s | {c.cpu:.2f} s |"))
     return 0
 
 

@@ -59,8 +59,8 @@ def _new_films(foam, out, ds, rows):
 def _caption(ds, k, rows, t2_rows, foam) -> str:
     head = (f"t = {float(ds.frame_time[k]):.4g}   strain = {float(ds.frame_strain[k]):+.4f}   "
             f"{foam.n_bubbles} bubbles   frame {k + 1}/{ds.sizes['frame']}")
-    parts = [f"α = {np.degrees(float(ds.alpha[r])):+.0f}°, δγ = {float(ds.delta_gamma[r]):+.2e}"
-             for r in rows[:CAPTION_T1S]]
+    parts = [f"{i + 1}: α = {np.degrees(float(ds.alpha[r])):+.0f}°, δγ = {float(ds.delta_gamma[r]):+.2e}"
+             for i, r in enumerate(rows[:CAPTION_T1S])]
     more = f" (+{len(rows) - CAPTION_T1S} more)" if len(rows) > CAPTION_T1S else ""
     t1 = f"T1s since last frame: {len(rows)}" + (": " + "; ".join(parts) + more if parts else "")
     return f"{head}\n{t1}   T2s (×): {len(t2_rows)}"
@@ -97,11 +97,15 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
     pad = 0.02 * span.max()
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_axis_off()  # no coordinate ticks (the cell is outlined): their text was a fifth of each frame
     films = LineCollection([], colors="#d6008f", linewidths=3.0, zorder=4)
     ax.add_collection(films)
     t2s = ax.scatter([], [], marker="x", s=70, c="k", linewidths=2.0, zorder=5)
     lost = ax.scatter([], [], marker="o", s=60, facecolors="none", edgecolors="#d6008f", linewidths=2.0, zorder=5)
     text = fig.text(0.01, 0.005, "", fontsize=9, va="bottom", family="monospace")
+    labels = [ax.text(0, 0, str(i + 1), fontsize=8, fontweight="bold", ha="center", va="center", zorder=6,
+                      visible=False, bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="#d6008f", lw=1.0))
+              for i in range(CAPTION_T1S)]  # the caption's first T1s, numbered on the foam
     axs.plot(ds.time.values, ds.strain.values, color="0.75", lw=1)
     past, = axs.plot([], [], color="C0", lw=1.5)
     dot, = axs.plot([], [], "o", color="C3")
@@ -124,6 +128,12 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
         t2_rows = np.arange(t2_at[k], t2_at[k + 1])
         arcs, gone = _new_films(foam, out, ds, rows)
         films.set_segments(list(arcs.values()))
+        for i, label in enumerate(labels):  # beside the middle of the film, or at the T1's place if it is gone
+            if i < len(rows):
+                arc = arcs.get(int(rows[i]))
+                label.set_position(arc[len(arc) // 2] if arc is not None else
+                                   (float(ds.t1_x.values[rows[i]]), float(ds.t1_y.values[rows[i]])))
+            label.set_visible(i < len(rows))
         lost.set_offsets(np.array(gone).reshape(-1, 2))
         x2 = np.stack([ds.t2_x.values[t2_rows], ds.t2_y.values[t2_rows]], axis=1) if len(t2_rows) else np.zeros((0, 2))
         t2s.set_offsets(wrap_points(foam, x2) if len(x2) else x2)

@@ -82,7 +82,7 @@ def _var(name, data, dims=None):
 
 
 def state_variables(foam: Foam) -> dict:
-    """``{name: (dims, data, attrs)}`` of one state, for ``xr.Dataset`` (with :data:`COORDS`)."""
+    """``{name: (dims, data, attrs)}`` of one state, for ``xr.Dataset`` (with :func:`coords`)."""
     return {k: _var(k, v) for k, v in state_arrays(foam).items()}
 
 

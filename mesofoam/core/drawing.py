@@ -6,6 +6,7 @@ matplotlib is imported inside the functions: importing this module costs nothing
 """
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 from contextlib import contextmanager
@@ -17,21 +18,26 @@ PICTURE_FORMATS = (".png", ".svg", ".pdf")
 MOVIE_FORMATS = (".mp4", ".gif")
 
 
-def new_figure(width: float, height: float, dpi: float = 100, layout: str | None = "constrained"):
-    """A matplotlib Figure on an off-screen Agg canvas (size in inches).
-
-    The canvas ignores ``draw_idle``: nothing is on screen, and every picture or movie frame is drawn by
-    the ``savefig`` that writes it (an Agg canvas would otherwise draw each movie frame twice).
-    """
+@functools.cache
+def _offscreen_canvas():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     class OffscreenCanvas(FigureCanvasAgg):
+        """Agg that ignores ``draw_idle``: nothing is on screen, and every picture or movie frame is drawn
+        by the ``savefig`` that writes it (an Agg canvas would otherwise draw each movie frame twice)."""
+
         def draw_idle(self, *args, **kwargs):
             pass
 
+    return OffscreenCanvas
+
+
+def new_figure(width: float, height: float, dpi: float = 100, layout: str | None = "constrained"):
+    """A matplotlib Figure (size in inches) on an off-screen Agg canvas, constrained layout by default."""
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height), dpi=dpi, layout=layout)
-    OffscreenCanvas(fig)
+    _offscreen_canvas()(fig)
     return fig
 
 
