@@ -137,7 +137,7 @@ def main(argv=None) -> int:
         print(f"load after the movie: {load()}\n")
     print("| what | wall time | CPU time |\n| --- | --- | --- |")
     for name, c in rows:
-        print(f"| {name} | " + (" |" if c is None else f"{c.wall:.2f} s | {c.cpu:.2f} s |"))
+        print(f"| {name} | " + ("| |" if c is None else f"{c.wall:.2f} s | {c.cpu:.2f} s |"))
     return 0
 
 
