@@ -3,6 +3,7 @@
     .venv/bin/python -m benchmarks.bench_draw            # relaxed 10 000-bubble foam (~3 min to relax)
     .venv/bin/python -m benchmarks.bench_draw --raw      # its raw Voronoi start with von Neumann-like
                                                           # pressures instead (curved films, no relaxing)
+    .venv/bin/python -m benchmarks.bench_draw --raw --frames 60   # make bench's quick run (~1 min)
 
 1. A picture of a 10 000-bubble foam (target ≤ 5 s): ``draw_foam`` to PNG, SVG and PDF in this process
    (best of 3 for PNG), and ``mesofoam foam draw relaxed.nc --out foam.png`` end to end in a fresh

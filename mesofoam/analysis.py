@@ -13,13 +13,14 @@ the ``param_*`` attributes). Units: time in the calibration's 1/(κT), stress T/
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
+from .core.contract import chi_coefficient, mean_sin2alpha
+from . import estimators as est
 from .core.errors import InputError
 
 
@@ -75,96 +76,27 @@ def compliance(ds: xr.Dataset) -> xr.DataArray:
                         attrs={"units": "sqrt(A)/T", "long_name": "creep compliance J(t) = gamma(t)/sigma"})
 
 
-@functools.lru_cache(maxsize=1)
-def _nodes(n: int = 400):
-    return np.polynomial.legendre.leggauss(n)
-
-
-def mean_sin2alpha(alpha_law: str, chi_law: float, sigma: float) -> float:
-    """⟨sin 2α⟩ of the orientation law under pure shear stress σ12 = ``sigma``, clipping included
-    (as ``mesofoam.lattice.events.mean_sin2alpha`` with s1 = 0; its quadrature nodes are cached here)."""
-    if alpha_law == "halves":
-        p = min(max(0.5 * (1 + chi_law * sigma), 0.0), 1.0)
-        return (2 / math.pi) * (2 * p - 1)
-    x, w = _nodes()
-    a0 = (x + 1) * math.pi / 4
-    p = np.clip(0.5 * (1 + chi_law * sigma * np.sin(2 * a0)), 0, 1)
-    return float(np.sum(w * (2 * p - 1) * np.sin(2 * a0)) / 2)
-
-
 def eq7(ds_or_attrs) -> dict:
     """Eq. 7 for the run's parameters: the exact mean-field rate (first equality, with the orientation
     law in use) and the scaling form σ R χ T ⟨λ⟩ / G, both in 1/time, and their ratio."""
     a = ds_or_attrs.attrs if hasattr(ds_or_attrs, "attrs") else ds_or_attrs
     G, c, T, lam, R, chi = (float(a[f"param_{k}"]) for k in ("G", "c", "T", "lambda_mean", "R", "chi"))
     sigma, law = float(a["run_sigma"]), str(a["param_alpha_law"])
-    chi_law = math.pi * chi / 2 if law == "two_state" else chi
     biased = "stress_bias" in str(a.get("effects", "stress_bias"))
-    s2 = mean_sin2alpha(law, chi_law if biased else 0.0, sigma)
+    s2 = mean_sin2alpha(law, chi_coefficient(law, chi) if biased else 0.0, 0.0, sigma)
     exact = R * c * T * lam * s2 / (2 * G)
     scaling = sigma * R * chi * T * lam / G
     return {"exact": exact, "scaling": scaling, "factor": exact / scaling if scaling else float("nan"),
             "alpha_law": law, "mean_sin2alpha": s2}
 
 
-def same_site_correlation(ds: xr.Dataset) -> tuple[float, int]:
-    """Correlation coefficient of sin 2α between successive events at the same site, and the number of
-    such pairs. Centred (the mean bias is subtracted), so mean field gives 0 within noise; > 0 means a
-    site repeats its orientation, < 0 that it alternates (an event relaxes the stress that biased it)."""
-    x, y = ds.event_x.values.astype(np.int64), ds.event_y.values.astype(np.int64)
-    s = np.sin(2 * ds.alpha.values)
-    site = y * (int(x.max()) + 1) + x
-    order = np.lexsort((np.arange(site.size), site))
-    same = site[order][1:] == site[order][:-1]
-    a, b = s[order][1:][same], s[order][:-1][same]
-    if a.size < 3:
-        return float("nan"), int(a.size)
-    return float(np.corrcoef(a, b)[0, 1]), int(a.size)
-
-
-R_BINS = (0.5, 1.5, 2.5, 4.5, 8.5, 16.5)
-
-
-def quadrupole_correlation(ds: xr.Dataset, L: int, window: int = 100, start: float = 0.5, bins=R_BINS):
-    """Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at distance r (binned),
-    for the events i after ``start`` of the table. An earlier dipole j raises s2 where
-    sin(2α_j − 4θ) > 0, so Q > 0 means later events follow the field of earlier ones. Centred (the
-    product of the means is subtracted): on the lattice θ takes few values at small r, and an
-    uncentred Q would show the mean bias ⟨sin 2α⟩² there even in mean field. Returns (r, Q, error)."""
-    x, y, a = ds.event_x.values.astype(float), ds.event_y.values.astype(float), ds.alpha.values
-    n = a.size
-    first = max(int(start * n), 1)
-    nb = len(bins) - 1
-    sums = np.zeros((5, nb))  # count, sum s_i, sum q, sum s_i q, sum (s_i q)^2
-    s2a = np.sin(2 * a)
-    for lag in range(1, window + 1):
-        i = np.arange(max(first, lag), n)
-        j = i - lag
-        dx = (x[i] - x[j] + L / 2) % L - L / 2
-        dy = (y[i] - y[j] + L / 2) % L - L / 2
-        r = np.hypot(dx, dy)
-        k = np.digitize(r, bins) - 1
-        ok = (k >= 0) & (k < nb)
-        k, i, j, dx, dy = k[ok], i[ok], j[ok], dx[ok], dy[ok]
-        q = np.sin(2 * a[j] - 4 * np.arctan2(dy, dx))
-        si = s2a[i]
-        for row, w in enumerate((None, si, q, si * q, (si * q) ** 2)):
-            sums[row] += np.bincount(k, weights=w, minlength=nb)
-    c = np.maximum(sums[0], 1)
-    mean_sq = sums[3] / c
-    cov = mean_sq - (sums[1] / c) * (sums[2] / c)
-    err = np.sqrt(np.maximum(sums[4] / c - mean_sq**2, 0) / c)
-    centres = 0.5 * (np.array(bins[1:]) + np.array(bins[:-1]))
-    cov[sums[0] == 0] = np.nan
-    return centres, cov, err
-
-
 def event_statistics(ds: xr.Dataset, window: int = 100, start: float = 0.5) -> dict:
     """Statistics of the event table over its last (1 − ``start``) events (past the transient):
 
     counts (coarsening, yield), P+ with its binomial error, ⟨sin 2α⟩, the spread of the local stress
-    s2 at events (T/√⟨A⟩), the same-site memory ⟨sin 2α_i sin 2α_j⟩/⟨sin² 2α⟩ of successive events at
-    one site (centred: :func:`same_site_correlation`), and the quadrupolar correlation Q(r) over ``window`` earlier events (0: skipped).
+    s2 at events (T/√⟨A⟩), the same-site memory (centred correlation of sin 2α of successive events at
+    one site: ``estimators.memory``), and the quadrupolar correlation Q(r) over ``window`` earlier events
+    (``estimators.quadrupole``; 0: skipped).
     """
     if "alpha" not in ds:
         raise InputError("event statistics need the event table (lattice.event_table_every > 0)")
@@ -180,10 +112,10 @@ def event_statistics(ds: xr.Dataset, window: int = 100, start: float = 0.5) -> d
                mean_sin2alpha_err=float(np.std(np.sin(2 * a), ddof=1) / math.sqrt(a.size)),
                local_s2_sd=float(np.std(ds.local_s2.values[sel])),
                mean_strength=float(np.mean(ds.strength.values[sel])))
-    out["same_site_memory"], out["same_site_pairs"] = same_site_correlation(ds.isel(event=sel))
+    ev = est.from_lattice(ds)  # positions in lattice spacings
+    out["same_site_memory"], out["same_site_pairs"] = est.memory(ev.after(start), radius=0.5)
     if window:
-        L = int(ds.attrs["run_L"])
-        r, q, qerr = quadrupole_correlation(ds, L, window=min(window, max(1, n // 4)), start=start)
+        r, q, qerr = est.quadrupole(ev, window=min(window, max(1, n // 4)), start=start)
         out.update(Q_r=r, Q=q, Q_err=qerr)
     return out
 

@@ -1,4 +1,5 @@
-"""``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob."""
+"""``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob;
+``mesofoam study interactions``: what elastic interactions change against mean field."""
 from __future__ import annotations
 
 import sys
@@ -13,30 +14,46 @@ def register(subparsers):
     a.add_argument("--out", default="out/accuracy", help="output folder (accuracy.nc, accuracy.md, accuracy.png)")
     a.add_argument("--scale", choices=["both", "bubble", "lattice"], default="both")
     a.set_defaults(func=_accuracy)
+    i = ss.add_parser("interactions", help="what elastic interactions change against mean field (docs/lattice.md)")
+    i.set_defaults(func=_interactions)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def log(text):
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
 
 
 def _accuracy(args) -> int:
     from pathlib import Path
 
-    from ..core.checkpoint import write_atomic
-    from ..core.io import provenance, write_dataset
-    from ..study.accuracy import load_config, plot, run_study, table
+    from ..core.errors import SceneError
+    from ..scene import load
+    from ..study.settings import AccuracyConfig
 
-    cfg = load_config(args.scene)
+    cfg = AccuracyConfig() if args.scene is None else load(args.scene).accuracy
+    if cfg is None:
+        raise SceneError(f"{args.scene}: no [accuracy] table (see runs/accuracy.toml)")
+    log(f"accuracy study ({args.scene or 'built-in settings'}): scales {args.scale}")
+    from ..core.io import provenance, write_dataset, write_text
+    from ..study.accuracy import plot, run_study, table
+
     out = Path(args.out)
     scales = ("bubble", "lattice") if args.scale == "both" else (args.scale,)
-
-    def log(text):
-        sys.stderr.write(text + "\n")
-        sys.stderr.flush()
 
     ds = run_study(cfg, scales, log=log)
     ds.attrs.update(provenance(scene_file=str(args.scene or "built-in")))
     out.mkdir(parents=True, exist_ok=True)
     write_dataset(ds, out / "accuracy.nc")
-    write_atomic(out / "accuracy.md", table(ds).encode())
+    write_text(out / "accuracy.md", table(ds))
     plot(ds, out / "accuracy.png")
     print(f"accuracy study: {ds.sizes['run']} runs, {float(ds.wall_time.sum()):.0f} s of runs -> "
           f"{out}/accuracy.nc, accuracy.md, accuracy.png")
+    return 0
+
+
+def _interactions(args) -> int:
+    from ..study.interactions import main
+
+    main(log=log)
     return 0

@@ -1,15 +1,12 @@
 """Figures and animations on disk, for both scales: matplotlib without pyplot (no global backend, no
-figure registry), checked output formats, atomic writes (a temporary file in the same folder, then
-``os.replace``: a failed or refused write leaves nothing behind and any earlier file untouched).
+figure registry), checked output formats, atomic writes through ``core.io.atomic_path`` (a failed or
+refused write leaves nothing behind and any earlier file untouched).
 
 matplotlib is imported inside the functions: importing this module costs nothing.
 """
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import InputError
@@ -61,33 +58,11 @@ def check_suffix(path, allowed) -> Path:
     return path
 
 
-@contextmanager
-def atomic_path(path: Path):
-    """A temporary file name beside ``path`` (same suffix), moved onto ``path`` if the block succeeds."""
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output folder {folder}: {exc.strerror}") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary new file (mkstemp makes it private)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def save_figure(fig, path, dpi: float | None = None) -> Path:
-    """Write ``fig`` to ``path`` (.png, .svg or .pdf, by suffix) atomically."""
-    path = check_suffix(path, PICTURE_FORMATS)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi or fig.dpi, format=path.suffix[1:].lower())
-    return path
+    """Write ``fig`` to ``path`` (.png, .svg or .pdf, by suffix) atomically (``core.io.save_figure``)."""
+    from .io import save_figure as save
+
+    return save(fig, check_suffix(path, PICTURE_FORMATS), dpi=dpi or fig.dpi)
 
 
 def movie_writer(path) -> tuple[Path, str]:
@@ -107,14 +82,16 @@ def save_animation(anim, path, fps: float, dpi: float) -> tuple[Path, str]:
     """Write a matplotlib Animation atomically (see :func:`movie_writer`); returns (path written, writer)."""
     from matplotlib import animation
 
+    from .io import atomic_path
+
     path, kind = movie_writer(path)
     if kind == "ffmpeg":  # h264 in yuv420p needs even frame sizes: pad by one pixel where odd
         writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=[
             "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p"])
     else:
         writer = animation.PillowWriter(fps=fps)
-    with atomic_path(path) as tmp:
-        anim.save(tmp, writer=writer, dpi=dpi)
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        anim.save(str(tmp), writer=writer, dpi=dpi)
     return path, kind
 
 
@@ -128,3 +105,10 @@ def write_movie(fig, update, frames: int, path, fps: float, dpi: float) -> tuple
     fig.set_layout_engine("none")
     anim = FuncAnimation(fig, update, frames=frames, blit=False, repeat=False)
     return save_animation(anim, path, fps=fps, dpi=dpi)
+
+
+def movie_note(asked, written: Path, writer: str, frames: int) -> str:
+    """The line a movie command prints: what it wrote and with which writer (and why, for a GIF asked as mp4)."""
+    how = "ffmpeg" if writer == "ffmpeg" else "Pillow, as GIF" + (
+        "" if str(asked).lower().endswith(".gif") else ": ffmpeg is not installed")
+    return f"wrote {written}: {frames} frames with {how}"

@@ -6,7 +6,7 @@ import xarray as xr
 
 from mesofoam.calibrate.foam.state import n_frames
 from mesofoam.cli import main
-from mesofoam.commands import lattice as lattice_commands
+from mesofoam.commands import foam as foam_commands
 from mesofoam.core.io import read_dataset
 
 
@@ -30,7 +30,7 @@ def test_frames_are_stored_and_change_nothing_else(runs):
 
 def test_stopped_and_resumed_run_has_the_same_frames(runs, tmp_path, monkeypatch):
     _, base, _, framed = runs
-    make = lattice_commands.make_control
+    make = foam_commands.make_control
 
     def stopping_control(*args, **kwargs):  # asks to stop (as Ctrl-C does) after 25 steps and events
         control = make(*args, **kwargs)
@@ -45,11 +45,11 @@ def test_stopped_and_resumed_run_has_the_same_frames(runs, tmp_path, monkeypatch
 
     out, ck = tmp_path / "out.nc", tmp_path / "run.ck"
     args = base + ["--frames-every", "0.2", "--out", str(out), "--checkpoint", str(ck), "--checkpoint-every", "5"]
-    monkeypatch.setattr(lattice_commands, "make_control", stopping_control)
+    monkeypatch.setattr(foam_commands, "make_control", stopping_control)
     assert main(args) == 130
     part = read_dataset(out)
     assert part.attrs["complete"] == 0 and 0 < n_frames(part) < n_frames(framed)
-    monkeypatch.setattr(lattice_commands, "make_control", make)
+    monkeypatch.setattr(foam_commands, "make_control", make)
     # resuming with another cadence is refused (one line), with the same one it completes
     assert main(args[:-6] + ["--frames-every", "0.5"] + args[-6:]) == 2
     assert main(args) == 0
