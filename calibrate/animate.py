@@ -11,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from matplotlib.collections import LineCollection
 
 from mesofoam.calibrate.foam.draw import bubble_values, check_color, colour_scale, outlines, plot_foam
 from mesofoam.calibrate.foam.remap import wrap_points
 from mesofoam.calibrate.foam.state import foam_from_dataset, has_state, n_frames
+from mesofoam.core.drawing import dataset_of, movie_writer, new_figure, write_movie
 from mesofoam.core.errors import InputError
 
 #: T1s listed in a frame's caption (the rest counted)
@@ -23,8 +25,6 @@ CAPTION_T1S = 3
 
 def trajectory(source) -> xr.Dataset:
     """The creep Dataset of ``source`` (a path or a Dataset), checked to hold at least one frame."""
-    from mesofoam.core.drawing import dataset_of
-
     ds, name = dataset_of(source)
     if not has_state(ds) or "frame_time" not in ds:
         raise InputError(f"{name} holds no foam frames: write them with 'mesofoam foam creep ... "
@@ -72,10 +72,6 @@ def animate_creep(source, path, *, color: str = "sides", fps: float = 8, dpi: fl
     Bad input (no frames, an unknown colour key or movie format) raises InputError before anything is
     written. ``.mp4`` becomes ``.gif`` (same name) when ffmpeg is not installed.
     """
-    from matplotlib.collections import LineCollection
-
-    from mesofoam.core.drawing import movie_writer, new_figure, write_movie
-
     movie_writer(path)
     check_color(color)
     ds = trajectory(source)

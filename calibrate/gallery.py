@@ -14,6 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
+from mesofoam.calibrate.creep import creep
+from mesofoam.calibrate.ensemble import make_foam
+from mesofoam.calibrate.foam.draw import bubble_values, colour_scale, plot_foam
+from mesofoam.calibrate.foam.state import foam_from_dataset
+from mesofoam.calibrate.frames import FrameRecorder
+from mesofoam.core.drawing import new_figure, save_figure
+from mesofoam.core.io import read_dataset
+
 #: the effects for which ``creep.creep`` is the ensemble's run (``mesofoam.bubble.CreepTask``)
 DEFAULT_EFFECTS = "coarsening, imposed_stress, t1_records"
 
@@ -27,8 +35,6 @@ def _spec(text: str) -> dict:
 
 def pick_run(runs_dir) -> Path | None:
     """Sample 0's creep run at the highest stress in ``runs_dir`` (None if there is none)."""
-    from mesofoam.core.io import read_dataset
-
     runs = sorted(Path(runs_dir).glob("sample000_stress*.nc"))
     if not runs:
         return None
@@ -38,11 +44,6 @@ def pick_run(runs_dir) -> Path | None:
 def rerun(path):
     """Make the stored ensemble run ``path`` again, recording its first and final foam: (stored Dataset,
     FrameRecorder, Coarsening run); None if the run was made with other bubble-scale effects."""
-    from mesofoam.calibrate.creep import creep
-    from mesofoam.calibrate.ensemble import make_foam
-    from mesofoam.calibrate.frames import FrameRecorder
-    from mesofoam.core.io import read_dataset
-
     ds = read_dataset(path)
     if "task_spec" not in ds.attrs or ds.attrs.get("effects", DEFAULT_EFFECTS) != DEFAULT_EFFECTS:
         return None
@@ -57,10 +58,6 @@ def rerun(path):
 def calibration_foam_picture(runs_dir, path, color: str = "sides", dpi: float = 110) -> Path | None:
     """Write the start and end foams of one ensemble run (:func:`pick_run`) as one picture; None (nothing
     written) if ``runs_dir`` has no run that can be made again."""
-    from mesofoam.calibrate.foam.draw import bubble_values, colour_scale, plot_foam
-    from mesofoam.calibrate.foam.state import foam_from_dataset
-    from mesofoam.core.drawing import new_figure, save_figure
-
     chosen = pick_run(runs_dir)
     made = rerun(chosen) if chosen is not None else None
     if made is None:

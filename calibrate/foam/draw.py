@@ -16,13 +16,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from matplotlib.collections import PathCollection
+from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize
+from matplotlib.path import Path as MPath
+from matplotlib.transforms import Affine2D
 
+from mesofoam.core.drawing import PICTURE_FORMATS, check_suffix, new_figure, save_figure
 from mesofoam.core.errors import InputError
 
 from .arcs import arc_geometry
 from .geometry import bubble_areas, film_curvatures
 from .network import Foam
+from .state import as_foam
 
 #: largest turning of the tangent between two drawn points of an arc (rad)
 MAX_TURN = 0.06
@@ -63,8 +70,6 @@ class Outlines:
 
     def paths(self) -> list:
         """One closed ``matplotlib.path.Path`` per bubble."""
-        from matplotlib.path import Path as MPath
-
         starts = self.entry_ptr[self.ptr]
         return [MPath(np.vstack([self.points[a:b], self.points[a]]), closed=True)
                 for a, b in zip(starts[:-1], starts[1:])]
@@ -132,9 +137,6 @@ def colour_scale(key: str, values: np.ndarray):
     Sides: one colour per whole number, 6 in the middle of the map; pressure: symmetric about 0; area:
     from 0. ``values`` may pool several foams (frames of a movie) so they share one scale.
     """
-    import matplotlib
-    from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize
-
     label, name = COLOR_KEYS[check_color(key)]
     values = np.asarray(values, float)
     values = values[np.isfinite(values)]
@@ -186,9 +188,6 @@ def plot_foam(foam: Foam, ax, *, color: str = "sides", tile: int = 1, cell: bool
 
     ``scale``: a ``colour_scale`` result to use instead of the foam's own (frames sharing one scale).
     """
-    from matplotlib.collections import PathCollection
-    from matplotlib.transforms import Affine2D
-
     values = bubble_values(foam, color)
     cmap, norm, label, ticks = scale if scale is not None else colour_scale(color, values)
     shifts = image_shifts(foam, tile)
@@ -237,10 +236,6 @@ def draw_foam(source, path, *, color: str = "sides", tile: int = 1, frame: int |
     ``frame``: which frame of a trajectory (default the last). Returns the path written. Bad input (not a
     foam, an unknown colour key or format) raises a one-line InputError before anything is written.
     """
-    from mesofoam.core.drawing import PICTURE_FORMATS, check_suffix, new_figure, save_figure
-
-    from .state import as_foam
-
     check_suffix(path, PICTURE_FORMATS)
     check_color(color)
     foam = as_foam(source, frame)

@@ -27,11 +27,15 @@ sum of the counts of the frames before it.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import xarray as xr
 
 from mesofoam.core.errors import InputError
+from mesofoam.core.io import read_dataset
 
+from .evolver_io import read_evolver
 from .geometry import film_curvatures
 from .network import Box, Foam
 
@@ -44,7 +48,8 @@ LAYOUT = {
     "film_tail": (("film",), "1", "vertex index of the film's tail"),
     "film_head": (("film",), "1", "vertex index of the film's head"),
     "film_shift": (("film", "i"), "1", "period offset of the head seen from the tail (head at x_head + H shift)"),
-    "film_curvature": (("film",), "1/sqrt(A)", "signed film curvature (p_left - p_right)/T, > 0 bulging right of tail->head"),
+    "film_curvature": (("film",), "1/sqrt(A)",
+                       "signed film curvature (p_left - p_right)/T, > 0 bulging right of tail->head"),
     "loop_film": (("loop_entry",), "1", "bubbles' counter-clockwise film loops, concatenated: e >= 0 film e "
                                         "tail->head, -e-1 film e head->tail"),
     "sides": (("bubble",), "1", "number of films of the bubble (its loop length in loop_film)"),
@@ -195,24 +200,18 @@ def read_foam(path, frame: int | None = None) -> Foam:
     """The foam in a file the project reads or writes, recognised by content: an Evolver datafile or
     dump (``.fe``, ``.dmp``), or a netCDF Dataset with a foam state (a relaxed foam, a creep run's frame
     ``frame``, default the last). One-line InputError for anything else."""
-    from pathlib import Path
-
     path = Path(path)
     if not path.is_file():
         raise InputError(f"no such foam file: {path} (expected an Evolver .fe/.dmp file or a foam Dataset .nc)")
     with open(path, "rb") as fh:
         head = fh.read(8)
     if head.startswith(_NETCDF_MAGIC):
-        from mesofoam.core.io import read_dataset
-
         try:
             return foam_from_dataset(read_dataset(path), frame)
         except InputError as exc:
             raise InputError(f"{path}: {exc}") from None
     if frame is not None:
         raise InputError(f"{path} is an Evolver file with one foam: --frame needs a trajectory (.nc)")
-    from .evolver_io import read_evolver
-
     return read_evolver(path).foam
 
 

@@ -2,50 +2,45 @@
 figure registry), checked output formats, atomic writes through ``core.io.atomic_path`` (a failed or
 refused write leaves nothing behind and any earlier file untouched).
 
-matplotlib is imported inside the functions: importing this module costs nothing.
+Imported by the drawing modules only, which the CLI and the pipeline reach when a drawing runs.
 """
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
+import xarray as xr
+from matplotlib import animation
+from matplotlib.animation import FuncAnimation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
 from .errors import InputError
+from .io import atomic_path, read_dataset
+from .io import save_figure as io_save_figure
 
 PICTURE_FORMATS = (".png", ".svg", ".pdf")
 MOVIE_FORMATS = (".mp4", ".gif")
 
 
-@functools.cache
-def _offscreen_canvas():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+class OffscreenCanvas(FigureCanvasAgg):
+    """Agg that ignores ``draw_idle``: nothing is on screen, and every picture or movie frame is drawn by
+    the ``savefig`` that writes it (an Agg canvas would otherwise draw each movie frame twice)."""
 
-    class OffscreenCanvas(FigureCanvasAgg):
-        """Agg that ignores ``draw_idle``: nothing is on screen, and every picture or movie frame is drawn
-        by the ``savefig`` that writes it (an Agg canvas would otherwise draw each movie frame twice)."""
-
-        def draw_idle(self, *args, **kwargs):
-            pass
-
-    return OffscreenCanvas
+    def draw_idle(self, *args, **kwargs):
+        pass
 
 
 def new_figure(width: float, height: float, dpi: float = 100, layout: str | None = "constrained"):
     """A matplotlib Figure (size in inches) on an off-screen Agg canvas, constrained layout by default."""
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(width, height), dpi=dpi, layout=layout)
-    _offscreen_canvas()(fig)
+    OffscreenCanvas(fig)
     return fig
 
 
 def dataset_of(source):
     """(Dataset, name for messages) of ``source``: an xarray Dataset, or a path read fully into memory."""
-    import xarray as xr
-
     if isinstance(source, xr.Dataset):
         return source, "the Dataset"
-    from .io import read_dataset
-
     return read_dataset(source), str(source)
 
 
@@ -60,16 +55,12 @@ def check_suffix(path, allowed) -> Path:
 
 def save_figure(fig, path, dpi: float | None = None) -> Path:
     """Write ``fig`` to ``path`` (.png, .svg or .pdf, by suffix) atomically (``core.io.save_figure``)."""
-    from .io import save_figure as save
-
-    return save(fig, check_suffix(path, PICTURE_FORMATS), dpi=dpi or fig.dpi)
+    return io_save_figure(fig, check_suffix(path, PICTURE_FORMATS), dpi=dpi or fig.dpi)
 
 
 def movie_writer(path) -> tuple[Path, str]:
     """Where a movie asked for at ``path`` goes and with which writer: ``.mp4`` through ffmpeg when it is
     installed, else the same name as ``.gif`` through Pillow; ``.gif`` always through Pillow."""
-    from matplotlib import animation
-
     path = check_suffix(path, MOVIE_FORMATS)
     if path.suffix.lower() == ".mp4":
         if animation.writers.is_available("ffmpeg"):
@@ -80,10 +71,6 @@ def movie_writer(path) -> tuple[Path, str]:
 
 def save_animation(anim, path, fps: float, dpi: float) -> tuple[Path, str]:
     """Write a matplotlib Animation atomically (see :func:`movie_writer`); returns (path written, writer)."""
-    from matplotlib import animation
-
-    from .io import atomic_path
-
     path, kind = movie_writer(path)
     if kind == "ffmpeg":  # h264 in yuv420p needs even frame sizes: pad by one pixel where odd
         writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=[
@@ -98,8 +85,6 @@ def save_animation(anim, path, fps: float, dpi: float) -> tuple[Path, str]:
 def write_movie(fig, update, frames: int, path, fps: float, dpi: float) -> tuple[Path, str]:
     """A movie of ``frames`` frames, ``update(k)`` putting frame k on ``fig``: the layout is computed once
     on frame 0 and then fixed (no jitter, no re-layout per frame). Returns (path written, writer)."""
-    from matplotlib.animation import FuncAnimation
-
     update(0)
     fig.canvas.draw()
     fig.set_layout_engine("none")

@@ -14,7 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from matplotlib.collections import LineCollection
 
+from ..core.drawing import (PICTURE_FORMATS, check_suffix, dataset_of, movie_writer, new_figure, save_figure,
+                            write_movie)
 from ..core.errors import InputError
 
 #: most events marked on a map (the last of the window)
@@ -23,8 +26,6 @@ MAX_EVENTS = 400
 
 def field_dataset(source) -> xr.Dataset:
     """The lattice Dataset of ``source`` (path or Dataset), checked to hold stress-field snapshots."""
-    from ..core.drawing import dataset_of
-
     ds, name = dataset_of(source)
     if "field_s1" not in ds or "field_s2" not in ds:
         raise InputError(f"{name} has no stress-field snapshots (field_s1, field_s2): run the lattice with "
@@ -65,8 +66,6 @@ class FieldPicture:
     """The two maps and the event marks of one figure; :meth:`show` puts snapshot k on them."""
 
     def __init__(self, fig, ds: xr.Dataset, ks, max_events: int = MAX_EVENTS):
-        from matplotlib.collections import LineCollection
-
         self.ds, self.max_events = ds, max_events
         L = ds.sizes["x"]
         axes = fig.subplots(1, 2)
@@ -116,16 +115,12 @@ class FieldPicture:
 
 
 def _figure(dpi):
-    from ..core.drawing import new_figure
-
     return new_figure(11.0, 5.0, dpi=dpi)
 
 
 def draw_field(source, path, *, snapshot: int | None = None, max_events: int = MAX_EVENTS,
                dpi: float = 120) -> Path:
     """Write the field maps of one snapshot (default the last) of a lattice run as .png, .svg or .pdf."""
-    from ..core.drawing import PICTURE_FORMATS, check_suffix, save_figure
-
     check_suffix(path, PICTURE_FORMATS)
     ds = field_dataset(source)
     k = snapshot_index(ds, snapshot)
@@ -136,8 +131,6 @@ def draw_field(source, path, *, snapshot: int | None = None, max_events: int = M
 
 def animate_field(source, path, *, max_events: int = MAX_EVENTS, fps: float = 4, dpi: float = 80):
     """Write a movie of the field maps over all snapshots; returns (path written, writer, frames)."""
-    from ..core.drawing import movie_writer, write_movie
-
     movie_writer(path)
     ds = field_dataset(source)
     n = ds.sizes["snapshot"]
