@@ -17,6 +17,7 @@ QUICK = [  # (module, arguments): a few minutes in all on 2 cores
     ("benchmarks.bench_creep", ["--sizes", "100,200", "--t1-events", "10"]),
     ("benchmarks.bench_foam", ["--sizes", "100,400"]),
     ("benchmarks.bench_diffusion", []),
+    ("benchmarks.bench_draw", ["--raw", "--frames", "60"]),
 ]
 
 

@@ -1,4 +1,5 @@
-"""``mesofoam foam generate|relax|creep|shear``: bubble-scale foams (Evolver datafiles in, Datasets out)."""
+"""``mesofoam foam generate|relax|creep|shear|draw|animate``: bubble-scale foams (Evolver datafiles in,
+Datasets out; pictures and movies of them)."""
 from __future__ import annotations
 
 import math
@@ -9,7 +10,7 @@ from ._args import add_checkpoint_options, finite, interrupted_message, make_con
 
 
 def register(sub):
-    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear")
+    p = sub.add_parser("foam", help="bubble-scale foams: generate, relax, creep, shear, draw, animate")
     fs = p.add_subparsers(dest="foam_command", metavar="ACTION", parser_class=type(p))
     g = fs.add_parser("generate", help="write a periodic Voronoi foam or honeycomb as an Evolver datafile")
     g.add_argument("--bubbles", type=whole(10, 1_000_000, "--bubbles"), default=100, help="number of bubbles (10 to 1e6)")
@@ -41,6 +42,7 @@ def register(sub):
     c.add_argument("--t2-area", type=finite, default=1e-3, help="T2 area threshold (<A>), default 1e-3")
     c.add_argument("--out", required=True, help="output netCDF file")
     add_checkpoint_options(c, "coarsening steps and events")
+    add_frame_options(c)
     c.set_defaults(func=_creep)
     h = fs.add_parser("shear", help="quasistatic strain ramp: stress-strain curve, G and sigma_y")
     h.add_argument("file", help="Evolver datafile (.fe) or dump (.dmp)")
@@ -49,6 +51,7 @@ def register(sub):
     h.add_argument("--lc", type=finite, default=0.05, help="T1 length threshold (sqrt<A>), default 0.05")
     h.add_argument("--out", required=True, help="output netCDF file")
     h.set_defaults(func=_shear)
+    register_drawing(fs)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -154,6 +157,7 @@ def _creep(args) -> int:
         Path(args.file).read_bytes(), args.stress, args.stress_fraction, args.yield_stress,
         args.until_bubbles, args.lc, args.t2_area))
     saved = control.load()
+    frames = frame_recorder(args, saved)
     sigma_y = args.yield_stress
     if saved is not None:
         sigma_y = saved["sigma_y"]
@@ -175,6 +179,8 @@ def _creep(args) -> int:
     start = saved["run"].series[0].bubbles if saved is not None else foam.n_bubbles
     with P.bar(f"creep at sigma = {sigma:.4g}", start - args.until_bubbles, "bubbles lost") as bar:
         def progress(run):
+            if frames is not None:
+                frames(run)
             bar.update(start - run.foam.n_bubbles - bar.n)
             bar.set_postfix_str(f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, "
                                 f"{len(run.t2s)} T2s", refresh=False)
@@ -182,13 +188,14 @@ def _creep(args) -> int:
         with interrupts(control):
             run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
                         control=control, resume=None if saved is None else saved["run"],
-                        extra={"sigma_y": sigma_y})
+                        extra={"sigma_y": sigma_y, "frames": frames})
     complete = int(run.foam.n_bubbles <= args.until_bubbles)
     ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
                                          yield_stress=float("nan") if sigma_y is None else sigma_y,
                                          command="foam creep"), complete=complete)
     if control.resumed_from is not None:
         ds.attrs["resumed_from_steps"] = control.resumed_from
+    ds = add_frames(ds, frames, run)
     write_dataset(ds, args.out)
     if not complete:
         interrupted_message(f"{len(run.series) - 1} steps and events ({run.foam.n_bubbles} bubbles, "
@@ -221,4 +228,83 @@ def _shear(args) -> int:
     write_dataset(ds, args.out)
     print(f"G = {res.G:.5g}, sigma_y = {res.sigma_y:.5g} +- {res.sigma_y_err:.2g} T/sqrt<A> "
           f"({int(res.t1s.sum())} T1s); wrote {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------ frames and pictures (issue #16)
+def add_frame_options(c):
+    """``foam creep --frames-every DT``: store foam states along the run."""
+    c.add_argument("--frames-every", type=finite, default=None, metavar="DT",
+                   help="store the foam every DT time units (1/(kappa T)) in the output, for "
+                        "'mesofoam foam animate' (docs/gallery.md)")
+
+
+def frame_recorder(args, saved):
+    """The run's FrameRecorder (None without --frames-every); a resumed run goes on with the checkpoint's."""
+    from ..calibrate.frames import FrameRecorder
+
+    old = None if saved is None else saved.get("frames")
+    if saved is not None and (None if old is None else old.every) != args.frames_every:
+        was = "without --frames-every" if old is None else f"with --frames-every {old.every:g}"
+        raise InputError(f"the checkpoint {args.checkpoint} was made {was}: resume with the same "
+                         "--frames-every, or start again without the checkpoint")
+    if old is not None:
+        return old
+    return None if args.frames_every is None else FrameRecorder(args.frames_every)
+
+
+def add_frames(ds, frames, run):
+    """The creep Dataset with the recorded frames (and the final state) merged in."""
+    if frames is None:
+        return ds
+    from ..calibrate.frames import with_frames
+
+    frames.finish(run)
+    return with_frames(ds, frames)
+
+
+def register_drawing(fs):
+    """``foam draw FILE --out PIC`` and ``foam animate RUN.nc --out MOVIE``."""
+    d = fs.add_parser("draw", help="draw a foam (.fe, .dmp, relaxed or creep Dataset) as PNG, SVG or PDF")
+    d.add_argument("file", help="Evolver datafile or dump, or a foam Dataset (.nc)")
+    d.add_argument("--out", required=True, help="picture to write: .png, .svg or .pdf")
+    d.add_argument("--color", default="sides", help="colour bubbles by: sides (default), pressure, area")
+    d.add_argument("--tile", type=int, default=1, metavar="K", help="draw K x K periodic images (default 1)")
+    d.add_argument("--frame", type=int, default=None, help="frame of a creep trajectory (default the last)")
+    d.add_argument("--dpi", type=finite, default=150, help="resolution of PNGs (default 150)")
+    d.set_defaults(func=_draw)
+    a = fs.add_parser("animate", help="movie of a creep run stored with --frames-every (.mp4 or .gif)")
+    a.add_argument("file", help="creep Dataset with frames (foam creep --frames-every DT)")
+    a.add_argument("--out", required=True, help="movie to write: .mp4 (ffmpeg, else GIF) or .gif")
+    a.add_argument("--color", default="sides", help="colour bubbles by: sides (default), pressure, area")
+    a.add_argument("--fps", type=finite, default=8, help="frames per second (default 8)")
+    a.add_argument("--dpi", type=finite, default=80, help="resolution (default 80)")
+    a.set_defaults(func=_animate)
+
+
+def _check_dpi(dpi):
+    if not 10 <= dpi <= 1200:
+        raise InputError(f"--dpi must be between 10 and 1200, got {dpi:g}")
+
+
+def _draw(args) -> int:
+    _check_dpi(args.dpi)
+    print(f"draw {args.file} -> {args.out}", flush=True)
+    from ..calibrate.foam.draw import draw_foam
+
+    path = draw_foam(args.file, args.out, color=args.color, tile=args.tile, frame=args.frame, dpi=args.dpi)
+    print(f"wrote {path}")
+    return 0
+
+
+def _animate(args) -> int:
+    from ..calibrate.animate import animate_creep
+
+    _check_dpi(args.dpi)
+    if not 0.1 <= args.fps <= 120:
+        raise InputError(f"--fps must be between 0.1 and 120, got {args.fps:g}")
+    print(f"animate {args.file} -> {args.out}", flush=True)
+    from ..core.drawing import movie_note
+
+    print(movie_note(args.out, *animate_creep(args.file, args.out, color=args.color, fps=args.fps, dpi=args.dpi)))
     return 0
