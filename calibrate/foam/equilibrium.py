@@ -19,6 +19,7 @@ block); :func:`is_stable` checks a minimum, not a saddle, from the inertia of th
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -280,201 +281,256 @@ def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
 KRYLOV_RTOL = 1e-6
 
 
-def solve(
-    foam: Foam,
-    mode: str = "strain",
-    sigma: float = 0.0,
-    tol: float = 1e-12,
-    maxiter: int = 300,
-    prob: EquilibriumProblem | None = None,
-    raise_on_fail: bool = True,
-    penalty: float = 100.0,
-    watch_length: float | None = None,
-    reuse_factor: bool = True,
-    factor: "linsolve.Factor | None" = None,
-) -> SolveInfo:
+@dataclass(frozen=True)
+class SolveOptions:
+    """How a solve runs (see :class:`NewtonSolver`).
+
+    tol: bound on the largest force, area (<A>) and stress residual; maxiter: iterations; penalty: weight
+    of the area errors in the fall-back's merit; watch_length (sqrt<A>): stop early at collapsing films
+    shorter than this (None: never); reuse_factor: Newton–Krylov with the last factorisation;
+    raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False).
+    """
+
+    tol: float = 1e-12
+    maxiter: int = 300
+    penalty: float = 100.0
+    watch_length: float | None = None
+    reuse_factor: bool = True
+    raise_on_fail: bool = True
+
+
+@dataclass
+class _Trial:
+    """A candidate iterate: state vector, full residual, arc geometry, areas, reduced residual norm."""
+
+    X: np.ndarray
+    R: np.ndarray
+    geo: object
+    areas: np.ndarray
+    nrm: float
+
+
+class NewtonSolver:
+    """Newton on the equilibrium equations of ``prob`` from its foam's state (see :func:`solve`).
+
+    Each iteration tries, in order: a Newton–Krylov step (:meth:`krylov_step`, GMRES preconditioned with
+    the factorisation in hand), a Newton step with a fresh factorisation and backtracking
+    (:meth:`newton_step`), and the projected gradient-flow fall-back (:meth:`fallback_step`). Every step
+    returns ("ok", trial), ("flip", films: the step drives watched films through zero length) or ("fail",
+    None). :meth:`run` stops at convergence, at the round-off floor, at collapsing films or when nothing
+    lowers the residual.
+    """
+
+    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None):
+        self.prob, self.opt = prob, options
+        self.keep = prob.keep
+        self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
+        self.npr = prob.F - 1
+        self.X = prob.pack()
+        self.R, self.J, self.c, self.geo, self.areas = prob.evaluate(self.X, jacobian=True)
+        self.nrm = np.linalg.norm(self.R[self.keep])
+        self.M = self._merit(self.geo, self.areas, self.X)
+        self.reuse = factor if options.reuse_factor else None  # the GMRES preconditioner, if any
+        self.factor = factor  # the last factorisation used (handed on in SolveInfo)
+        self.tau = 0.1  # fall-back time step (length per unit force)
+        self.fallbacks = 0
+        self.shrinking: tuple = ()
+        self.roundoff = False
+
+    # --- helpers ------------------------------------------------------------------------------------
+    def _merit(self, geo, areas, X) -> float:
+        prob = self.prob
+        m = geo.length.sum() + 0.5 * self.opt.penalty * np.sum((areas - prob.foam.target_area) ** 2)
+        if prob.mode == "stress":
+            m -= prob.area * prob.sigma * X[-1]
+        return m
+
+    def _full(self, red: np.ndarray) -> np.ndarray:
+        step = np.zeros(self.prob.n)
+        step[self.keep] = red
+        return step
+
+    def _jacobian(self):
+        if self.J is None:
+            self.J = self.prob.evaluate(self.X, jacobian=True)[1]
+        return self.J
+
+    def residual_max(self) -> float:
+        return max(_norms(self.prob, self.R))
+
+    def _flips(self, step: np.ndarray) -> tuple:
+        w = self.opt.watch_length
+        return () if w is None else _flipping(self.prob, self.X, step, self.c, self.geo.L, w)
+
+    def line_search(self, dx, t_min: float, bound):
+        """Backtrack along dx from t = 1 down to t_min; accept when |R(t)| < bound(t) |R now|.
+
+        Returns ("ok", trial, t), ("flip", films, None) or ("fail", None, None)."""
+        step = self._full(dx)
+        flips = self._flips(step)
+        if flips:
+            return "flip", flips, None
+        t = 1.0
+        while t >= t_min:
+            Xt = self.X + t * step
+            if self.prob.admissible(Xt, self.c):
+                Rt, _, _, geot, areast = self.prob.evaluate(Xt)
+                nt = np.linalg.norm(Rt[self.keep])
+                if np.isfinite(nt) and nt < bound(t) * self.nrm:
+                    return "ok", _Trial(Xt, Rt, geot, areast, nt), t
+            t *= 0.5
+        return "fail", None, None
+
+    # --- the three steps --------------------------------------------------------------------------
+    def krylov_step(self):
+        """Newton step by GMRES preconditioned with the factorisation in hand: a full step that halves
+        the residual, else ("fail", None) and the factorisation is not reused any more."""
+        J = self._jacobian()
+        dx, _ = linsolve.krylov(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
+        status, found, _ = ("fail", None, None) if dx is None else self.line_search(dx, 1.0, lambda t: 0.5)
+        if status == "fail":
+            self.reuse = None
+        return status, found
+
+    def newton_step(self):
+        """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
+        J = self._jacobian()
+        self.factor = None  # free the old factors first: one factorisation alive at a time
+        self.factor = linsolve.factorize(J)
+        dx = self.factor.solve(-self.R[self.keep])
+        status, found, t = ("fail", None, None) if dx is None else \
+            self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
+        # a full step is reused from (Newton–Krylov), a damped one is not
+        self.reuse = self.factor if (status == "ok" and t == 1.0 and self.opt.reuse_factor) else None
+        return status, found
+
+    def fallback_step(self):
+        """Projected gradient flow of the vertices at fixed pressures: the forces projected onto motions
+        that keep the areas, plus the minimum-norm motion correcting the area errors; accepted when it
+        lowers the merit E + (penalty/2) Σ (A − A0)² (− A σ γ) or halves the residual. Its time step
+        adapts."""
+        nx, npr = self.nx, self.npr
+        Jr = self._jacobian().tocsr()
+        B = Jr[nx:nx + npr, :nx]  # ∂A/∂x (reduced)
+        r = self.R[self.keep]
+        rx, ra = r[:nx], r[nx:nx + npr]
+        try:
+            lu = spla.splu((B @ B.T).tocsc())
+        except RuntimeError:
+            return "fail", None
+        fperp = rx - B.T @ lu.solve(B @ rx)  # forces projected onto area-preserving motions
+        corr = -B.T @ lu.solve(ra)  # minimum-norm motion correcting the areas
+        nred = len(r)
+
+        def move():
+            red = np.zeros(nred)
+            red[:nx] = self.tau * fperp + corr
+            return self._full(red)
+
+        flips = self._flips(move())
+        if flips:
+            return "flip", flips
+        for _ in range(40):
+            Xt = self.X + move()
+            if self.prob.admissible(Xt, self.c):
+                Rt, _, _, geot, areast = self.prob.evaluate(Xt)
+                Mt = self._merit(geot, areast, Xt)
+                nt = np.linalg.norm(Rt[self.keep])
+                if np.isfinite(Mt) and (Mt < self.M or nt < 0.5 * self.nrm):
+                    self.fallbacks += 1
+                    self.tau = min(2.0 * self.tau, 1.0)
+                    return "ok", _Trial(Xt, Rt, geot, areast, nt)
+            self.tau *= 0.5
+            corr *= 0.5
+        return "fail", None
+
+    # --- the iteration --------------------------------------------------------------------------------
+    def _accept(self, trial: _Trial) -> bool:
+        """Move to ``trial``; True if the solve must stop there (a watched film left collapsing)."""
+        prob = self.prob
+        L_old = self.geo.L
+        self.X, self.R, self.geo, self.areas = trial.X, trial.R, trial.geo, trial.areas
+        self.c = prob._chords(*prob.unpack(self.X)[::2])
+        self.J = None
+        self.nrm = np.linalg.norm(self.R[self.keep])
+        self.M = self._merit(self.geo, self.areas, self.X)
+        w = self.opt.watch_length
+        if w is not None and self.residual_max() >= self.opt.tol:
+            shrink = np.flatnonzero((self.geo.L < 0.1 * w) & (self.geo.L < L_old))
+            if len(shrink):
+                self.shrinking = tuple(int(e) for e in shrink[np.argsort(self.geo.L[shrink])])
+                return True
+        return False
+
+    def iterate(self) -> bool:
+        """One iteration; False when the solve stops (converged or not)."""
+        status = "fail"
+        if self.reuse is not None:
+            status, found = self.krylov_step()
+        if status == "fail":
+            status, found = self.newton_step()
+        if status == "fail" and self.residual_max() < 1e3 * self.opt.tol:
+            self.roundoff = True  # Newton can no longer reduce the residual: the round-off floor
+            return False
+        if status == "fail":
+            status, found = self.fallback_step()
+        if status == "flip":
+            self.shrinking = found
+            return False
+        if status == "fail":
+            return False
+        return not self._accept(found)
+
+    def run(self) -> SolveInfo:
+        """Iterate, store the state in the foam, and say what happened."""
+        it = 0
+        for it in range(1, self.opt.maxiter + 1):
+            if self.residual_max() < self.opt.tol:
+                it -= 1
+                break
+            if not self.iterate():
+                break
+        fr, ar, st = _norms(self.prob, self.R)
+        converged = bool(max(fr, ar, st) < self.opt.tol) or self.roundoff
+        self.prob.store(self.X)
+        info = SolveInfo(it, float(self.nrm), float(fr), float(ar), float(st), self.fallbacks, converged,
+                         self.shrinking, self.roundoff, factor=self.factor)
+        if not converged and not self.shrinking and self.opt.raise_on_fail:
+            raise ConvergenceError(
+                f"equilibrium not reached after {it} iterations (force {fr:.2e}, area {ar:.2e}, "
+                f"stress {st:.2e}; tolerance {self.opt.tol:.0e})")
+        return info
+
+
+def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
+          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
-    Newton steps are accepted when they reduce the residual norm (backtracking line search). When
-    Newton stalls — far from equilibrium the KKT matrix is indefinite and its step useless — a
-    fall-back step is taken: a projected gradient flow of the vertices (the forces projected onto
-    motions that keep the areas, plus the minimum-norm motion that corrects the area errors), at fixed
-    pressures, accepted when it lowers the merit E + (penalty/2) Σ (A − A0)² (− A σ γ at imposed
-    stress); its time step adapts.
+    Options (:class:`SolveOptions`) as ``options`` or as keywords (tol, maxiter, penalty, watch_length,
+    reuse_factor, raise_on_fail). Newton steps are accepted when they reduce the residual norm
+    (backtracking line search). When Newton stalls — far from equilibrium the KKT matrix is indefinite
+    and its step useless — a projected gradient-flow fall-back step is taken (:meth:`NewtonSolver.fallback_step`).
 
     With ``reuse_factor`` the last factorisation is kept and the next Newton steps are solved by GMRES
     preconditioned with it (Newton–Krylov, :func:`linsolve.krylov`, to ``KRYLOV_RTOL``) as long as each
     full step halves the residual; a fresh factorisation is made when GMRES needs more than
-    ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused from). ``factor``, a
-    factorised Jacobian of a nearby state of the same topology (e.g. from a linear-response solve), is
-    tried first.
+    ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused
+    from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
+    linear-response solve), is tried first.
 
-    ``tol`` bounds the largest force, area and stress residual. Raises :class:`ConvergenceError` if
-    not reached within ``maxiter`` (unless ``raise_on_fail`` is False). In large foams the round-off
-    floor of the residual can sit above ``tol``: a solve that is within 1000 ``tol`` and where no
-    Newton step lowers the residual any more counts as converged, with ``info.roundoff`` set.
+    Raises :class:`ConvergenceError` if ``tol`` is not reached within ``maxiter`` (unless
+    ``raise_on_fail`` is False). In large foams the round-off floor of the residual can sit above
+    ``tol``: a solve that is within 1000 ``tol`` and where no Newton step lowers the residual any more
+    counts as converged, with ``info.roundoff`` set.
 
     With ``watch_length`` set, the solve stops early (not converged, no error) when a step — Newton's
     or the fall-back's — would drive a film shorter than ``watch_length`` through zero length, or when
     an accepted step leaves a film below a tenth of it and still shrinking: such films collapse and
     need a T1. ``info.shrinking`` lists them, shortest first.
     """
+    options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
     prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
-    X = prob.pack()
-    R, J, c, geo, areas = prob.evaluate(X, jacobian=True)
-    keep = prob.keep
-    nred = int(keep.sum())
-    nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
-    npr = prob.F - 1
-
-    def merit(geo_, areas_, X_):
-        m = geo_.length.sum() + 0.5 * penalty * np.sum((areas_ - foam.target_area) ** 2)
-        if prob.mode == "stress":
-            m -= prob.area * prob.sigma * X_[-1]
-        return m
-
-    def full(red):
-        step = np.zeros(prob.n)
-        step[keep] = red
-        return step
-
-    def line_search(dx, t_min, bound):
-        """Backtrack along the step dx from t = 1 down to t_min; accept when |R| < bound(t) |R_now|.
-
-        Returns ("ok", (Xt, Rt, geo_t, areas_t, |Rt|, t)), ("flip", films) or ("fail", None).
-        """
-        step = full(dx)
-        if watch_length is not None:
-            flips = _flipping(prob, X, step, c, geo.L, watch_length)
-            if flips:
-                return "flip", flips
-        t = 1.0
-        while t >= t_min:
-            Xt_ = X + t * step
-            if prob.admissible(Xt_, c):
-                Rt_, _, _, geot_, areast_ = prob.evaluate(Xt_)
-                nt_ = np.linalg.norm(Rt_[keep])
-                if np.isfinite(nt_) and nt_ < bound(t) * nrm:
-                    return "ok", (Xt_, Rt_, geot_, areast_, nt_, t)
-            t *= 0.5
-        return "fail", None
-
-    tau = 0.1  # fall-back time step (length per unit force)
-    fallback = 0
-    it = 0
-    shrinking: tuple = ()
-    roundoff = False
-    nrm = np.linalg.norm(R[keep])
-    M = merit(geo, areas, X)
-    reuse = factor if reuse_factor else None  # an earlier factorisation: the GMRES preconditioner
-    last_factor = factor
-    reused = 0
-    for it in range(1, maxiter + 1):
-        if max(_norms(prob, R)) < tol:
-            it -= 1
-            break
-        accepted = False
-        # --- Newton–Krylov: the Newton step by GMRES preconditioned with an earlier factorisation ---
-        if reuse is not None:
-            if J is None:
-                J = prob.evaluate(X, jacobian=True)[1]
-            dx, _ = linsolve.krylov(J, -R[keep], reuse, rtol=KRYLOV_RTOL, atol=0.01 * tol)
-            # full steps only, each halving the residual at least: else Newton proper takes over
-            status, found = ("fail", None) if dx is None else line_search(dx, 1.0, lambda t: 0.5)
-            if status == "flip":
-                shrinking = found
-                break
-            accepted = status == "ok"
-            if accepted:
-                reused += 1
-            else:
-                reuse = None
-        # --- Newton, with backtracking ---
-        if not accepted:
-            if J is None:
-                J = prob.evaluate(X, jacobian=True)[1]
-            factor = last_factor = None  # free the old factors first: one factorisation alive at a time
-            factor = last_factor = linsolve.factorize(J)
-            dx = factor.solve(-R[keep])
-            status, found = ("fail", None) if dx is None else line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
-            if status == "flip":
-                shrinking = found
-                break
-            accepted = status == "ok"
-            reuse = factor if (accepted and found[-1] == 1.0 and reuse_factor) else None
-        if accepted:
-            Xt, Rt, geot, areast, nt, _ = found
-        if not accepted and max(_norms(prob, R)) < 1e3 * tol:
-            roundoff = True  # Newton can no longer reduce the residual: the round-off floor
-            break
-        # --- fall-back: projected gradient flow at fixed pressures ---
-        if not accepted:
-            if J is None:
-                J = prob.evaluate(X, jacobian=True)[1]
-            Jr = J.tocsr()
-            B = Jr[nx:nx + npr, :nx]  # ∂A/∂x (reduced)
-            rx = R[keep][:nx]
-            ra = R[keep][nx:nx + npr]
-            try:
-                lu = spla.splu((B @ B.T).tocsc())
-            except RuntimeError:
-                break
-            fperp = rx - B.T @ lu.solve(B @ rx)  # forces projected onto area-preserving motions
-            corr = -B.T @ lu.solve(ra)  # minimum-norm motion correcting the areas
-            if watch_length is not None:
-                red = np.zeros(nred)
-                red[:nx] = tau * fperp + corr
-                shrinking = _flipping(prob, X, full(red), c, geo.L, watch_length)
-                if shrinking:
-                    break
-            for _ in range(40):
-                red = np.zeros(nred)
-                red[:nx] = tau * fperp + corr
-                Xt = X + full(red)
-                if prob.admissible(Xt, c):
-                    Rt, _, _, geot, areast = prob.evaluate(Xt)
-                    Mt = merit(geot, areast, Xt)
-                    nt = np.linalg.norm(Rt[keep])
-                    if np.isfinite(Mt) and (Mt < M or nt < 0.5 * nrm):
-                        accepted = True
-                        break
-                tau *= 0.5
-                corr *= 0.5
-            if not accepted:
-                break
-            fallback += 1
-            tau = min(2.0 * tau, 1.0)
-        X = Xt
-        L_old = geo.L
-        R, geo, areas = Rt, geot, areast
-        c = prob._chords(*prob.unpack(X)[::2])
-        J = None
-        nrm = np.linalg.norm(R[keep])
-        M = merit(geo, areas, X)
-        if watch_length is not None and max(_norms(prob, R)) >= tol:
-            shrink = np.flatnonzero((geo.L < 0.1 * watch_length) & (geo.L < L_old))
-            if len(shrink):
-                shrinking = tuple(int(e) for e in shrink[np.argsort(geo.L[shrink])])
-                break
-    fr, ar, st = _norms(prob, R)
-    converged = bool(max(fr, ar, st) < tol) or roundoff
-    prob.store(X)
-    info = SolveInfo(it, float(nrm), float(fr), float(ar), float(st), fallback, converged, shrinking, roundoff,
-                     factor=last_factor)
-    if shrinking:
-        return info
-    if not converged and raise_on_fail:
-        raise ConvergenceError(
-            f"equilibrium not reached after {it} iterations (force {fr:.2e}, area {ar:.2e}, "
-            f"stress {st:.2e}; tolerance {tol:.0e})"
-        )
-    return info
-
-
-def _xblock_identity(prob: EquilibriumProblem):
-    d = np.zeros(prob.n)
-    d[: 2 * prob.V] = 1.0
-    return sp.diags(d[prob.keep]).tocsc()
+    return NewtonSolver(prob, options, factor).run()
 
 
 def shear_modulus(foam: Foam) -> float:
