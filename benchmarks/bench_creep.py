@@ -69,7 +69,7 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     relax(f, tol=1e-11)
     c0 = Coarsening(f, mode="stress", sigma=0.0).start()
     start = time.perf_counter() - t
-    c0._anchor = None  # both runs start without a factorisation in hand
+    c0.lin.anchor = None  # both runs start without a factorisation in hand
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
     solver = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"

@@ -3,7 +3,7 @@
 A run: relax the foam, load it to σ12 = σ in small stress increments (each an equilibrium at imposed
 stress, with T1s: a stress above the yield stress raises :class:`~mesofoam.core.errors.YieldError` here),
 then coarsen at imposed stress (``mesofoam.calibrate.foam.coarsen.Coarsening`` in ``"stress"`` mode) until
-``until_bubbles`` remain. The box strain follows so that σ12 = σ at every step; the cell is re-mapped
+``until_bubbles`` remain: the default effects of ``mesofoam.calibrate.effects``, which :func:`creep` runs. The box strain follows so that σ12 = σ at every step; the cell is re-mapped
 when |γ| > 1/2, and ``strain`` is the accumulated strain.
 
 Units (docs/design.md §3): T = 1, <A>_0 = 1 (lengths sqrt<A>_0, the paper's R0 = sqrt(<A>_0/π)),
@@ -47,9 +47,14 @@ class _Stop(Exception):
 
 def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_min: float = 1e-3,
           tol: float = 1e-11, increments: int = 8, check: bool = False, progress=None,
-          control=None, resume: Coarsening | None = None, extra: dict | None = None,
+          control=None, resume: Coarsening | None = None, extra: dict | None = None, effects=None,
           **coarsening) -> Coarsening:
-    """A coarsening run at imposed stress ``sigma`` on ``foam`` (edited in place); returns the run.
+    """A run of the bubble-scale ``effects`` (default ``effects.DEFAULT``: coarsening at imposed stress
+    ``sigma`` with T1 records) on ``foam`` (edited in place); returns the run.
+
+    The foam is relaxed, its G measured, the control effect's state prepared (imposed stress: loaded in
+    ``increments`` steps), the run started and evolved by the effects (coarsening: until
+    ``until_bubbles`` remain); ``coarsening`` are :class:`CoarseningParams` fields.
 
     ``control`` (a :class:`mesofoam.core.checkpoint.RunControl`) checkpoints the run at its cadence, counted
     in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
@@ -57,16 +62,19 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     run after the current step with a final checkpoint; the run is then short of ``until_bubbles``.
     A resumed run gives the same numbers as the uninterrupted one (the state is pickled whole).
     """
+    from mesofoam.calibrate.effects import DEFAULT, build_effects
+
     if resume is not None:
         run = resume
     else:
-        if not 3 <= until_bubbles < foam.n_bubbles:
-            raise ValueError(f"until_bubbles must be between 3 and {foam.n_bubbles - 1}, got {until_bubbles}")
+        effects = build_effects(list(DEFAULT)) if effects is None else list(effects)
+        mode, sigma = next(c for c in (e.control(sigma) for e in effects) if c is not None)
         relax(foam, "strain", lc=lc, tol=tol)
         G = shear_modulus(foam)
-        load(foam, sigma, increments, lc=lc, tol=tol)
-        run = Coarsening(foam, "stress", sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
-                         **coarsening)
+        for e in effects:
+            e.prepare(foam, sigma, lc, tol, increments)
+        run = Coarsening(foam, mode, sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
+                         observers=effects, **coarsening)
         run.start()
     hook = progress
     if control is not None:
@@ -78,7 +86,8 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
         if control.stop_requested:
             return run
     try:
-        run.run(until_bubbles, progress=hook)
+        for e in run.observers:  # the effects the run was built with (also when resumed)
+            e.evolve(run, until_bubbles, hook)
     except _Stop:
         pass
     return run
@@ -139,8 +148,10 @@ def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
     }
     coords = {"t1_bubble": ("t1_bubble", list(T1_BUBBLES),
                             {"long_name": "the two bubbles that lose the film (smaller first), then the two that gain it"})}
-    return xr.Dataset(data, coords=coords, attrs={"lc": run.lc, "a_min": run.a_min, "kappa": run.kappa,
-                                                  "steps": run.steps, "reverted_t1s": run.reverted, **attrs})
+    p = run.params
+    return xr.Dataset(data, coords=coords, attrs={"lc": p.lc, "a_min": p.a_min, "kappa": p.kappa,
+                                                  "steps": run.steps, "reverted_t1s": run.records.reverted,
+                                                  **attrs})
 
 
 def t1_table(datasets) -> xr.Dataset:

@@ -56,7 +56,7 @@ def run_calibration(cfg, bubble_effects, out: Path, *, runs_dir: Path, scene=Non
     from mesofoam.calibrate.calibration import build_calibration, summary, write_calibration
     from mesofoam.calibrate.ensemble import run_ensemble
 
-    from .bubble import CreepTask
+    from .calibrate.effects import CreepTask
     from .core.io import provenance
 
     t0 = time.perf_counter()

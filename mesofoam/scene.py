@@ -204,7 +204,7 @@ def _calibrate_module():
 
 
 def _parse_calibrate(table, where, seed):
-    from . import bubble
+    from .calibrate import effects as bubble
 
     if not isinstance(table, dict):
         raise SceneError(f"{where} must be a table")
@@ -488,7 +488,7 @@ def _fmt_default(v):
 
 def reference_rows() -> list[tuple[str, str, str, str, str]]:
     """(key, unit, default, allowed, description) for every scene key, from the schemas themselves."""
-    from . import bubble
+    from .calibrate import effects as bubble
     from .lattice.effects import EFFECTS
     from .lattice.engine import RunConfig
     from .lattice.params import ALPHA_LAWS, LAMBDA_LAWS, LatticeParams

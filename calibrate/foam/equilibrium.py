@@ -31,7 +31,7 @@ from mesofoam.core.errors import ConvergenceError
 from . import linsolve
 from .arcs import arc_geometry, arc_valid
 from .geometry import loop_signs
-from .network import Foam, shear_matrix, signed_chords
+from .network import Foam, shear_matrix
 
 _DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
 

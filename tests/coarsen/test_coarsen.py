@@ -66,7 +66,6 @@ def test_linear_response_predicts_film_rates(foams):
 
 def _run_checked(c, until):
     """Run, checking the invariants and finiteness after every event and step."""
-    c.check = True
     c.start()
     kinds = []
     while c.foam.n_bubbles > until:
@@ -81,7 +80,7 @@ def _run_checked(c, until):
 @pytest.mark.parametrize("mode,n", [("stress", 100), ("strain", 60)])
 def test_coarsening_to_20(foams, mode, n):
     f = foams.relaxed(n, 1)
-    c = Coarsening(f, mode=mode, sigma=0.0)
+    c = Coarsening(f, mode=mode, sigma=0.0, check=True)
     kinds = _run_checked(c, 20)
     assert c.foam.n_bubbles == 20
     assert len(c.t2s) == n - 20 and kinds.count("t2") == n - 20
@@ -100,7 +99,7 @@ def test_coarsening_to_20(foams, mode, n):
     nb = np.array([p.bubbles for p in c.series])
     np.testing.assert_allclose(ma * nb, f.box.area, rtol=1e-12)
     # new films after relaxation are longer than the T1 threshold (no film left to flip back)
-    assert min(r.length for r in c.t1s) > c.lc
+    assert min(r.length for r in c.t1s) > c.params.lc
     if mode == "strain":
         assert c.strain == 0.0
 
@@ -116,12 +115,12 @@ def test_no_film_passes_below_theta_lc_in_a_step(foams):
         kind = c.advance()
         if kind == "step" and len(L_before) == f.n_films:
             L = np.hypot(*f.chords().T)
-            crossed = (L_before > c.lc) & (L < c.lc)
+            crossed = (L_before > c.params.lc) & (L < c.params.lc)
             if crossed.any():
                 shortest.append(L[crossed].min())
     assert len(shortest) > 5
     # linear prediction lands them at theta*lc = 0.025: allow the second-order error of the step
-    assert min(shortest) > 0.5 * c.theta * c.lc
+    assert min(shortest) > 0.5 * c.params.theta * c.params.lc
 
 
 @pytest.mark.slow

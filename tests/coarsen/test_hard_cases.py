@@ -56,7 +56,7 @@ def test_two_t1s_on_adjacent_films_at_once(foams):
     c = Coarsening(f, mode="stress", sigma=0.0, lc=0.25, check=True).start()
     found = 0
     for _ in range(200):
-        cand = c._t1_due(c._response())
+        cand = c.t1_due(c.response())
         if len(cand) >= 2:
             ends = [set(f.edges[e].tolist()) for e in cand]
             if any(ends[i] & ends[j] for i in range(len(ends)) for j in range(i + 1, len(ends))):
@@ -65,7 +65,7 @@ def test_two_t1s_on_adjacent_films_at_once(foams):
                 assert c.advance() == "t1" and c.time == t0
                 check_invariants(f, area_tol=1e-9)
                 # the other film, if the first T1 left it due, is swapped next, at the same time
-                if c._t1_due(c._response()):
+                if c.t1_due(c.response()):
                     assert c.advance() != "step" and c.time == t0
         c.advance()
         assert _finite(f)
@@ -80,10 +80,10 @@ def test_triangle_vanishing_next_to_a_t1(foams):
     and no T1 ever takes a side from the triangle."""
     f = foams.relaxed(60, 8)
     c0 = Coarsening(f, mode="stress", sigma=0.0).start()
-    while not c0._t1_due(c0._response()):  # coarsen until a film is due for a T1
+    while not c0.t1_due(c0.response()):  # coarsen until a film is due for a T1
         c0.advance()
-    e = c0._t1_due(c0._response())[0]
-    lc = c0.lc
+    e = c0.t1_due(c0.response())[0]
+    lc = c0.params.lc
     assert np.hypot(*f.chords()[e]) < lc
     tri = foams.insert_triangle(f, int(f.edges[e, 0]), 0.8 * lc)
     relax(f, tol=1e-11, lc=1e-3)

@@ -68,8 +68,8 @@ def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement(
     from mesofoam.calibrate.foam.equilibrium import shear_modulus
 
     c = Coarsening(foams.relaxed(60, 2), mode="stress", sigma=0.04).start()
-    c._response()
-    assert c._anchor is not None
-    assert c._modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
-    c._anchor = None  # without one: the fresh solve itself
-    assert c._modulus() == shear_modulus(c.foam)
+    c.response()
+    assert c.lin.anchor is not None
+    assert c.modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
+    c.lin.anchor = None  # without one: the fresh solve itself
+    assert c.modulus() == shear_modulus(c.foam)

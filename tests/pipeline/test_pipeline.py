@@ -77,7 +77,7 @@ def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, sc
     fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
     import mesofoam.calibrate.ensemble as ens
 
-    from mesofoam.bubble import CreepTask
+    from mesofoam.calibrate.effects import CreepTask
 
     cal = xr.open_dataset(calibration_file)
     pooled = cal[[v for v in cal.data_vars if set(cal[v].dims) & {"t1", "run", "step", "foam", "t1_bubble"}]]

@@ -1,4 +1,4 @@
-"""Bubble-scale effects (mesofoam.bubble): absent, nothing of theirs is built or run."""
+"""Bubble-scale effects (mesofoam.calibrate.effects): absent, nothing of theirs is built or run."""
 import numpy as np
 import pytest
 
@@ -6,7 +6,8 @@ pytest.importorskip("mesofoam.calibrate.ensemble")
 
 import mesofoam.calibrate.creep as creep_mod  # noqa: E402
 import mesofoam.calibrate.foam.coarsen as coarsen  # noqa: E402
-from mesofoam.bubble import CreepTask, build_effects  # noqa: E402
+import mesofoam.calibrate.foam.records as records  # noqa: E402
+from mesofoam.calibrate.effects import CreepTask, build_effects  # noqa: E402
 from mesofoam.core.errors import SceneError  # noqa: E402
 
 SPEC = dict(bubbles=24, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
@@ -18,9 +19,9 @@ def _boom(*a, **k):
 
 
 def test_without_t1_records_no_record_is_built(monkeypatch):
-    monkeypatch.setattr(coarsen, "T1Record", _boom)
-    monkeypatch.setattr(coarsen, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
-    monkeypatch.setattr(coarsen.Coarsening, "_modulus", _boom)  # the per-T1 tangent shear modulus
+    monkeypatch.setattr(records, "T1Record", _boom)
+    monkeypatch.setattr(records, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
+    monkeypatch.setattr(coarsen.Coarsening, "modulus", _boom)  # the per-T1 tangent shear modulus
     ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
     assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
     assert ds.sizes.get("t1", 0) == 0
@@ -29,8 +30,8 @@ def test_without_t1_records_no_record_is_built(monkeypatch):
 
 def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
     built = []
-    real = coarsen.T1Record
-    monkeypatch.setattr(coarsen, "T1Record", lambda **k: built.append(1) or real(**k))
+    real = records.T1Record
+    monkeypatch.setattr(records, "T1Record", lambda **k: built.append(1) or real(**k))
     ds = CreepTask()(SPEC)
     assert len(built) == ds.sizes["t1"] == ds.attrs["t1_count"] > 0
     from mesofoam.calibrate.ensemble import creep_task

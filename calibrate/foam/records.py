@@ -1,0 +1,170 @@
+"""What a coarsening run records: the series of points, the T2 table and, by the T1 recorder, the T1 table.
+
+Units: time <A>_0/(κT), lengths sqrt<A>_0, angles rad in (−π/2, π/2], stress and shear modulus
+T/sqrt<A>_0.
+
+:class:`T1Recorder` is an event observer of :class:`~mesofoam.calibrate.foam.coarsen.Coarsening` (the hooks
+``before_event(run, kind)`` and ``after_event(run, event)``, see that module): before an event it takes
+the tangent shear modulus and nothing else; after it, it builds one :class:`T1Record` per T1 whose net
+effect survived the relaxation. A run without it computes no per-T1 geometry and no modulus.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import bubble_areas, bubble_film_stress, foam_arcs
+from .network import Foam
+from .remap import wrap_points
+
+
+def fold_angle(a: np.ndarray) -> np.ndarray:
+    """An undirected angle folded into (−π/2, π/2]."""
+    a = np.asarray(a, dtype=float)
+    return np.pi / 2 - np.mod(np.pi / 2 - a, np.pi)
+
+
+@dataclass
+class T1Record:
+    """One T1 (units: time <A>_0/(κT), lengths sqrt<A>_0, angles rad in (−π/2, π/2])."""
+
+    time: float
+    x: float
+    y: float
+    length: float  # λ, arc length of the new film after relaxation
+    alpha: float  # angle of the new film's chord from x1
+    delta_gamma: float  # strain jump of the event (group) at imposed stress
+    alpha_b: float  # elongation angle of the small bubble just before
+    sides_before: tuple  # (small, other, gain_a, gain_b): the two bubbles losing the film, then the two gaining it
+    sides_after: tuple
+    stress: float  # σ12 just before (the imposed stress in stress mode)
+    group: int  # event index: T1s of one group happened together (simultaneous, cascade or after a T2)
+    group_size: int
+    after_t2: bool  # part of the relaxation after a T2
+    bubble_ids: tuple  # bubble_id of (small, other, gain_a, gain_b)
+    shear_modulus: float = float("nan")  # tangent G of the foam just before the event, T/sqrt<A>_0
+
+
+@dataclass
+class T2Record:
+    """One T2 (a 2- or 3-sided bubble vanished)."""
+
+    time: float
+    x: float
+    y: float
+    area: float  # target area it had (shared among its neighbours)
+    sides: int
+    bubble_id: int
+    delta_gamma: float  # strain jump of the event (with its T1 cascade) at imposed stress
+    n_t1: int  # T1s in the relaxation that followed
+    stress: float
+    group: int
+
+
+@dataclass
+class SeriesPoint:
+    time: float
+    strain: float
+    bubbles: int
+    mean_area: float
+    stress: float
+    kind: str  # "start", "step", "t1" or "t2"
+
+
+@dataclass
+class Records:
+    """The tables of a run: T1s (filled by a :class:`T1Recorder`), T2s, the series of points, and the T1s
+    that a relaxation swapped back (not recorded)."""
+
+    t1s: list = field(default_factory=list)
+    t2s: list = field(default_factory=list)
+    series: list = field(default_factory=list)
+    reverted: int = 0
+
+
+@dataclass
+class Event:
+    """A finished event, as the observers see it: ``kind`` ("t1" or "t2"), the foam just before
+    (``pre``), the T1s done (``t1s``: topology.T1Result, the first one's and its relaxation's), the
+    accumulated strain and the stress just before, its group index, whether it followed a T2."""
+
+    kind: str
+    pre: Foam
+    t1s: list
+    strain_before: float
+    stress_before: float
+    group: int
+    after_t2: bool
+
+
+class T1Recorder:
+    """Event observer: one :class:`T1Record` per surviving T1 in ``run.records.t1s``, with the tangent
+    shear modulus of the foam just before its event (``run.modulus()``)."""
+
+    _modulus = float("nan")
+
+    def before_event(self, run, kind: str) -> None:
+        self._modulus = run.modulus()  # the G this event's δγ answers to
+
+    def after_event(self, run, event: Event) -> None:
+        if event.t1s:
+            run.records.t1s.extend(t1_records(run, event, self._modulus))
+        self._modulus = float("nan")
+
+
+def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
+    """Records of the T1s of one event whose net effect survived the relaxation (not swapped back);
+    the swapped-back ones are counted in ``run.records.reverted``."""
+    f, pre = run.foam, ev.pre
+    dgamma = run.strain - ev.strain_before
+    geo = foam_arcs(f)
+    sides = f.sides()
+    pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
+    now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
+    pre_pairs, post_pairs = _neighbour_pairs(pre), _neighbour_pairs(f)
+    pre_area = bubble_areas(pre)
+    pre_sides = pre.sides()
+    recs, seen = [], set()
+    for r in ev.t1s:
+        ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
+        lose, gain = frozenset(ids[:2]), frozenset(ids[2:])
+        if any(i not in pre_index for i in ids) or (lose | gain) in seen:
+            continue
+        if not (lose in pre_pairs and gain not in pre_pairs and gain in post_pairs and lose not in post_pairs):
+            run.records.reverted += 1
+            continue
+        seen.add(lose | gain)
+        iL, iR = pre_index[ids[0]], pre_index[ids[1]]
+        small, other = (0, 1) if pre_area[iL] <= pre_area[iR] else (1, 0)
+        order = [ids[small], ids[other], ids[2], ids[3]]
+        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]]))
+        alpha_b = float(fold_angle(np.arctan2(v[1, -1], v[0, -1])))
+        film = _film_between(f, now_index[ids[2]], now_index[ids[3]], r.film)
+        c = f.chords()[film]
+        xw = wrap_points(f, f.pos[f.edges[film, 0]] + 0.5 * c)[0]
+        recs.append(T1Record(
+            time=run.time, x=float(xw[0]), y=float(xw[1]), length=float(geo.length[film]),
+            alpha=float(fold_angle(np.arctan2(c[1], c[0]))), delta_gamma=float(dgamma),
+            alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
+            sides_after=tuple(int(sides[now_index[i]]) for i in order),
+            stress=float(ev.stress_before), group=ev.group, group_size=0, after_t2=ev.after_t2,
+            bubble_ids=tuple(order), shear_modulus=float(modulus)))
+    for rec in recs:
+        rec.group_size = len(recs)
+    return recs
+
+
+def _neighbour_pairs(foam: Foam) -> set:
+    """Unordered pairs of bubble ids that share a film."""
+    eb = foam.bubble_id[foam.edge_bubbles()]
+    return {frozenset(p) for p in eb.tolist()}
+
+
+def _film_between(foam: Foam, a: int, b: int, hint: int) -> int:
+    """A film between bubbles a and b (``hint`` if it is one)."""
+    eb = foam.edge_bubbles()
+    if {int(eb[hint, 0]), int(eb[hint, 1])} == {a, b}:
+        return int(hint)
+    hit = np.flatnonzero(((eb[:, 0] == a) & (eb[:, 1] == b)) | ((eb[:, 0] == b) & (eb[:, 1] == a)))
+    return int(hit[0])
