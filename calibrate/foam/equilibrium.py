@@ -28,12 +28,13 @@ import scipy.sparse.linalg as spla
 
 from mesofoam.core.errors import ConvergenceError
 
-from . import linsolve
-from .arcs import arc_geometry, arc_valid
+from . import kernels, linsolve
+from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix
 
 _DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
+_NO_INT, _NO_FLOAT = np.empty(0, np.int64), np.empty(0)  # triplet buffers of a residual-only evaluation
 
 
 @dataclass
@@ -56,9 +57,11 @@ class EquilibriumProblem:
     """The equilibrium equations of ``foam`` at its topology (rebuilt after any topological change).
 
     mode: ``"strain"`` (box strain fixed at foam.box.gamma) or ``"stress"`` (σ12 = ``sigma``, γ unknown).
+    compiled: residual and Jacobian by the numba kernels (``kernels.evaluate``); False: by the numpy
+    reference (:meth:`evaluate_numpy`, today's baseline).
     """
 
-    def __init__(self, foam: Foam, mode: str = "strain", sigma: float = 0.0):
+    def __init__(self, foam: Foam, mode: str = "strain", sigma: float = 0.0, compiled: bool = True):
         if mode not in ("strain", "stress"):
             raise ValueError(f"mode must be 'strain' or 'stress', not {mode!r}")
         self.foam = foam
@@ -83,7 +86,9 @@ class EquilibriumProblem:
         self.reduced = -np.ones(self.n, dtype=np.int64)
         self.reduced[keep] = np.arange(keep.sum())
         self.area = foam.box.area
+        self.compiled = compiled
         self._pattern = None
+        self._coo = None  # the compiled path's triplet buffers (rows, cols, vals) and CSC slots
 
     # --- state <-> vector ---------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -115,8 +120,44 @@ class EquilibriumProblem:
     def evaluate(self, X: np.ndarray, jacobian: bool = False):
         """Residual vector (full, un-reduced), and the reduced sparse Jacobian if asked.
 
-        Returns (R, J, chords, geo); J is None unless ``jacobian``.
+        Returns (R, J, chords, geo, areas); J is None unless ``jacobian``.
         """
+        return self.evaluate_compiled(X, jacobian) if self.compiled else self.evaluate_numpy(X, jacobian)
+
+    def evaluate_compiled(self, X: np.ndarray, jacobian: bool = False):
+        """:meth:`evaluate` by ``kernels.evaluate`` (geo without ``phi`` and derivatives)."""
+        f = self.foam
+        pos, p, gamma = self.unpack(X)
+        E, stress = f.n_films, self.mode == "stress"
+        H0 = f.box.H0
+        H = shear_matrix(gamma) @ H0
+        R, c = np.empty(self.n), np.empty((E, 2))
+        L, beta, length, seg = np.empty(E), np.empty(E), np.empty(E), np.empty(E)
+        t_tail, t_head, areas = np.empty((E, 2)), np.empty((E, 2)), np.empty(self.F)
+        if jacobian and self._coo is None:
+            m = kernels.max_entries(E, len(f.loops), stress)
+            self._coo = [np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), None]
+        rows, cols, vals, pattern = self._coo if jacobian else (_NO_INT, _NO_INT, _NO_FLOAT, None)
+        k = kernels.evaluate(np.ascontiguousarray(pos), p, H, _DS @ H0, self.n - 1, f.edges, f.shift, self.eb,
+                             self.loop_e, self.loop_s, self.loop_start, f.ptr, f.target_area, self.sigma,
+                             self.area, stress, jacobian, jacobian and pattern is None, R, c, L, beta, length,
+                             seg, t_tail, t_head, areas, rows, cols, vals)
+        geo = ArcGeometry(L, None, beta, length, seg, t_tail, t_head)
+        if not jacobian:
+            return R, None, c, geo, areas
+        nred = int(self.keep.sum())
+        if self._coo[3] is None:  # the pattern depends on the topology only: build it once
+            keep_entry, slot, indices, indptr, _ = _csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
+            full = -np.ones(k, np.int64)
+            full[keep_entry] = slot
+            self._coo[3] = (full, indices, indptr)
+        slot, indices, indptr = self._coo[3]
+        data = np.empty(len(indices))
+        kernels.scatter(slot, vals, k, data)
+        return R, sp.csc_matrix((data, indices, indptr), shape=(nred, nred)), c, geo, areas
+
+    def evaluate_numpy(self, X: np.ndarray, jacobian: bool = False):
+        """:meth:`evaluate` in numpy (the reference of the kernels, and the baseline)."""
         f = self.foam
         V, F = self.V, self.F
         pos, p, gamma = self.unpack(X)

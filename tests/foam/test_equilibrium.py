@@ -191,3 +191,31 @@ def test_forced_t1s_relax_without_ping_pong():
     check_invariants(f, area_tol=1e-12)
     assert np.abs(vertex_forces(f)).max() < 1e-10
     assert energy(f) / f.n_bubbles > E_HEX  # defects cost energy: above the honeycomb
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+@pytest.mark.parametrize("curved", [False, True])
+def test_compiled_kernels_equal_the_numpy_reference(mode, curved):
+    """kernels.evaluate (numba) gives the numpy reference's residual, chords, arcs, areas and Jacobian to
+    round-off, for straight films (the small-β series) and curved ones, in a sheared cell."""
+    f = voronoi_foam(60, 4, areas="voronoi")
+    relax(f, tol=1e-11)
+    f.box.gamma = 0.17
+    f.pressure = np.zeros(f.n_bubbles) if not curved else \
+        f.pressure + np.random.default_rng(2).normal(0.0, 0.2, f.n_bubbles)
+    ref = EquilibriumProblem(f, mode, 0.03, compiled=False)
+    new = EquilibriumProblem(f, mode, 0.03, compiled=True)
+    X = ref.pack()
+    for jac in (True, False, True):  # the second Jacobian reuses the compiled pattern
+        Ra, Ja, ca, ga, aa = ref.evaluate(X, jacobian=jac)
+        Rb, Jb, cb, gb, ab = new.evaluate(X, jacobian=jac)
+        np.testing.assert_allclose(Rb, Ra, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(ab, aa, rtol=0, atol=1e-13)
+        for k in ("L", "beta", "length", "seg_area", "t_tail", "t_head"):
+            np.testing.assert_allclose(getattr(gb, k), getattr(ga, k), rtol=0, atol=1e-13)
+        if jac:
+            assert Jb.shape == Ja.shape
+            assert abs(Jb - Ja).max() <= 1e-13 * abs(Ja).max()
+    small = np.mean(np.abs(ga.beta) < 1e-3)  # both branches of the arc formulas are exercised
+    assert small < 0.1 if curved else small == 1.0
