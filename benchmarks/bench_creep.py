@@ -1,34 +1,36 @@
-"""Creep / coarsening speed: T1s per second of wall time and peak memory against N, Newton–Krylov against
-a fresh factorisation per Newton step (the baseline), side by side from the same start.
+"""Creep / coarsening speed: T1s per second of wall time and peak memory against N, the fast solver against
+the baseline (the algorithm before issue #12), side by side from the same start.
 
     .venv/bin/python -m benchmarks.bench_creep [--sizes 100,200,400] [--until-fraction 0.5]
     .venv/bin/python -m benchmarks.bench_creep --sizes 400,1000,2000,5000,10000 --t1-events 30
 
 Each N runs in a fresh subprocess (ru_maxrss is per process): a relaxed Voronoi-area foam (the paper's
-polydisperse Voronoi start) is loaded to σ = 0 at imposed stress, then coarsened — once with
-Newton–Krylov (``linsolve.KRYLOV = True``, the default), once with a fresh sparse factorisation for every
-Newton step and linear response (``--baseline``; ``--no-baseline`` skips it) — until ``until_fraction``
-of its bubbles remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (event
-times and strain to 1e-8). Reported: wall time of the coarsening (not the initial relaxation), T1s, T2s,
-steps, factorisations, T1s per second, the ratio of wall times, the linear solver (SuperLU or MKL
-PARDISO, `pip install -e .[fast]`) and the peak resident memory after the start and the Newton–Krylov
-run, and of the whole process (which also holds the baseline's copy).
+polydisperse Voronoi start) is loaded to σ = 0 at imposed stress, then coarsened — once with the
+default solver (``CoarseningParams.solver = "fast"``), once with ``solver = "baseline"`` (numpy assembly,
+Newton–Krylov as before issue #12; ``--no-baseline`` skips it) — until ``until_fraction`` of its bubbles
+remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same sequence of
+steps and events, the same T1s, event times and strain to 1e-8). Reported: wall time of the coarsening
+(not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
+the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
+the start and the fast run, and of the whole process (which also holds the baseline's copy).
 """
 from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import subprocess
 import sys
 import time
 
 
-def _coarsen(c0, until_fraction, t1_events, krylov):
+def _coarsen(c0, until_fraction, t1_events, solver):
     from mesofoam.calibrate.foam import linsolve
 
-    linsolve.KRYLOV = krylov
     c = copy.deepcopy(c0)
+    c.params = dataclasses.replace(c.params, solver=solver)
+    c.lin.invalidate()
     calls = {"n": 0}
     real = linsolve.factorize
 
@@ -38,28 +40,41 @@ def _coarsen(c0, until_fraction, t1_events, krylov):
 
     linsolve.factorize = counting
     n = c.foam.n_bubbles
+    kinds = []
     t = time.perf_counter()
     try:
         if t1_events:  # a fixed number of T1s instead of a fraction of the bubbles (large N)
             while len(c.t1s) < t1_events:
-                c.advance()
+                kinds.append(c.advance())
         else:
-            c.run(max(3, int(round(until_fraction * n))))
+            until = max(3, int(round(until_fraction * n)))
+            while c.foam.n_bubbles > until:
+                kinds.append(c.advance())
     finally:
         linsolve.factorize = real
-        linsolve.KRYLOV = True
     wall = time.perf_counter() - t
+    c.kinds = kinds
     return c, dict(wall=wall, t1=len(c.t1s), t2=len(c.t2s), steps=c.steps, factorisations=calls["n"],
                    t1_per_s=len(c.t1s) / wall, events_per_s=(len(c.t1s) + len(c.t2s)) / wall)
+
+
+def same_run(a, b, tol: float = 1e-8) -> dict:
+    """Whether two runs from one start are the same run: the same sequence of steps and events, the same
+    T1s (bubbles), and event times, strain and every point's strain within ``tol`` (time relative)."""
+    import numpy as np
+
+    ta, tb = np.array([p.time for p in a.series]), np.array([p.time for p in b.series])
+    ga, gb = np.array([p.strain for p in a.series]), np.array([p.strain for p in b.series])
+    seq = a.kinds == b.kinds and [r.bubble_ids for r in a.t1s] == [r.bubble_ids for r in b.t1s]
+    dt = float(np.abs(ta - tb).max() / max(ta.max(), 1e-300)) if seq else float("inf")
+    dg = float(np.abs(ga - gb).max()) if seq else float("inf")
+    return dict(same_run=bool(seq and dt <= tol and dg <= tol), max_time_diff=dt, max_strain_diff=dg)
 
 
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True) -> dict:
     import resource
 
     from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
-
-    import numpy as np
-
     from mesofoam.calibrate.foam.coarsen import Coarsening
     from mesofoam.calibrate.foam.generate import voronoi_foam
     from mesofoam.calibrate.foam.relax import relax
@@ -73,15 +88,12 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
     solver = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
-    ck, rk = _coarsen(c0, until_fraction, t1_events, True)
-    out = dict(n=n, start=start, solver=solver, krylov=rk,
-               peak_rss_krylov_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    ck, rk = _coarsen(c0, until_fraction, t1_events, "fast")
+    out = dict(n=n, start=start, solver=solver, fast=rk,
+               peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     if baseline:
-        cf, rf = _coarsen(c0, until_fraction, t1_events, False)
-        same = (len(ck.t1s) == len(cf.t1s) and abs(ck.time - cf.time) <= 1e-8 * max(ck.time, 1e-300)
-                and abs(ck.strain - cf.strain) <= 1e-8
-                and np.allclose([r.time for r in ck.t1s], [r.time for r in cf.t1s], rtol=1e-8, atol=0))
-        out.update(fresh=rf, same_run=bool(same), speedup=rf["wall"] / rk["wall"])
+        cb, rb = _coarsen(c0, until_fraction, t1_events, "baseline")
+        out.update(baseline=rb, speedup=rb["wall"] / rk["wall"], **same_run(ck, cb))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
 
@@ -92,15 +104,16 @@ def main(argv=None) -> int:
     ap.add_argument("--until-fraction", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--t1-events", type=int, default=0, help="stop after this many T1s (0: use --until-fraction)")
-    ap.add_argument("--no-baseline", action="store_true", help="skip the fresh-factorisation baseline")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the baseline (solver 'baseline')")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
         print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline)))
         return 0
-    print("| N | solver | start | wall (Newton–Krylov) | T1s | T2s | steps | factorisations | T1s per s "
-          "| wall (fresh LU) | factorisations | speed-up | same run | peak RSS (start + Newton–Krylov run / process) |")
+    print("| N | linear solver | start | wall (fast) | T1s | T2s | steps | factorisations | T1s per s "
+          "| wall (baseline) | factorisations | speed-up | same run (max time / strain diff) "
+          "| peak RSS (start + fast run / process) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for n in (int(x) for x in a.sizes.split(",")):
@@ -114,11 +127,12 @@ def main(argv=None) -> int:
             continue
         r = json.loads(p.stdout)
         rows.append(r)
-        k = r["krylov"]
-        base = (f"{r['fresh']['wall']:.1f} s | {r['fresh']['factorisations']} | {r['speedup']:.2f}× | "
-                f"{'yes' if r['same_run'] else 'NO'}") if "fresh" in r else "– | – | – | –"
+        k = r["fast"]
+        base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['factorisations']} | {r['speedup']:.2f}× | "
+                f"{'yes' if r['same_run'] else 'NO'} ({r['max_time_diff']:.0e} / {r['max_strain_diff']:.0e})"
+                ) if "baseline" in r else "– | – | – | –"
         print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['t1']} | {k['t2']} | {k['steps']} | "
-              f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_krylov_mib']:.0f} / "
+              f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_fast_mib']:.0f} / "
               f"{r['peak_rss_mib']:.0f} MiB |", flush=True)
     if a.json:
         with open(a.json, "w") as fh:

@@ -73,6 +73,12 @@ class Response:
 RESPONSE_RTOL = 1e-10
 
 
+def _gmres(prob, J, b, factor):
+    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (the baseline's with the numpy
+    problem)."""
+    return (linsolve.gmres if prob.compiled else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL)
+
+
 def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
@@ -83,7 +89,8 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
     then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
     coarsening step), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations.
+    ``linsolve.KRYLOV_MAXITER`` iterations (:func:`linsolve.gmres` with the compiled problem, the
+    baseline's :func:`linsolve.krylov` with the numpy one).
     """
     foam = prob.foam
     X = prob.pack()
@@ -94,7 +101,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, _ = linsolve.krylov(J, rhs[prob.keep], factor, rtol=RESPONSE_RTOL)
+        sol, _ = _gmres(prob, J, rhs[prob.keep], factor)
     if sol is None:
         factor = linsolve.factorize(J)
         sol = factor.solve(rhs[prob.keep])
@@ -111,6 +118,13 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
     return Response(dX, L, film_rate, dgamma, rates, factor, J)
 
 
+#: how a run solves. "fast": compiled residual and Jacobian, a fresh factorisation at every equilibrium
+#: (the linear response, the tangent modulus and the next step's Newton–Krylov use it exactly);
+#: "baseline": the algorithm before issue #12 (numpy assembly, responses and moduli by GMRES with the
+#: anchor factorisation), the benchmarks' reference. The same run either way (event times, T1s, strain).
+SOLVERS = ("fast", "baseline")
+
+
 @dataclass(frozen=True)
 class CoarseningParams:
     """The fixed parameters of a run (see the module docstring). Lengths in sqrt<A>_0, areas in <A>_0.
@@ -120,7 +134,7 @@ class CoarseningParams:
     after a T1 fails; max_area_change: largest relative area loss of a shrinking bubble in a step;
     dt_max: largest step; tol: equilibrium tolerance; max_strain_change: yield when one step or event
     moves γ more; remap_limit: re-map the cell past |γ| = this; check: check_invariants after every event
-    (tests).
+    (tests); solver: ``"fast"`` or ``"baseline"`` (see :data:`SOLVERS`).
     """
 
     lc: float = 0.05
@@ -135,8 +149,11 @@ class CoarseningParams:
     max_strain_change: float = 0.5
     remap_limit: float = 0.5
     check: bool = False
+    solver: str = "fast"
 
     def __post_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {self.solver!r}")
         for name in ("lc", "a_min", "kappa", "dt_max", "tol"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -270,7 +287,7 @@ class Coarsening:
     def problem(self) -> EquilibriumProblem:
         """The equilibrium problem at the present topology (cached)."""
         if self.lin.prob is None:
-            self.lin.prob = EquilibriumProblem(self.foam, self.mode, self.sigma)
+            self.lin.prob = EquilibriumProblem(self.foam, self.mode, self.sigma, self._compiled)
         return self.lin.prob
 
     def response(self) -> Response:
@@ -291,10 +308,14 @@ class Coarsening:
             J = r.J  # the imposed-stress Jacobian of this state, from its linear response
             e = np.zeros(J.shape[0])
             e[-1] = 1.0
-            x, _ = linsolve.krylov(J, e, a, rtol=RESPONSE_RTOL)
+            x, _ = _gmres(self.problem(), J, e, a)
             if x is not None and x[-1] > 0:
                 return float(1.0 / x[-1])
-        return shear_modulus(self.foam)
+        return shear_modulus(self.foam, self._compiled)
+
+    @property
+    def _compiled(self) -> bool:
+        return self.params.solver == "fast"
 
     # --- events -----------------------------------------------------------------------------------
     def t2_due(self, resp: Response):
@@ -431,7 +452,8 @@ class Coarsening:
             c_pred = f.chords()
             if np.any(np.einsum("ij,ij->i", c_pred, c_old) <= 0.25 * np.einsum("ij,ij->i", c_old, c_old)):
                 prob.store(X0)  # the prediction shortens a film too much: start from the old state
-            info = solve(f, self.mode, self.sigma, tol=p.tol, prob=prob, raise_on_fail=False, factor=resp.factor)
+            info = solve(f, self.mode, self.sigma, tol=p.tol, prob=prob, raise_on_fail=False, factor=resp.factor,
+                         compiled=self._compiled)
             ok = info.converged and np.all(np.einsum("ij,ij->i", f.chords(), c_old) > 0)
             if ok and abs(f.box.gamma - saved[2]) > p.max_strain_change:
                 raise YieldError(
@@ -456,7 +478,8 @@ class Coarsening:
         p = self.params
         try:
             res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
-                                 t1_factor=p.t1_factor, max_strain_change=p.max_strain_change)
+                                 t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
+                                 compiled=self._compiled)
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)

@@ -329,7 +329,9 @@ class SolveOptions:
     tol: bound on the largest force, area (<A>) and stress residual; maxiter: iterations; penalty: weight
     of the area errors in the fall-back's merit; watch_length (sqrt<A>): stop early at collapsing films
     shorter than this (None: never); reuse_factor: Newton–Krylov with the last factorisation;
-    raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False).
+    raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False);
+    compiled: the numba residual and Jacobian and :func:`linsolve.gmres` (False: the numpy reference and
+    :func:`linsolve.krylov`, the baseline's).
     """
 
     tol: float = 1e-12
@@ -338,6 +340,7 @@ class SolveOptions:
     watch_length: float | None = None
     reuse_factor: bool = True
     raise_on_fail: bool = True
+    compiled: bool = True
 
 
 @dataclass
@@ -364,6 +367,8 @@ class NewtonSolver:
 
     def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None):
         self.prob, self.opt = prob, options
+        # GMRES: the baseline's linsolve.krylov, or the compiled path's linsolve.gmres (same numbers, cheaper)
+        self.gmres = linsolve.gmres if options.compiled else linsolve.krylov
         self.keep = prob.keep
         self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
         self.npr = prob.F - 1
@@ -427,7 +432,7 @@ class NewtonSolver:
         """Newton step by GMRES preconditioned with the factorisation in hand: a full step that halves
         the residual, else ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
-        dx, _ = linsolve.krylov(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
+        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
         status, found, _ = ("fail", None, None) if dx is None else self.line_search(dx, 1.0, lambda t: 0.5)
         if status == "fail":
             self.reuse = None
@@ -570,17 +575,17 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     need a T1. ``info.shrinking`` lists them, shortest first.
     """
     options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
-    prob = EquilibriumProblem(foam, mode, sigma) if prob is None else prob
+    prob = EquilibriumProblem(foam, mode, sigma, options.compiled) if prob is None else prob
     return NewtonSolver(prob, options, factor).run()
 
 
-def shear_modulus(foam: Foam) -> float:
+def shear_modulus(foam: Foam, compiled: bool = True) -> float:
     """Exact small-strain shear modulus G = dσ12/dγ of an equilibrium foam (units T/sqrt<A>).
 
     Linear response at fixed areas: with the stress-mode Jacobian [[J, b], [cᵀ, d]] (J the fixed-strain
     block, b = ∂R/∂γ, cᵀ = ∂σ12/∂(x, p), d = ∂σ12/∂γ), G = d − cᵀ J⁻¹ b. No finite differences.
     """
-    prob = EquilibriumProblem(foam, "stress", 0.0)
+    prob = EquilibriumProblem(foam, "stress", 0.0, compiled)
     Js = prob.evaluate(prob.pack(), jacobian=True)[1].tocsc()
     n = Js.shape[0] - 1
     J = Js[:n, :n]

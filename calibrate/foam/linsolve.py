@@ -217,3 +217,67 @@ def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, at
             return None, k + 1
         Q.append(w / H[k + 1, k])
     return None, maxiter
+
+
+def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
+          maxiter: int = KRYLOV_MAXITER, x0: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
+    """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
+    whose numbers it gives to round-off), from ``x0`` if given: Arnoldi by classical Gram–Schmidt twice
+    on a preallocated basis (matrix products), the least squares by Givens rotations updated each
+    iteration, so an iteration costs one triangular solve, one product with A and O(k n) flops. Returns
+    (x, iterations) or (None, iterations) if not converged. Deterministic."""
+    if not KRYLOV:
+        return None, 0
+    n = len(b)
+    bn = float(np.linalg.norm(b))
+    if bn == 0.0:
+        return np.zeros_like(b), 0
+    goal = rtol * bn + atol
+    if x0 is not None:
+        r0 = b - A @ x0
+    else:
+        x0, r0 = np.zeros(n), b
+    beta = float(np.linalg.norm(r0))
+    if beta <= goal:
+        return x0, 0
+    Q = np.empty((maxiter + 1, n))
+    Z = np.empty((maxiter, n))
+    R = np.zeros((maxiter, maxiter))  # the rotated Hessenberg matrix (upper triangular)
+    cs, sn = np.zeros(maxiter), np.zeros(maxiter)
+    g = np.zeros(maxiter + 1)
+    g[0] = beta
+    Q[0] = r0 / beta
+    k = 0
+    converged = False
+    while k < maxiter:
+        z = factor.solve(Q[k], verify=False)
+        if z is None:
+            return None, k
+        Z[k] = z
+        w = A @ z
+        h = Q[:k + 1] @ w
+        v = w - h @ Q[:k + 1]
+        h2 = Q[:k + 1] @ v
+        v -= h2 @ Q[:k + 1]
+        h += h2
+        hn = float(np.linalg.norm(v))
+        for i in range(k):  # the earlier rotations
+            h[i], h[i + 1] = cs[i] * h[i] + sn[i] * h[i + 1], -sn[i] * h[i] + cs[i] * h[i + 1]
+        r = float(np.hypot(h[k], hn))
+        cs[k], sn[k] = (1.0, 0.0) if r == 0.0 else (h[k] / r, hn / r)
+        h[k] = r
+        R[:k + 1, k] = h
+        g[k + 1] = -sn[k] * g[k]
+        g[k] = cs[k] * g[k]
+        k += 1
+        if abs(g[k]) <= goal or hn <= 1e-14 * bn:
+            converged = True
+            break
+        Q[k] = v / hn
+    if not converged:
+        return None, k
+    y = np.linalg.solve(R[:k, :k], g[:k])
+    x = x0 + y @ Z[:k]
+    if np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= 2 * goal:
+        return x, k
+    return None, k
