@@ -40,6 +40,7 @@ from mesofoam.core.errors import ConvergenceError, YieldError
 from . import linsolve
 from .equilibrium import EquilibriumProblem, shear_modulus, solve
 from .geometry import stress_tensor
+from .local import relax_patch
 from .network import Foam
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
@@ -73,13 +74,16 @@ class Response:
 RESPONSE_RTOL = 1e-10
 
 
-def _gmres(prob, J, b, factor):
-    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (the baseline's with the numpy
-    problem)."""
-    return (linsolve.gmres if prob.compiled else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL)
+def _gmres(prob, J, b, factor, guess=None):
+    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor``, from ``guess`` if it has the
+    right size (the baseline's GMRES, from zero, with the numpy problem)."""
+    if not prob.compiled:
+        return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
+    guess = guess if guess is not None and len(guess) == len(b) else None
+    return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL, x0=guess)
 
 
-def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) -> Response:
+def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, guess=None) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
     Differentiating R(X, A0) = 0 in time: J dX/dt = −∂R/∂t, and the area rows are A(X) − A0, so
@@ -89,8 +93,9 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
     then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
     coarsening step), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations (:func:`linsolve.gmres` with the compiled problem, the
-    baseline's :func:`linsolve.krylov` with the numpy one).
+    ``linsolve.KRYLOV_MAXITER`` iterations (:func:`linsolve.gmres` with the compiled problem, from the
+    reduced ``guess`` if given, e.g. the last response; the baseline's :func:`linsolve.krylov` with the
+    numpy one).
     """
     foam = prob.foam
     X = prob.pack()
@@ -101,7 +106,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None) ->
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, _ = _gmres(prob, J, rhs[prob.keep], factor)
+        sol, _ = _gmres(prob, J, rhs[prob.keep], factor, guess)
     if sol is None:
         factor = linsolve.factorize(J)
         sol = factor.solve(rhs[prob.keep])
@@ -179,24 +184,29 @@ class RunState:
 class Linearisation:
     """The cache of a run at its present topology: the equilibrium problem, the linear response of the
     present equilibrium, and the anchor — the last fresh factorisation at this topology, the
-    preconditioner of later solves. Only the anchor is kept in a pickle (as its matrix, factorised again
-    on loading: the same factors), so a resumed run repeats the uninterrupted one exactly."""
+    preconditioner of later solves — and the last solutions of the response and the tangent-modulus
+    systems (reduced vectors, the GMRES starts of the next ones on the fast path; kept across topologies
+    of the same size). The problem and the response are not pickled; the anchor is pickled as its
+    matrix (factorised again on loading: the same factors), so a resumed run repeats the uninterrupted one
+    exactly."""
 
     def __init__(self):
         self.prob: EquilibriumProblem | None = None
         self.resp: Response | None = None
         self.anchor = None
+        self.last_response: np.ndarray | None = None
+        self.last_modulus: np.ndarray | None = None
 
     def invalidate(self) -> None:
-        """After a change of topology or box: nothing cached is valid."""
+        """After a change of topology or box: the problem, response and anchor are not valid."""
         self.prob = self.resp = self.anchor = None
 
     def __getstate__(self):
-        return {"anchor": self.anchor}
+        return {"anchor": self.anchor, "last_response": self.last_response, "last_modulus": self.last_modulus}
 
     def __setstate__(self, state):
         self.__init__()
-        self.anchor = state["anchor"]
+        self.__dict__.update(state)
 
 
 class Coarsening:
@@ -294,9 +304,12 @@ class Coarsening:
         """The linear response of the present equilibrium to the coarsening rates (cached)."""
         lin = self.lin
         if lin.resp is None:
-            lin.resp = linear_response(self.problem(), von_neumann_rates(self.foam, self.params.kappa),
-                                       factor=lin.anchor)
+            prob = self.problem()
+            lin.resp = linear_response(prob, von_neumann_rates(self.foam, self.params.kappa), factor=lin.anchor,
+                                       guess=lin.last_response)
             lin.anchor = lin.resp.factor
+            if prob.compiled:
+                lin.last_response = lin.resp.dX[prob.keep]
         return lin.resp
 
     def modulus(self) -> float:
@@ -308,7 +321,10 @@ class Coarsening:
             J = r.J  # the imposed-stress Jacobian of this state, from its linear response
             e = np.zeros(J.shape[0])
             e[-1] = 1.0
-            x, _ = _gmres(self.problem(), J, e, a)
+            prob = self.problem()
+            x, _ = _gmres(prob, J, e, a, self.lin.last_modulus)
+            if x is not None and prob.compiled:
+                self.lin.last_modulus = x
             if x is not None and x[-1] > 0:
                 return float(1.0 / x[-1])
         return shear_modulus(self.foam, self._compiled)
@@ -399,6 +415,8 @@ class Coarsening:
                     done = t1(trial, e, new_length)
                 except TopologyError:
                     break
+                if self._compiled:  # the new film's neighbourhood first, then the whole foam
+                    relax_patch(trial, (L, R, P, Q), self.mode, self.sigma)
                 try:
                     res = self._relax(trial)
                 except ConvergenceError as exc:

@@ -147,10 +147,7 @@ class EquilibriumProblem:
             return R, None, c, geo, areas
         nred = int(self.keep.sum())
         if self._coo[3] is None:  # the pattern depends on the topology only: build it once
-            keep_entry, slot, indices, indptr, _ = _csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
-            full = -np.ones(k, np.int64)
-            full[keep_entry] = slot
-            self._coo[3] = (full, indices, indptr)
+            self._coo[3] = kernels.csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
         slot, indices, indptr = self._coo[3]
         data = np.empty(len(indices))
         kernels.scatter(slot, vals, k, data)

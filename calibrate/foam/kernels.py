@@ -188,3 +188,46 @@ def scatter(slot, vals, n_entries, out):
         s = slot[k]
         if s >= 0:
             out[s] += vals[k]
+
+
+@nb.njit(cache=True)
+def csc_pattern(rr, cc, n):
+    """CSC structure of the COO entries (rr, cc) of an n×n matrix, negative (gauge) indices dropped:
+    (slot of every entry, −1 if dropped; row indices, sorted in each column; column pointers). Duplicates
+    share a slot. A counting sort by column, then the distinct rows of each column in order: O(entries + n)
+    (the numpy reference: ``equilibrium._csc_pattern``)."""
+    m = len(rr)
+    count = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        if rr[k] >= 0 and cc[k] >= 0:
+            count[cc[k] + 1] += 1
+    for j in range(n):
+        count[j + 1] += count[j]
+    order = np.empty(count[n], np.int64)
+    fill = count[:n].copy()
+    for k in range(m):
+        if rr[k] >= 0 and cc[k] >= 0:
+            order[fill[cc[k]]] = k
+            fill[cc[k]] += 1
+    slot = -np.ones(m, np.int64)
+    mark = -np.ones(n, np.int64)
+    local = np.empty(n, np.int64)
+    indices = np.empty(count[n], np.int32)
+    indptr = np.zeros(n + 1, np.int32)
+    nnz = 0
+    for j in range(n):
+        start = nnz
+        for q in range(count[j], count[j + 1]):
+            r = rr[order[q]]
+            if mark[r] != j:
+                mark[r] = j
+                indices[nnz] = r
+                nnz += 1
+        rows = np.sort(indices[start:nnz])
+        indices[start:nnz] = rows
+        for i in range(nnz - start):
+            local[rows[i]] = start + i
+        for q in range(count[j], count[j + 1]):
+            slot[order[q]] = local[rr[order[q]]]
+        indptr[j + 1] = nnz
+    return slot, indices[:nnz].copy(), indptr

@@ -90,3 +90,44 @@ def test_factor_pickles_as_its_matrix_and_solves_identically():
     G = pickle.loads(pickle.dumps(F))
     assert G is not F
     np.testing.assert_array_equal(G.solve(b), F.solve(b))
+
+
+def test_gmres_is_the_baseline_krylov_with_fewer_operations():
+    """linsolve.gmres (Givens, Gram–Schmidt twice) and the baseline's linsolve.krylov (least squares per
+    iteration, modified Gram–Schmidt) preconditioned with a nearby matrix's factorisation reach the same
+    solution in the same number of iterations; from a start x0 too."""
+    f = voronoi_foam(80, 5, areas="voronoi")
+    prob = EquilibriumProblem(f, "stress", 0.01)
+    X = prob.pack()
+    J0 = prob.evaluate(X, jacobian=True)[1]
+    X[: 2 * prob.V] += 1e-3 * np.random.default_rng(1).standard_normal(2 * prob.V)
+    R, J, *_ = prob.evaluate(X, jacobian=True)
+    M = linsolve.factorize(J0)  # the preconditioner: a nearby state's factorisation
+    b = -R[prob.keep]
+    exact = np.linalg.solve(J.toarray(), b)
+    for rtol in (1e-6, 1e-10):
+        xa, na = linsolve.krylov(J, b, M, rtol=rtol)
+        xb, nb = linsolve.gmres(J, b, M, rtol=rtol)
+        assert na == nb > 1
+        assert np.linalg.norm(J @ xb - b) <= 2 * rtol * np.linalg.norm(b)
+        np.testing.assert_allclose(xb, xa, atol=10 * rtol * np.abs(exact).max())
+    x0 = exact + 1e-6 * np.abs(exact).max() * np.random.default_rng(2).standard_normal(len(b))
+    xc, nc = linsolve.gmres(J, b, M, rtol=1e-10, x0=x0)
+    assert nc < nb and np.linalg.norm(J @ xc - b) <= 2e-10 * np.linalg.norm(b)
+    assert linsolve.gmres(J, b, M, rtol=1e-10, maxiter=1)[0] is None  # not converged: None
+
+
+def test_compiled_csc_pattern_equals_the_numpy_reference():
+    """kernels.csc_pattern (counting sort) gives equilibrium._csc_pattern's structure and slots."""
+    from mesofoam.calibrate.foam import kernels
+    from mesofoam.calibrate.foam.equilibrium import _csc_pattern
+
+    rng = np.random.default_rng(4)
+    n, m = 50, 2000
+    rr, cc = rng.integers(-1, n, m), rng.integers(-1, n, m)  # −1: gauge entries, dropped
+    keep, slot, indices, indptr, _ = _csc_pattern(rr, cc, n)
+    s2, i2, p2 = kernels.csc_pattern(rr, cc, n)
+    np.testing.assert_array_equal(i2, indices)
+    np.testing.assert_array_equal(p2, indptr)
+    np.testing.assert_array_equal(s2[keep], slot)
+    assert (s2[~keep] == -1).all()
