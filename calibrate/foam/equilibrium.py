@@ -426,11 +426,18 @@ class NewtonSolver:
 
     # --- the three steps --------------------------------------------------------------------------
     def krylov_step(self):
-        """Newton step by GMRES preconditioned with the factorisation in hand: a full step that halves
-        the residual, else ("fail", None) and the factorisation is not reused any more."""
+        """Newton step by GMRES preconditioned with the factorisation in hand. The baseline accepts only a
+        full step that halves the residual; the compiled path backtracks as :meth:`newton_step` does (the
+        GMRES direction is the Newton direction to ``KRYLOV_RTOL``, so a damped step needs no fresh
+        factorisation either). Else ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
         dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
-        status, found, _ = ("fail", None, None) if dx is None else self.line_search(dx, 1.0, lambda t: 0.5)
+        if dx is None:
+            status, found = "fail", None
+        elif self.opt.compiled:
+            status, found, _ = self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
+        else:
+            status, found, _ = self.line_search(dx, 1.0, lambda t: 0.5)
         if status == "fail":
             self.reuse = None
         return status, found
@@ -443,8 +450,9 @@ class NewtonSolver:
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
-        # a full step is reused from (Newton–Krylov), a damped one is not
-        self.reuse = self.factor if (status == "ok" and t == 1.0 and self.opt.reuse_factor) else None
+        # a full step is reused from (Newton–Krylov), a damped one only on the compiled path
+        full = t == 1.0 or self.opt.compiled
+        self.reuse = self.factor if (status == "ok" and full and self.opt.reuse_factor) else None
         return status, found
 
     def fallback_step(self):
