@@ -28,7 +28,7 @@ import scipy.sparse.linalg as spla
 
 from mesofoam.core.errors import ConvergenceError
 
-from . import kernels, linsolve
+from . import linsolve
 from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix
@@ -126,6 +126,8 @@ class EquilibriumProblem:
 
     def evaluate_compiled(self, X: np.ndarray, jacobian: bool = False):
         """:meth:`evaluate` by ``kernels.evaluate`` (geo without ``phi`` and derivatives)."""
+        from . import kernels  # numba, imported only by the compiled path
+
         f = self.foam
         pos, p, gamma = self.unpack(X)
         E, stress = f.n_films, self.mode == "stress"
