@@ -40,7 +40,6 @@ from mesofoam.core.errors import ConvergenceError, YieldError
 from . import linsolve
 from .equilibrium import EquilibriumProblem, shear_modulus, solve
 from .geometry import stress_tensor
-from .local import relax_patch
 from .network import Foam
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
@@ -74,16 +73,17 @@ class Response:
 RESPONSE_RTOL = 1e-10
 
 
-def _gmres(prob, J, b, factor, guess=None):
+def _gmres(fast, J, b, factor, guess=None):
     """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor``, from ``guess`` if it has the
-    right size (the baseline's GMRES, from zero, with the numpy problem)."""
-    if not prob.compiled:
+    right size (not ``fast``: the baseline's GMRES, from zero)."""
+    if not fast:
         return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
     guess = guess if guess is not None and len(guess) == len(b) else None
     return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL, x0=guess)
 
 
-def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, guess=None) -> Response:
+def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, guess=None,
+                    fast: bool = False) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
     Differentiating R(X, A0) = 0 in time: J dX/dt = −∂R/∂t, and the area rows are A(X) − A0, so
@@ -93,9 +93,8 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
     then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
     coarsening step), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations (:func:`linsolve.gmres` with the compiled problem, from the
-    reduced ``guess`` if given, e.g. the last response; the baseline's :func:`linsolve.krylov` with the
-    numpy one).
+    ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: :func:`linsolve.gmres` from the reduced ``guess`` if
+    given, e.g. the last response; else the baseline's :func:`linsolve.krylov`).
     """
     foam = prob.foam
     X = prob.pack()
@@ -106,7 +105,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, _ = _gmres(prob, J, rhs[prob.keep], factor, guess)
+        sol, _ = _gmres(fast, J, rhs[prob.keep], factor, guess)
     if sol is None:
         factor = linsolve.factorize(J)
         sol = factor.solve(rhs[prob.keep])
@@ -123,10 +122,10 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     return Response(dX, L, film_rate, dgamma, rates, factor, J)
 
 
-#: how a run solves. "fast": compiled residual and Jacobian, a fresh factorisation at every equilibrium
-#: (the linear response, the tangent modulus and the next step's Newton–Krylov use it exactly);
-#: "baseline": the algorithm before issue #12 (numpy assembly, responses and moduli by GMRES with the
-#: anchor factorisation), the benchmarks' reference. The same run either way (event times, T1s, strain).
+#: how a run solves. "fast": compiled residual and Jacobian, ``SolveOptions.fast`` Newton–Krylov, warm
+#: GMRES starts of the responses and moduli (docs/foam.md); "baseline":
+#: the algorithm before issue #12 (numpy assembly, linsolve.krylov), the benchmarks' reference. The same
+#: run either way (steps, events, T1s, event times and strain).
 SOLVERS = ("fast", "baseline")
 
 
@@ -297,7 +296,7 @@ class Coarsening:
     def problem(self) -> EquilibriumProblem:
         """The equilibrium problem at the present topology (cached)."""
         if self.lin.prob is None:
-            self.lin.prob = EquilibriumProblem(self.foam, self.mode, self.sigma, self._compiled)
+            self.lin.prob = EquilibriumProblem(self.foam, self.mode, self.sigma, compiled=self._fast)
         return self.lin.prob
 
     def response(self) -> Response:
@@ -306,9 +305,9 @@ class Coarsening:
         if lin.resp is None:
             prob = self.problem()
             lin.resp = linear_response(prob, von_neumann_rates(self.foam, self.params.kappa), factor=lin.anchor,
-                                       guess=lin.last_response)
+                                       guess=lin.last_response, fast=self._fast)
             lin.anchor = lin.resp.factor
-            if prob.compiled:
+            if self._fast:
                 lin.last_response = lin.resp.dX[prob.keep]
         return lin.resp
 
@@ -321,16 +320,15 @@ class Coarsening:
             J = r.J  # the imposed-stress Jacobian of this state, from its linear response
             e = np.zeros(J.shape[0])
             e[-1] = 1.0
-            prob = self.problem()
-            x, _ = _gmres(prob, J, e, a, self.lin.last_modulus)
-            if x is not None and prob.compiled:
+            x, _ = _gmres(self._fast, J, e, a, self.lin.last_modulus)
+            if x is not None and self._fast:
                 self.lin.last_modulus = x
             if x is not None and x[-1] > 0:
                 return float(1.0 / x[-1])
-        return shear_modulus(self.foam, self._compiled)
+        return shear_modulus(self.foam, self._fast)
 
     @property
-    def _compiled(self) -> bool:
+    def _fast(self) -> bool:
         return self.params.solver == "fast"
 
     # --- events -----------------------------------------------------------------------------------
@@ -415,8 +413,6 @@ class Coarsening:
                     done = t1(trial, e, new_length)
                 except TopologyError:
                     break
-                if self._compiled:  # the new film's neighbourhood first, then the whole foam
-                    relax_patch(trial, (L, R, P, Q), self.mode, self.sigma)
                 try:
                     res = self._relax(trial)
                 except ConvergenceError as exc:
@@ -471,7 +467,7 @@ class Coarsening:
             if np.any(np.einsum("ij,ij->i", c_pred, c_old) <= 0.25 * np.einsum("ij,ij->i", c_old, c_old)):
                 prob.store(X0)  # the prediction shortens a film too much: start from the old state
             info = solve(f, self.mode, self.sigma, tol=p.tol, prob=prob, raise_on_fail=False, factor=resp.factor,
-                         compiled=self._compiled)
+                         compiled=self._fast, fast=self._fast)
             ok = info.converged and np.all(np.einsum("ij,ij->i", f.chords(), c_old) > 0)
             if ok and abs(f.box.gamma - saved[2]) > p.max_strain_change:
                 raise YieldError(
@@ -497,7 +493,7 @@ class Coarsening:
         try:
             res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                                  t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                                 compiled=self._compiled)
+                                 compiled=self._fast, fast=self._fast)
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)

@@ -57,11 +57,12 @@ class EquilibriumProblem:
     """The equilibrium equations of ``foam`` at its topology (rebuilt after any topological change).
 
     mode: ``"strain"`` (box strain fixed at foam.box.gamma) or ``"stress"`` (σ12 = ``sigma``, γ unknown).
-    compiled: residual and Jacobian by the numba kernels (``kernels.evaluate``); False: by the numpy
-    reference (:meth:`evaluate_numpy`, today's baseline).
+    compiled: residual and Jacobian by the numba kernels (``kernels.evaluate``: 3× faster at 400 bubbles,
+    for long runs; importing numba and loading the kernels costs about 1 s once per process); False (the
+    default): by the numpy reference (:meth:`evaluate_numpy`).
     """
 
-    def __init__(self, foam: Foam, mode: str = "strain", sigma: float = 0.0, compiled: bool = True):
+    def __init__(self, foam: Foam, mode: str = "strain", sigma: float = 0.0, compiled: bool = False):
         if mode not in ("strain", "stress"):
             raise ValueError(f"mode must be 'strain' or 'stress', not {mode!r}")
         self.foam = foam
@@ -329,8 +330,11 @@ class SolveOptions:
     of the area errors in the fall-back's merit; watch_length (sqrt<A>): stop early at collapsing films
     shorter than this (None: never); reuse_factor: Newton–Krylov with the last factorisation;
     raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False);
-    compiled: the numba residual and Jacobian and :func:`linsolve.gmres` (False: the numpy reference and
-    :func:`linsolve.krylov`, the baseline's).
+    fast: :func:`linsolve.gmres`, Newton–Krylov steps that backtrack and reuse of a damped step's
+    factorisation (False, the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
+    equilibrium both reach the same one; from a raw start the damped path, and so the T1s on the way and
+    the local minimum reached, can differ: relaxations of raw starts keep the default;
+    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``).
     """
 
     tol: float = 1e-12
@@ -339,7 +343,8 @@ class SolveOptions:
     watch_length: float | None = None
     reuse_factor: bool = True
     raise_on_fail: bool = True
-    compiled: bool = True
+    fast: bool = False
+    compiled: bool = False
 
 
 @dataclass
@@ -366,8 +371,8 @@ class NewtonSolver:
 
     def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None):
         self.prob, self.opt = prob, options
-        # GMRES: the baseline's linsolve.krylov, or the compiled path's linsolve.gmres (same numbers, cheaper)
-        self.gmres = linsolve.gmres if options.compiled else linsolve.krylov
+        # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
+        self.gmres = linsolve.gmres if options.fast else linsolve.krylov
         self.keep = prob.keep
         self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
         self.npr = prob.F - 1
@@ -429,14 +434,14 @@ class NewtonSolver:
     # --- the three steps --------------------------------------------------------------------------
     def krylov_step(self):
         """Newton step by GMRES preconditioned with the factorisation in hand. The baseline accepts only a
-        full step that halves the residual; the compiled path backtracks as :meth:`newton_step` does (the
+        full step that halves the residual; the fast path backtracks as :meth:`newton_step` does (the
         GMRES direction is the Newton direction to ``KRYLOV_RTOL``, so a damped step needs no fresh
         factorisation either). Else ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
         dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
         if dx is None:
             status, found = "fail", None
-        elif self.opt.compiled:
+        elif self.opt.fast:
             status, found, _ = self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
         else:
             status, found, _ = self.line_search(dx, 1.0, lambda t: 0.5)
@@ -452,8 +457,8 @@ class NewtonSolver:
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
-        # a full step is reused from (Newton–Krylov), a damped one only on the compiled path
-        full = t == 1.0 or self.opt.compiled
+        # a full step is reused from (Newton–Krylov), a damped one only on the fast path
+        full = t == 1.0 or self.opt.fast
         self.reuse = self.factor if (status == "ok" and full and self.opt.reuse_factor) else None
         return status, found
 
@@ -586,7 +591,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     return NewtonSolver(prob, options, factor).run()
 
 
-def shear_modulus(foam: Foam, compiled: bool = True) -> float:
+def shear_modulus(foam: Foam, compiled: bool = False) -> float:
     """Exact small-strain shear modulus G = dσ12/dγ of an equilibrium foam (units T/sqrt<A>).
 
     Linear response at fixed areas: with the stress-mode Jacobian [[J, b], [cᵀ, d]] (J the fixed-strain

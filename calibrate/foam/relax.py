@@ -159,12 +159,13 @@ def relax_topology(
     maxiter: int = 200,
     max_strain_change: float = 2.0,
     on_t1=None,
-    compiled: bool = True,
+    compiled: bool = False,
+    fast: bool = False,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
     ``on_t1(foam, T1Result)``, if given, is called right after every T1 (e.g. to check invariants).
-    ``compiled``: the numba residual and Jacobian (False: the numpy reference, see ``equilibrium.solve``).
+    ``compiled``, ``fast``: the numba residual and Jacobian, the fast Newton–Krylov (``SolveOptions``).
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
@@ -179,7 +180,7 @@ def relax_topology(
         rounds += 1
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled)
+                     compiled=compiled, fast=fast)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
@@ -222,7 +223,8 @@ def relax_topology(
             done = True
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
-            info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled)
+            info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
+                         fast=fast)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")

@@ -72,11 +72,11 @@ def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement(
     assert c.lin.anchor is not None
     assert c.modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
     c.lin.anchor = None  # without one: the fresh solve itself
-    assert c.modulus() == shear_modulus(c.foam)
+    assert c.modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-12)
 
 
 def test_fast_solver_is_the_baseline_run(foams):
-    """solver "fast" (compiled kernels, linsolve.gmres, local relaxation after each T1, warm starts) and
+    """solver "fast" (compiled kernels, linsolve.gmres, backtracking Newton–Krylov, warm starts) and
     "baseline" (the algorithm before issue #12) from one start: the same steps and events in the same
     order, the same T1s, times, strain and positions."""
     runs = {}
@@ -93,33 +93,3 @@ def test_fast_solver_is_the_baseline_run(foams):
     np.testing.assert_allclose([r.time for r in cf.t1s], [r.time for r in cb.t1s], rtol=1e-9)
     np.testing.assert_allclose([r.shear_modulus for r in cf.t1s], [r.shear_modulus for r in cb.t1s], rtol=1e-8)
     np.testing.assert_allclose(cf.foam.pos, cb.foam.pos, atol=1e-8)
-
-
-def test_local_relaxation_after_a_t1_is_a_start_not_a_result(foams):
-    """After a T1 on a film that coarsening made collapse, relax_patch balances the patch (residual below
-    1e-9) with the rest fixed; the global solve from there reaches the same equilibrium as from the raw
-    T1, in fewer iterations."""
-    from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
-    from mesofoam.calibrate.foam.local import patch_unknowns, relax_patch
-    from mesofoam.calibrate.foam.topology import t1, t1_bubbles
-
-    c = Coarsening(foams.relaxed(80, 3), mode="stress", sigma=0.0).start()
-    while not c.t1_due(c.response()):
-        c.advance()
-    e = c.t1_due(c.response())[0]
-    f = c.foam.copy()
-    quad = t1_bubbles(f, e)[:4]
-    t1(f, e, 1.5 * c.params.lc)
-    g = f.copy()
-    relax_patch(g, quad, "stress", 0.0)
-    prob = EquilibriumProblem(g, "stress", 0.0)
-    R = prob.evaluate(prob.pack())[0][prob.keep]
-    assert np.abs(R[patch_unknowns(prob, quad)]).max() < 1e-9
-    moved = np.unique(f.edges[np.concatenate([np.where(f.loop(b) >= 0, f.loop(b), ~f.loop(b)) for b in quad])])
-    fixed = np.setdiff1d(np.arange(f.n_vertices), moved)
-    np.testing.assert_array_equal(g.pos[fixed], f.pos[fixed])  # the rest of the foam did not move
-    a = solve(f, "stress", 0.0, tol=1e-12)
-    b = solve(g, "stress", 0.0, tol=1e-12)
-    assert b.iterations < a.iterations
-    np.testing.assert_allclose(g.pos, f.pos, atol=1e-9)
-    assert g.box.gamma == pytest.approx(f.box.gamma, abs=1e-11)
