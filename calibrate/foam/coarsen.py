@@ -325,7 +325,11 @@ class Coarsening:
                 self.lin.last_modulus = x
             if x is not None and x[-1] > 0:
                 return float(1.0 / x[-1])
-        return shear_modulus(self.foam, self._fast)
+        return self.modulus_of(self.foam)
+
+    def modulus_of(self, foam: Foam) -> float:
+        """The exact tangent shear modulus of an equilibrium ``foam`` (a fresh solve; T/sqrt<A>_0)."""
+        return shear_modulus(foam, self._fast)
 
     @property
     def _fast(self) -> bool:

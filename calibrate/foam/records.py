@@ -100,17 +100,20 @@ class Event:
 
 class T1Recorder:
     """Event observer: one :class:`T1Record` per surviving T1 in ``run.records.t1s``, with the tangent
-    shear modulus of the foam just before its event (``run.modulus()``)."""
+    shear modulus G of the foam just before its event: before a T1 by ``run.modulus()`` (with the
+    factorisation in hand); a T2 is rarely followed by T1s, so its G is computed only then, afresh from
+    the foam before it (``run.modulus_of(event.pre)``, the same number)."""
 
-    _modulus = float("nan")
+    _modulus = None
 
     def before_event(self, run, kind: str) -> None:
-        self._modulus = run.modulus()  # the G this event's δγ answers to
+        self._modulus = run.modulus() if kind == "t1" else None  # the G this event's δγ answers to
 
     def after_event(self, run, event: Event) -> None:
         if event.t1s:
-            run.records.t1s.extend(t1_records(run, event, self._modulus))
-        self._modulus = float("nan")
+            g = self._modulus if self._modulus is not None else run.modulus_of(event.pre)
+            run.records.t1s.extend(t1_records(run, event, g))
+        self._modulus = None
 
 
 def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
