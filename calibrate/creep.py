@@ -46,14 +46,14 @@ class _Stop(Exception):
 
 
 def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_min: float = 1e-3,
-          tol: float = 1e-11, increments: int = 8, check: bool = False, progress=None,
+          tol: float = 1e-11, check: bool = False, progress=None,
           control=None, resume: Coarsening | None = None, extra: dict | None = None, effects=None,
           **coarsening) -> Coarsening:
     """A run of the bubble-scale ``effects`` (default ``effects.DEFAULT``: coarsening at imposed stress
     ``sigma`` with T1 records) on ``foam`` (edited in place); returns the run.
 
     The foam is relaxed, its G measured, the control effect's state prepared (imposed stress: loaded in
-    ``increments`` steps), the run started and evolved by the effects (coarsening: until
+    its ``increments`` steps), the run started and evolved by the effects (coarsening: until
     ``until_bubbles`` remain); ``coarsening`` are :class:`CoarseningParams` fields.
 
     ``control`` (a :class:`mesofoam.core.checkpoint.RunControl`) checkpoints the run at its cadence, counted
@@ -72,7 +72,7 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
         relax(foam, "strain", lc=lc, tol=tol)
         G = shear_modulus(foam)
         for e in effects:
-            e.prepare(foam, sigma, lc, tol, increments)
+            e.prepare(foam, sigma, lc, tol)
         run = Coarsening(foam, mode, sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
                          observers=effects, **coarsening)
         run.start()

@@ -10,15 +10,15 @@ they build (the task the calibration ensemble runs for one sample at one stress)
                      stress tensor) and the tangent modulus are never computed and no record is built
 
 An effect is an object with typed options (``Options``, a frozen dataclass of
-``mesofoam.core.schema.param`` fields; empty for all four today) and hooks; :func:`mesofoam.calibrate.creep.creep` (the engine's
+``mesofoam.core.schema.param`` fields: ``imposed_stress.increments``; empty for the others) and hooks; :func:`mesofoam.calibrate.creep.creep` (the engine's
 driver) and :class:`~mesofoam.calibrate.foam.coarsen.Coarsening` (the engine) call every hook of every
 effect they were given, in order, and do nothing else effect-specific. The hooks, all no-ops on
 :class:`BubbleEffect`:
 
     control(sigma)            -> (mode, sigma) or None: the control of the run ("stress" or "strain" and
                                  the imposed stress); exactly one effect answers
-    prepare(foam, sigma, lc, tol, increments)   bring the relaxed foam to the control's state
-                                 (imposed_stress: load it to σ in ``increments`` stress steps)
+    prepare(foam, sigma, lc, tol)   bring the relaxed foam to the control's state (imposed_stress:
+                                 load it to σ in its option ``increments`` of stress steps)
     evolve(run, until_bubbles, progress)   advance the run in time (coarsening: until that many bubbles)
     before_event(run, kind)   just before a T1 or T2 event (t1_records: the tangent modulus G)
     after_event(run, event)   just after it (t1_records: the T1 records; ``records.Event``)
@@ -34,6 +34,7 @@ import time
 from dataclasses import dataclass
 
 from mesofoam.core.errors import SceneError
+from mesofoam.core.schema import Int, param
 
 from .foam.records import T1Recorder
 
@@ -59,7 +60,7 @@ class BubbleEffect:
     def control(self, sigma: float):
         return None
 
-    def prepare(self, foam, sigma: float, lc: float, tol: float, increments: int) -> None:
+    def prepare(self, foam, sigma: float, lc: float, tol: float) -> None:
         pass
 
     def evolve(self, run, until_bubbles: int, progress=None) -> None:
@@ -87,18 +88,25 @@ class Coarsening(BubbleEffect):
         run.run(until_bubbles, progress=progress)
 
 
+@dataclass(frozen=True)
+class ImposedStressOptions:
+    increments: int = param(8, Int(1, 1000), "", "stress increments of the loading from 0 to the imposed stress")
+
+
 class ImposedStress(BubbleEffect):
-    """σ12 = σ at every equilibrium: the box strain is an unknown (creep); the foam is loaded to σ first."""
+    """σ12 = σ at every equilibrium: the box strain is an unknown (creep); the foam is loaded to σ first,
+    in ``options.increments`` equilibria at imposed stress."""
 
     name = "imposed_stress"
+    Options = ImposedStressOptions
 
     def control(self, sigma):
         return "stress", float(sigma)
 
-    def prepare(self, foam, sigma, lc, tol, increments):
+    def prepare(self, foam, sigma, lc, tol):
         from mesofoam.calibrate import creep
 
-        creep.load(foam, sigma, increments, lc=lc, tol=tol)
+        creep.load(foam, sigma, self.options.increments, lc=lc, tol=tol)
 
 
 class ImposedStrain(BubbleEffect):

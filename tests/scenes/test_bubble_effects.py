@@ -62,3 +62,20 @@ def test_imposed_strain_does_not_load_to_a_stress(monkeypatch):
 def test_bad_bubble_effects(names, match):
     with pytest.raises(SceneError, match=match):
         build_effects(names)
+
+
+def test_effect_options_are_typed_scene_parameters(monkeypatch):
+    """imposed_stress has one typed option (schema.param): parsed and checked like any scene key, and
+    the loading takes that many stress increments."""
+    from mesofoam.calibrate.effects import ImposedStress
+    from mesofoam.core import schema
+
+    assert list(schema.params(ImposedStress.Options)) == ["increments"]
+    opts = schema.parse(ImposedStress.Options, {"increments": 3}, "[calibrate.imposed_stress]")
+    with pytest.raises(SceneError, match="increments = 0 is not allowed"):
+        schema.parse(ImposedStress.Options, {"increments": 0}, "[calibrate.imposed_stress]")
+    seen = []
+    monkeypatch.setattr(creep_mod, "load", lambda foam, sigma, increments, **k: seen.append(increments))
+    ImposedStress(opts).prepare(None, 0.02, 0.05, 1e-11)
+    ImposedStress().prepare(None, 0.02, 0.05, 1e-11)
+    assert seen == [3, 8]
