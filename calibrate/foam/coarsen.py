@@ -73,17 +73,13 @@ class Response:
 RESPONSE_RTOL = 1e-10
 
 
-def _gmres(fast, J, b, factor, guess=None):
-    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor``, from ``guess`` if it has the
-    right size (not ``fast``: the baseline's GMRES, from zero)."""
-    if not fast:
-        return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
-    guess = guess if guess is not None and len(guess) == len(b) else None
-    return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL, x0=guess)
+def _gmres(fast, J, b, factor):
+    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (``linsolve.gmres``; not ``fast``:
+    the baseline's ``linsolve.krylov``)."""
+    return (linsolve.gmres if fast else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL)
 
 
-def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, guess=None,
-                    fast: bool = False) -> Response:
+def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
     Differentiating R(X, A0) = 0 in time: J dX/dt = −∂R/∂t, and the area rows are A(X) − A0, so
@@ -93,8 +89,8 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
     then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
     coarsening step), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: :func:`linsolve.gmres` from the reduced ``guess`` if
-    given, e.g. the last response; else the baseline's :func:`linsolve.krylov`).
+    ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: :func:`linsolve.gmres`, else the baseline's
+    :func:`linsolve.krylov`).
     """
     foam = prob.foam
     X = prob.pack()
@@ -105,7 +101,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, _ = _gmres(fast, J, rhs[prob.keep], factor, guess)
+        sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
     if sol is None:
         factor = linsolve.factorize(J)
         sol = factor.solve(rhs[prob.keep])
@@ -122,8 +118,8 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, gu
     return Response(dX, L, film_rate, dgamma, rates, factor, J)
 
 
-#: how a run solves. "fast": compiled residual and Jacobian, ``SolveOptions.fast`` Newton–Krylov, warm
-#: GMRES starts of the responses and moduli (docs/foam.md); "baseline":
+#: how a run solves. "fast": compiled residual and Jacobian, ``SolveOptions.fast`` Newton–Krylov
+#: (docs/foam.md); "baseline":
 #: the algorithm before issue #12 (numpy assembly, linsolve.krylov), the benchmarks' reference. The same
 #: run either way (steps, events, T1s, event times and strain).
 SOLVERS = ("fast", "baseline")
@@ -183,29 +179,24 @@ class RunState:
 class Linearisation:
     """The cache of a run at its present topology: the equilibrium problem, the linear response of the
     present equilibrium, and the anchor — the last fresh factorisation at this topology, the
-    preconditioner of later solves — and the last solutions of the response and the tangent-modulus
-    systems (reduced vectors, the GMRES starts of the next ones on the fast path; kept across topologies
-    of the same size). The problem and the response are not pickled; the anchor is pickled as its
-    matrix (factorised again on loading: the same factors), so a resumed run repeats the uninterrupted one
-    exactly."""
+    preconditioner of later solves. Only the anchor is kept in a pickle (as its matrix, factorised again
+    on loading: the same factors), so a resumed run repeats the uninterrupted one exactly."""
 
     def __init__(self):
         self.prob: EquilibriumProblem | None = None
         self.resp: Response | None = None
         self.anchor = None
-        self.last_response: np.ndarray | None = None
-        self.last_modulus: np.ndarray | None = None
 
     def invalidate(self) -> None:
-        """After a change of topology or box: the problem, response and anchor are not valid."""
+        """After a change of topology or box: nothing cached is valid."""
         self.prob = self.resp = self.anchor = None
 
     def __getstate__(self):
-        return {"anchor": self.anchor, "last_response": self.last_response, "last_modulus": self.last_modulus}
+        return {"anchor": self.anchor}
 
     def __setstate__(self, state):
         self.__init__()
-        self.__dict__.update(state)
+        self.anchor = state["anchor"]
 
 
 class Coarsening:
@@ -303,12 +294,9 @@ class Coarsening:
         """The linear response of the present equilibrium to the coarsening rates (cached)."""
         lin = self.lin
         if lin.resp is None:
-            prob = self.problem()
-            lin.resp = linear_response(prob, von_neumann_rates(self.foam, self.params.kappa), factor=lin.anchor,
-                                       guess=lin.last_response, fast=self._fast)
+            lin.resp = linear_response(self.problem(), von_neumann_rates(self.foam, self.params.kappa),
+                                       factor=lin.anchor, fast=self._fast)
             lin.anchor = lin.resp.factor
-            if self._fast:
-                lin.last_response = lin.resp.dX[prob.keep]
         return lin.resp
 
     def modulus(self) -> float:
@@ -320,9 +308,7 @@ class Coarsening:
             J = r.J  # the imposed-stress Jacobian of this state, from its linear response
             e = np.zeros(J.shape[0])
             e[-1] = 1.0
-            x, _ = _gmres(self._fast, J, e, a, self.lin.last_modulus)
-            if x is not None and self._fast:
-                self.lin.last_modulus = x
+            x, _ = _gmres(self._fast, J, e, a)
             if x is not None and x[-1] > 0:
                 return float(1.0 / x[-1])
         return self.modulus_of(self.foam)

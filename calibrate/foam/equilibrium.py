@@ -320,8 +320,6 @@ def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
 #: Newton–Krylov: relative accuracy of the GMRES Newton step (an inexact Newton forcing term); at most
 #: ``linsolve.KRYLOV_MAXITER`` GMRES iterations are tried before a fresh factorisation is made
 KRYLOV_RTOL = 1e-6
-#: the fast path's loosest GMRES accuracy of a Newton step (see ``NewtonSolver._forcing``)
-FORCING_MAX = 1e-2
 
 
 @dataclass(frozen=True)
@@ -407,14 +405,6 @@ class NewtonSolver:
             self.J = self.prob.evaluate(self.X, jacobian=True)[1]
         return self.J
 
-    def _forcing(self) -> float:
-        """Relative accuracy of a GMRES Newton step: ``KRYLOV_RTOL``, or on the fast path
-        min(1e-2, largest residual) (at least ``KRYLOV_RTOL``): no more accuracy than the Newton step
-        itself carries far from the solution, the full accuracy near it (quadratic convergence kept)."""
-        if not self.opt.fast:
-            return KRYLOV_RTOL
-        return min(FORCING_MAX, max(self.residual_max(), KRYLOV_RTOL))
-
     def residual_max(self) -> float:
         return max(_norms(self.prob, self.R))
 
@@ -448,7 +438,7 @@ class NewtonSolver:
         GMRES direction is the Newton direction to ``KRYLOV_RTOL``, so a damped step needs no fresh
         factorisation either). Else ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
-        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=self._forcing(), atol=0.01 * self.opt.tol)
+        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
         if dx is None:
             status, found = "fail", None
         elif self.opt.fast:

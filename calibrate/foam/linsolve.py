@@ -220,9 +220,9 @@ def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, at
 
 
 def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
-          maxiter: int = KRYLOV_MAXITER, x0: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
+          maxiter: int = KRYLOV_MAXITER) -> tuple[np.ndarray | None, int]:
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
-    whose numbers it gives to round-off), from ``x0`` if given: Arnoldi by classical Gram–Schmidt twice
+    whose numbers it gives to round-off): Arnoldi by classical Gram–Schmidt twice
     on a preallocated basis (matrix products), the least squares by Givens rotations updated each
     iteration, so an iteration costs one triangular solve, one product with A and O(k n) flops. Returns
     (x, iterations) or (None, iterations) if not converged. Deterministic."""
@@ -233,20 +233,13 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     if bn == 0.0:
         return np.zeros_like(b), 0
     goal = rtol * bn + atol
-    if x0 is not None:
-        r0 = b - A @ x0
-    else:
-        x0, r0 = np.zeros(n), b
-    beta = float(np.linalg.norm(r0))
-    if beta <= goal:
-        return x0, 0
     Q = np.empty((maxiter + 1, n))
     Z = np.empty((maxiter, n))
     R = np.zeros((maxiter, maxiter))  # the rotated Hessenberg matrix (upper triangular)
     cs, sn = np.zeros(maxiter), np.zeros(maxiter)
     g = np.zeros(maxiter + 1)
-    g[0] = beta
-    Q[0] = r0 / beta
+    g[0] = bn
+    Q[0] = b / bn
     k = 0
     converged = False
     while k < maxiter:
@@ -277,7 +270,7 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     if not converged:
         return None, k
     y = np.linalg.solve(R[:k, :k], g[:k])
-    x = x0 + y @ Z[:k]
+    x = y @ Z[:k]
     if np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= 2 * goal:
         return x, k
     return None, k

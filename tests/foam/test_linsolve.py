@@ -95,7 +95,7 @@ def test_factor_pickles_as_its_matrix_and_solves_identically():
 def test_gmres_is_the_baseline_krylov_with_fewer_operations():
     """linsolve.gmres (Givens, Gram–Schmidt twice) and the baseline's linsolve.krylov (least squares per
     iteration, modified Gram–Schmidt) preconditioned with a nearby matrix's factorisation reach the same
-    solution in the same number of iterations; from a start x0 too."""
+    solution in the same number of iterations."""
     f = voronoi_foam(80, 5, areas="voronoi")
     prob = EquilibriumProblem(f, "stress", 0.01)
     X = prob.pack()
@@ -111,9 +111,6 @@ def test_gmres_is_the_baseline_krylov_with_fewer_operations():
         assert na == nb > 1
         assert np.linalg.norm(J @ xb - b) <= 2 * rtol * np.linalg.norm(b)
         np.testing.assert_allclose(xb, xa, atol=10 * rtol * np.abs(exact).max())
-    x0 = exact + 1e-6 * np.abs(exact).max() * np.random.default_rng(2).standard_normal(len(b))
-    xc, nc = linsolve.gmres(J, b, M, rtol=1e-10, x0=x0)
-    assert nc < nb and np.linalg.norm(J @ xc - b) <= 2e-10 * np.linalg.norm(b)
     assert linsolve.gmres(J, b, M, rtol=1e-10, maxiter=1)[0] is None  # not converged: None
 
 
