@@ -9,7 +9,9 @@ polydisperse Voronoi start) is loaded to σ = 0 at imposed stress, then coarsene
 default solver (``CoarseningParams.solver = "fast"``), once with ``solver = "baseline"`` (numpy assembly,
 Newton–Krylov as before issue #12; ``--no-baseline`` skips it) — until ``until_fraction`` of its bubbles
 remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same sequence of
-steps and events, the same T1s, event times and strain to 1e-8). Reported: wall time of the coarsening
+steps and events, the same T1s, event times and strain to 1e-8). With ``--repeat k`` each solver runs k
+times, interleaved (fast, baseline, baseline, fast, ...): walls are medians, the speed-up is the median of
+the k pairs' ratios (on a shared machine the load changes between runs). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
@@ -71,13 +73,15 @@ def same_run(a, b, tol: float = 1e-8) -> dict:
     return dict(same_run=bool(seq and dt <= tol and dg <= tol), max_time_diff=dt, max_strain_diff=dg)
 
 
-def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True) -> dict:
+def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True,
+        repeat: int = 1) -> dict:
     import resource
 
     from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
     from mesofoam.calibrate.foam.coarsen import Coarsening
     from mesofoam.calibrate.foam.generate import voronoi_foam
     from mesofoam.calibrate.foam.relax import relax
+    import numpy as np
 
     f = voronoi_foam(n, seed, areas="voronoi")
     t = time.perf_counter()
@@ -92,8 +96,21 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     out = dict(n=n, start=start, solver=solver, fast=rk,
                peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     if baseline:
+        # interleaved repeats (fast, baseline, baseline, fast, ...): on a shared machine the ratio of each
+        # pair is taken, and the median reported
+        walls = {"fast": [rk["wall"]], "baseline": []}
         cb, rb = _coarsen(c0, until_fraction, t1_events, "baseline")
-        out.update(baseline=rb, speedup=rb["wall"] / rk["wall"], **same_run(ck, cb))
+        walls["baseline"].append(rb["wall"])
+        for r in range(1, repeat):
+            for s in (("baseline", "fast") if r % 2 else ("fast", "baseline")):
+                walls[s].append(_coarsen(c0, until_fraction, t1_events, s)[1]["wall"])
+        ratios = sorted(b / f for b, f in zip(walls["baseline"], walls["fast"]))
+        rk["wall"] = float(np.median(walls["fast"]))
+        rb["wall"] = float(np.median(walls["baseline"]))
+        for r_ in (rk, rb):
+            r_["t1_per_s"] = r_["t1"] / r_["wall"]
+        out.update(baseline=rb, speedup=float(np.median(ratios)), ratios=ratios, walls=walls,
+                   **same_run(ck, cb))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
 
@@ -105,11 +122,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--t1-events", type=int, default=0, help="stop after this many T1s (0: use --until-fraction)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the baseline (solver 'baseline')")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs of each solver, interleaved; the speed-up is the median of the pairs' ratios")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline)))
+        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat)))
         return 0
     print("| N | linear solver | start | wall (fast) | T1s | T2s | steps | factorisations | T1s per s "
           "| wall (baseline) | factorisations | speed-up | same run (max time / strain diff) "
@@ -118,7 +137,8 @@ def main(argv=None) -> int:
     rows = []
     for n in (int(x) for x in a.sizes.split(",")):
         cmd = [sys.executable, "-m", "benchmarks.bench_creep", "--one", str(n), "--until-fraction",
-               str(a.until_fraction), "--seed", str(a.seed), "--t1-events", str(a.t1_events)]
+               str(a.until_fraction), "--seed", str(a.seed), "--t1-events", str(a.t1_events), "--repeat",
+               str(a.repeat)]
         if a.no_baseline:
             cmd.append("--no-baseline")
         p = subprocess.run(cmd, capture_output=True, text=True)
@@ -128,7 +148,8 @@ def main(argv=None) -> int:
         r = json.loads(p.stdout)
         rows.append(r)
         k = r["fast"]
-        base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['factorisations']} | {r['speedup']:.2f}× | "
+        each = ", ".join(f"{x:.2f}" for x in r["ratios"]) if "ratios" in r else ""
+        base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['factorisations']} | {r['speedup']:.2f}× ({each}) | "
                 f"{'yes' if r['same_run'] else 'NO'} ({r['max_time_diff']:.0e} / {r['max_strain_diff']:.0e})"
                 ) if "baseline" in r else "– | – | – | –"
         print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['t1']} | {k['t2']} | {k['steps']} | "
