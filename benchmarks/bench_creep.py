@@ -11,7 +11,8 @@ Newton–Krylov as before issue #12; ``--no-baseline`` skips it) — until ``unt
 remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same sequence of
 steps and events, the same T1s, event times and strain to 1e-8). With ``--repeat k`` each solver runs k
 times, interleaved (fast, baseline, baseline, fast, ...): walls are medians, the speed-up is the median of
-the k pairs' ratios (on a shared machine the load changes between runs). Reported: wall time of the coarsening
+the k pairs' ratios (on a shared machine the load changes between runs). ``--only fast|baseline`` runs one solver
+alone in each process, from its own start (its peak memory: the baseline path does not load numba). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
@@ -74,7 +75,7 @@ def same_run(a, b, tol: float = 1e-8) -> dict:
 
 
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True,
-        repeat: int = 1) -> dict:
+        repeat: int = 1, only: str | None = None) -> dict:
     import resource
 
     from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
@@ -86,12 +87,17 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     f = voronoi_foam(n, seed, areas="voronoi")
     t = time.perf_counter()
     relax(f, tol=1e-11)
-    c0 = Coarsening(f, mode="stress", sigma=0.0).start()
+    c0 = Coarsening(f, mode="stress", sigma=0.0, solver=only or "fast").start()
     start = time.perf_counter() - t
     c0.lin.anchor = None  # both runs start without a factorisation in hand
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
     solver = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
+    if only:  # one solver alone in the process (its peak memory)
+        _, r1 = _coarsen(c0, until_fraction, t1_events, only)
+        return dict(n=n, start=start, solver=solver, only=only, fast=r1,
+                    peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                    peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     ck, rk = _coarsen(c0, until_fraction, t1_events, "fast")
     out = dict(n=n, start=start, solver=solver, fast=rk,
                peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
@@ -124,11 +130,13 @@ def main(argv=None) -> int:
     ap.add_argument("--no-baseline", action="store_true", help="skip the baseline (solver 'baseline')")
     ap.add_argument("--repeat", type=int, default=1,
                     help="runs of each solver, interleaved; the speed-up is the median of the pairs' ratios")
+    ap.add_argument("--only", choices=("fast", "baseline"),
+                    help="run this solver alone (from its own start: its peak memory); no comparison")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat)))
+        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat, a.only)))
         return 0
     print("| N | linear solver | start | wall (fast) | T1s | T2s | steps | factorisations | T1s per s "
           "| wall (baseline) | factorisations | speed-up | same run (max time / strain diff) "
@@ -141,6 +149,8 @@ def main(argv=None) -> int:
                str(a.repeat)]
         if a.no_baseline:
             cmd.append("--no-baseline")
+        if a.only:
+            cmd += ["--only", a.only]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode:
             print(f"| {n} | failed: {p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode} |")
