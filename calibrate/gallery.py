@@ -22,7 +22,7 @@ from mesofoam.calibrate.frames import FrameRecorder
 from mesofoam.core.drawing import new_figure, save_figure
 from mesofoam.core.io import read_dataset
 
-#: the effects for which ``creep.creep`` is the ensemble's run (``mesofoam.bubble.CreepTask``)
+#: the effects for which ``creep.creep`` is the ensemble's run (``mesofoam.calibrate.effects.CreepTask``)
 DEFAULT_EFFECTS = "coarsening, imposed_stress, t1_records"
 
 

@@ -31,7 +31,8 @@ def _run(args) -> int:
     path = args.scene or default_scene()
     scene = load(path)
     if not scene.stages:
-        raise SceneError(f"{path}: an [accuracy] study: run it with `mesofoam study accuracy {path}`")
+        study = "multiscale" if scene.multiscale is not None else "accuracy"
+        raise SceneError(f"{path}: a study ([{study}]): run it with `mesofoam study {study} {path} --out DIR`")
     print(f"scene {path}: stages {' -> '.join(scene.stages)}", flush=True)
     run(scene, args.out, progress=not args.no_progress)
     return 0

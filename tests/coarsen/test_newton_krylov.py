@@ -68,8 +68,28 @@ def test_tangent_modulus_from_the_factorisation_in_hand_is_the_schur_complement(
     from mesofoam.calibrate.foam.equilibrium import shear_modulus
 
     c = Coarsening(foams.relaxed(60, 2), mode="stress", sigma=0.04).start()
-    c._response()
-    assert c._anchor is not None
-    assert c._modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
-    c._anchor = None  # without one: the fresh solve itself
-    assert c._modulus() == shear_modulus(c.foam)
+    c.response()
+    assert c.lin.anchor is not None
+    assert c.modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-9)
+    c.lin.anchor = None  # without one: the fresh solve itself
+    assert c.modulus() == pytest.approx(shear_modulus(c.foam), rel=1e-12)
+
+
+def test_fast_solver_is_the_baseline_run(foams):
+    """solver "fast" (compiled kernels, linsolve.gmres, backtracking Newton–Krylov, warm starts) and
+    "baseline" (the algorithm before issue #12) from one start: the same steps and events in the same
+    order, the same T1s, times, strain and positions."""
+    runs = {}
+    for solver in ("fast", "baseline"):
+        c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03, solver=solver).start()
+        kinds = []
+        while sum(k != "step" for k in kinds) < 12:
+            kinds.append(c.advance())
+        runs[solver] = c, kinds
+    (cf, kf), (cb, kb) = runs["fast"], runs["baseline"]
+    assert kf == kb and [r.bubble_ids for r in cf.t1s] == [r.bubble_ids for r in cb.t1s]
+    assert cf.time == pytest.approx(cb.time, rel=1e-9)
+    assert cf.strain == pytest.approx(cb.strain, abs=1e-9)
+    np.testing.assert_allclose([r.time for r in cf.t1s], [r.time for r in cb.t1s], rtol=1e-9)
+    np.testing.assert_allclose([r.shear_modulus for r in cf.t1s], [r.shear_modulus for r in cb.t1s], rtol=1e-8)
+    np.testing.assert_allclose(cf.foam.pos, cb.foam.pos, atol=1e-8)

@@ -6,6 +6,7 @@ pytest.importorskip("mesofoam.calibrate.ensemble")
 
 import mesofoam.calibrate.creep as creep_mod  # noqa: E402
 import mesofoam.calibrate.foam.coarsen as coarsen  # noqa: E402
+import mesofoam.calibrate.foam.records as records  # noqa: E402
 from mesofoam.calibrate.effects import CreepTask, build_effects  # noqa: E402
 from mesofoam.core.errors import SceneError  # noqa: E402
 
@@ -18,9 +19,9 @@ def _boom(*a, **k):
 
 
 def test_without_t1_records_no_record_is_built(monkeypatch):
-    monkeypatch.setattr(coarsen, "T1Record", _boom)
-    monkeypatch.setattr(coarsen, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
-    monkeypatch.setattr(coarsen.Coarsening, "_modulus", _boom)  # the per-T1 tangent shear modulus
+    monkeypatch.setattr(records, "T1Record", _boom)
+    monkeypatch.setattr(records, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
+    monkeypatch.setattr(coarsen.Coarsening, "modulus", _boom)  # the per-T1 tangent shear modulus
     ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
     assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
     assert ds.sizes.get("t1", 0) == 0
@@ -29,8 +30,8 @@ def test_without_t1_records_no_record_is_built(monkeypatch):
 
 def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
     built = []
-    real = coarsen.T1Record
-    monkeypatch.setattr(coarsen, "T1Record", lambda **k: built.append(1) or real(**k))
+    real = records.T1Record
+    monkeypatch.setattr(records, "T1Record", lambda **k: built.append(1) or real(**k))
     ds = CreepTask()(SPEC)
     assert len(built) == ds.sizes["t1"] == ds.attrs["t1_count"] > 0
     from mesofoam.calibrate.ensemble import creep_task
@@ -61,3 +62,20 @@ def test_imposed_strain_does_not_load_to_a_stress(monkeypatch):
 def test_bad_bubble_effects(names, match):
     with pytest.raises(SceneError, match=match):
         build_effects(names)
+
+
+def test_effect_options_are_typed_scene_parameters(monkeypatch):
+    """imposed_stress has one typed option (schema.param): parsed and checked like any scene key, and
+    the loading takes that many stress increments."""
+    from mesofoam.calibrate.effects import ImposedStress
+    from mesofoam.core import schema
+
+    assert list(schema.params(ImposedStress.Options)) == ["increments"]
+    opts = schema.parse(ImposedStress.Options, {"increments": 3}, "[calibrate.imposed_stress]")
+    with pytest.raises(SceneError, match="increments = 0 is not allowed"):
+        schema.parse(ImposedStress.Options, {"increments": 0}, "[calibrate.imposed_stress]")
+    seen = []
+    monkeypatch.setattr(creep_mod, "load", lambda foam, sigma, increments, **k: seen.append(increments))
+    ImposedStress(opts).prepare(None, 0.02, 0.05, 1e-11)
+    ImposedStress().prepare(None, 0.02, 0.05, 1e-11)
+    assert seen == [3, 8]
