@@ -126,7 +126,7 @@ def capture_t1s(bubbles: int, seed: int, sigma: float, count: int, lc: float = 0
             new = run.t1s[last["n_t1"]:]
             if len(new) != 1 or new[0].group_size != 1 or new[0].after_t2:
                 skipped["not_single"] += 1
-            elif run.reverted != last["reverted"]:
+            elif run.records.reverted != last["reverted"]:
                 skipped["swapped_back"] += 1
             else:
                 rec, pre = new[0], last["foam"]
@@ -142,7 +142,7 @@ def capture_t1s(bubbles: int, seed: int, sigma: float, count: int, lc: float = 0
                         raise _Enough
         elif kind == "t2" and len(run.t1s) > last.get("n_t1", 0):
             skipped["not_single"] += 1
-        last.update(foam=run.foam.copy(), n_t1=len(run.t1s), reverted=run.reverted)
+        last.update(foam=run.foam.copy(), n_t1=len(run.t1s), reverted=run.records.reverted)
 
     try:
         creep(foam, sigma, max(3, bubbles // 5), lc=lc, progress=hook)
