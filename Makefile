@@ -19,7 +19,7 @@ run: install
 	$(VENV)/bin/mesofoam run runs/default.toml
 
 test: install
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2  # both cores (pytest-xdist); one test file: .venv/bin/python -m pytest FILE
 
 bench: install
 	$(PY) -m benchmarks
