@@ -21,6 +21,7 @@ from mesofoam.calibrate.foam.equilibrium import shear_modulus
 from mesofoam.calibrate.foam.network import Foam
 from mesofoam.calibrate.foam.relax import relax
 from mesofoam.core.errors import YieldError
+from mesofoam.core.stats import fold_angle, linfit
 
 #: the four bubbles of a T1 in the ``sides_before`` / ``sides_after`` tables
 T1_BUBBLES = ("small", "other", "gain_a", "gain_b")
@@ -177,11 +178,11 @@ def t1_statistics(ds: xr.Dataset, single_only: bool = True) -> dict:
     nz = sel & (dg != 0)
     out["sign_agreement"] = float(np.mean(np.sign(dg[nz]) == np.sign(s2a[nz]))) if nz.any() else np.nan
     x = lam[sel] * s2a[sel]
-    slope, err, icpt, r = _linfit(x, dg[sel])
+    slope, err, icpt, r = linfit(x, dg[sel])
     rt = np.sqrt(np.pi)  # λ/R0 = λ sqrt(π)
     out.update(slope=slope, slope_err=err, intercept=icpt, r=r, slope_R0=slope / rt, slope_R0_err=err / rt)
-    a_un = ab + _fold(alpha - ab)
-    s, e, _, rr = _linfit(ab, a_un)
+    a_un = ab + fold_angle(alpha - ab)
+    s, e, _, rr = linfit(ab, a_un)
     out.update(alpha_vs_alpha_b_slope=s, alpha_vs_alpha_b_err=e, alpha_vs_alpha_b_r=rr,
                cos2_alpha_minus_alpha_b=float(np.mean(np.cos(2 * (alpha - ab)))))
     sb, sa = ds["sides_before"].values, ds["sides_after"].values
@@ -190,26 +191,6 @@ def t1_statistics(ds: xr.Dataset, single_only: bool = True) -> dict:
     out["p_plus"] = float(np.mean(alpha > 0)) if len(alpha) else np.nan
     out["mean_lambda"] = float(lam.mean()) if len(lam) else np.nan
     return out
-
-
-def _fold(a):
-    return np.pi / 2 - np.mod(np.pi / 2 - a, np.pi)
-
-
-def _linfit(x, y):
-    """Least-squares y = a x + b: (a, standard error of a, b, Pearson r)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    n = len(x)
-    if n < 3 or np.ptp(x) == 0:
-        return np.nan, np.nan, np.nan, np.nan
-    xm, ym = x.mean(), y.mean()
-    sxx = np.sum((x - xm) ** 2)
-    a = np.sum((x - xm) * (y - ym)) / sxx
-    b = ym - a * xm
-    res = y - a * x - b
-    err = np.sqrt(np.sum(res**2) / (n - 2) / sxx)
-    r = np.corrcoef(x, y)[0, 1]
-    return float(a), float(err), float(b), float(r)
 
 
 def records_as_dicts(run: Coarsening):

@@ -77,6 +77,17 @@ def interrupted_message(what: str, out: str, control) -> None:
                      f"{out}{tail}\n")
 
 
+def scene_with(path, table: str, hint: str):
+    """The scene of ``path`` (``mesofoam.scene.load``), which must have the table ``table``."""
+    from ..core.errors import SceneError
+    from ..scene import load
+
+    scene = load(path)
+    if getattr(scene, table) is None:
+        raise SceneError(f"{path}: no [{table}] table; {hint}")
+    return scene
+
+
 def out_folder(path) -> "os.PathLike":
     """An output folder that may not exist yet but must not be a file."""
     from pathlib import Path

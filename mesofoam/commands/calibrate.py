@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ._args import add_workers_options, out_folder
+from ._args import add_workers_options, out_folder, scene_with
 
 
 def register(sub):
@@ -23,13 +23,9 @@ def register(sub):
 
 
 def _calibrate(args) -> int:
-    from ..core.errors import SceneError
     from ..pipeline import run_calibration
-    from ..scene import load
 
-    scene = load(args.scene)
-    if scene.calibrate is None:
-        raise SceneError(f"{args.scene}: no [calibrate] table; add one (docs/scenes.md) to calibrate")
+    scene = scene_with(args.scene, "calibrate", "add one (docs/scenes.md) to calibrate")
     cfg = scene.calibrate
     if args.workers is not None:
         cfg = dataclasses.replace(cfg, workers=args.workers)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 
-from ._args import add_checkpoint_options, interrupted_message, make_control, whole
+from ._args import add_checkpoint_options, interrupted_message, make_control, scene_with, whole
 
 
 def register(subparsers):
@@ -30,13 +30,10 @@ def register(subparsers):
 def run(args) -> int:
     import dataclasses
 
-    from ..core.errors import InputError, SceneError
+    from ..core.errors import InputError
     from ..lattice.params import Calibration
-    from ..scene import load
 
-    scene = load(args.scene)
-    if scene.lattice is None:
-        raise SceneError(f"{args.scene}: no [lattice] table")
+    scene = scene_with(args.scene, "lattice", "add one (docs/scenes.md) to run the lattice")
     setup = scene.lattice
     cal = None
     if args.calibration is not None:

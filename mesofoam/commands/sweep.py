@@ -8,7 +8,7 @@ size, stress, …, calibrate_bubbles, …, seed). Exit status 1 if a task or a c
 """
 from __future__ import annotations
 
-from ._args import add_workers_options
+from ._args import add_workers_options, scene_with
 
 
 def register(sub):
@@ -22,12 +22,7 @@ def register(sub):
 
 
 def _sweep(args) -> int:
-    from ..core.errors import SceneError
-    from ..scene import load
-
-    scene = load(args.scene)
-    if scene.sweep is None:
-        raise SceneError(f"{args.scene}: no [sweep] table; add [sweep] with a [sweep.grid] of lattice or calibrate keys")
+    scene = scene_with(args.scene, "sweep", "add [sweep] with a [sweep.grid] of lattice or calibrate keys")
     print(f"sweep {args.scene}: {len(scene.grid_points())} grid points x {scene.sweep.seeds} seeds", flush=True)
     from ..sweep import run_sweep
 

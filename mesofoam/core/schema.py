@@ -47,20 +47,19 @@ def _is_num(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _range(lo, hi, both: str, above: str, below: str) -> str:
+    """The words of a range: " from a to b", " >= a", " <= b" or nothing."""
+    if lo is not None and hi is not None:
+        return f" {both}"
+    return f" {above}" if lo is not None else (f" {below}" if hi is not None else "")
+
+
 class Int(Kind):
     """A whole number in [lo, hi] (either bound may be None)."""
 
     def __init__(self, lo: int | None = None, hi: int | None = None, extra: str = ""):
         self.lo, self.hi = lo, hi
-        if lo is not None and hi is not None:
-            self.allowed = f"a whole number from {lo} to {hi}"
-        elif lo is not None:
-            self.allowed = f"a whole number >= {lo}"
-        elif hi is not None:
-            self.allowed = f"a whole number <= {hi}"
-        else:
-            self.allowed = "a whole number"
-        self.allowed += extra
+        self.allowed = "a whole number" + _range(lo, hi, f"from {lo} to {hi}", f">= {lo}", f"<= {hi}") + extra
 
     def check(self, v):
         return _is_int(v) and (self.lo is None or v >= self.lo) and (self.hi is None or v <= self.hi)
@@ -72,17 +71,11 @@ class Num(Kind):
     def __init__(self, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
                  hi_open: bool = False, inf: bool = False, extra: str = ""):
         self.lo, self.hi, self.lo_open, self.hi_open, self.inf = lo, hi, lo_open, hi_open, inf
-        if lo is not None and hi is not None:
-            self.allowed = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-        elif lo is not None:
-            self.allowed = f"a number {'>' if lo_open else '>='} {lo:g}"
-        elif hi is not None:
-            self.allowed = f"a number {'<' if hi_open else '<='} {hi:g}"
-        else:
-            self.allowed = "a finite number"
-        if inf:
-            self.allowed += " (or inf)"
-        self.allowed += extra
+        both = f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}" if None not in (lo, hi) else ""
+        above = f"{'>' if lo_open else '>='} {lo:g}" if lo is not None else ""
+        below = f"{'<' if hi_open else '<='} {hi:g}" if hi is not None else ""
+        self.allowed = ("a number" + _range(lo, hi, both, above, below) if (lo, hi) != (None, None)
+                        else "a finite number") + (" (or inf)" if inf else "") + extra
 
     def check(self, v):
         if not _is_num(v) or math.isnan(v):
