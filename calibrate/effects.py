@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass
 
 from ..core.errors import SceneError
-from ..core.schema import Int, param
+from ..core.schema import Int, param, pick
 
 from .foam.records import T1Recorder
 
@@ -134,15 +134,7 @@ DEFAULT = ("coarsening", "imposed_stress", "t1_records")
 
 def build_effects(names, where: str = "[calibrate] effects") -> list[BubbleEffect]:
     """Effect objects for ``names``: unknown, repeated or conflicting names are SceneErrors."""
-    if not (isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names)):
-        raise SceneError(f"{where} must be a list of effect names; allowed: {', '.join(EFFECTS)}")
-    out = []
-    for n in names:
-        if n not in EFFECTS:
-            raise SceneError(f"{where}: unknown bubble-scale effect {n!r}; allowed: {', '.join(EFFECTS)}")
-        if n in [e.name for e in out]:
-            raise SceneError(f"{where}: effect {n!r} named twice")
-        out.append(EFFECTS[n]())
+    out = [EFFECTS[n]() for n in pick(names, EFFECTS, where, "bubble-scale effect")]
     controls = [e.name for e in out if e.control(0.0) is not None]
     if len(controls) != 1:
         raise SceneError(f"{where}: name exactly one of imposed_stress, imposed_strain; got "

@@ -202,6 +202,20 @@ def check_keys(table_: dict, allowed, where: str) -> None:
             raise SceneError(f"{_at(where)}unknown key {key!r}; allowed: {', '.join(allowed) or 'no keys'}")
 
 
+def pick(names, registry: dict, where: str, what: str) -> list[str]:
+    """``names`` checked as a list of keys of ``registry``, none twice (SceneError naming what is allowed);
+    ``what`` names the kind of entry in messages ("lattice effect")."""
+    allowed = ", ".join(registry)
+    if not (isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names)):
+        raise SceneError(f"{where} must be a list of {what} names; allowed: {allowed}")
+    for i, n in enumerate(names):
+        if n not in registry:
+            raise SceneError(f"{where}: unknown {what} {n!r}; allowed: {allowed}")
+        if n in names[:i]:
+            raise SceneError(f"{where}: {what} {n!r} named twice")
+    return list(names)
+
+
 def parse(cls, table_: dict | None, where: str = "", **given):
     """The configuration ``cls`` from a TOML table (a dict): every key checked; ``given`` are values the
     caller sets (already valid, e.g. a default seed), used where the table has none."""

@@ -394,19 +394,12 @@ def build_effects(names, tables: dict | None = None, where: str = "[lattice]") -
     """Effect objects for ``names`` with their option tables {name: {key: value}}, checked: known
     names, none twice, one source, one stress model, every requirement provided."""
     tables = tables or {}
-    if not (isinstance(names, (list, tuple)) and all(isinstance(n, str) for n in names)):
-        raise SceneError(f"{where} effects must be a list of effect names; allowed: {', '.join(EFFECTS)}")
+    names = S.pick(names, EFFECTS, f"{where} effects", "lattice effect")
     for t in tables:
         if t not in names:
             raise SceneError(f"[lattice.{t}] configures an effect that is not in effects "
                              f"({', '.join(names) or 'none'})")
-    out = []
-    for n in names:
-        if n not in EFFECTS:
-            raise SceneError(f"unknown lattice effect {n!r}; allowed: {', '.join(EFFECTS)}")
-        if n in [e.name for e in out]:
-            raise SceneError(f"lattice effect {n!r} named twice")
-        out.append(S.parse(EFFECTS[n], tables.get(n, {}), f"[lattice.{n}]"))
+    out = [S.parse(EFFECTS[n], tables.get(n, {}), f"[lattice.{n}]") for n in names]
     for role, what in (("source", "coarsening_events (or coarsening_events_fixed_step)"),
                        ("stress_model", "mean_field or an elastic_interactions variant")):
         have = [e.name for e in out if e.role == role]
