@@ -1,7 +1,12 @@
 """Lattice benchmarks, side by side in one run, reported as rates and ratios (never timed unit tests).
 
-    .venv/bin/python -m benchmarks.bench_lattice            # everything (~3 min on 2 cores)
-    .venv/bin/python -m benchmarks.bench_lattice --quick    # smaller sizes (~40 s)
+    .venv/bin/python -m benchmarks.bench_lattice            # everything (~15 min on 2 cores)
+    .venv/bin/python -m benchmarks.bench_lattice --quick    # smaller sizes (~2 min)
+    .venv/bin/python -m benchmarks.bench_lattice --only scaling --sizes 64,1024 --repeats 3
+
+The pending-event look-ups are measured against the baseline, today's scheme (``BASELINE``: flush
+every 2L, every pair looked up in event order in the full table, ``kernels.event_order_block``), in
+the same run, interleaved repeat by repeat.
 
 Prints Markdown tables (pasted into docs/benchmarks.md, section "Lattice"). Peak resident sizes are
 measured in fresh subprocesses (``VmHWM`` of /proc/self/status; ``ru_maxrss`` would inherit the
@@ -27,6 +32,9 @@ from mesofoam.lattice.fft import available, make_plan
 from mesofoam.lattice.greens import fourier_kernel
 from mesofoam.lattice.params import LatticeParams
 
+BASELINE = "today's look-ups (flush 2L, event order, full table)"
+NEW = "banded sub-blocks (kernels.blocking)"
+
 PARAMS = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, R=1.0, site_area=4.0)
 MF = ["coarsening_events", "stress_bias", "mean_field"]
 EL = ["coarsening_events", "stress_bias", "elastic_interactions"]
@@ -40,10 +48,23 @@ def engine(effects, L, n, options=None, sigma=0.02, seed=1, table=0, **p):
                             series_points=100), params, build_effects(effects, options or {}))
 
 
-def rate(effects, L, n, options=None, **kw):
-    """(events/s of run(), setup s, the Dataset)."""
+def use_baseline(model):
+    """Today's look-up scheme on this ElasticModel: every pending pair looked up in event order in the
+    full (L, L, 4) table (kernels.event_order_block)."""
+    def process(ev, law, chi, smean, decay, out_e, out_s, out_sign):
+        K.event_order_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, model.field, model.table, law, chi,
+                            smean, decay, out_e, out_s, out_sign)
+    model.process = process
+
+
+def rate(effects, L, n, options=None, baseline=False, **kw):
+    """(events/s of run(), setup s, the Dataset, the Engine); ``baseline``: today's look-up scheme."""
     t0 = time.perf_counter()
+    if baseline:
+        options = {**(options or {}), "elastic_interactions": {"flush_every": 2 * L}}
     eng = engine(effects, L, n, options, **kw)
+    if baseline:
+        use_baseline(eng.model)
     t1 = time.perf_counter()
     ds = eng.run()
     t2 = time.perf_counter()
@@ -58,26 +79,30 @@ def warm():
 
 
 def bench_interactions(L, n_fast, n_slow, repeats=3):
-    """Fast update (flush every k) and both per-event full updates, interleaved ``repeats`` times so
-    that a busy machine slows all of them alike; medians and the median of per-repeat ratios."""
-    ks = (L, 2 * L, 4 * L)
-    rates = {f"fast, flush every {k}": [] for k in ks}
-    rates["fast, flush every 2L, float32"] = []
+    """The baseline, the new default and its neighbours in flush interval, float32, and both per-event
+    full updates, interleaved ``repeats`` times so that a busy machine slows all of them alike;
+    medians, and the medians of the per-repeat ratios new / baseline and new / per-event."""
+    flush = K.blocking(L)[0]
+    fast = {BASELINE: dict(baseline=True), f"{NEW}: flush every {flush}": {}}
+    for k in (2 * L, 4 * L, 16 * L):
+        if k != flush:
+            fast[f"{NEW}, flush every {k}"] = {"options": {"elastic_interactions": {"flush_every": k}}}
+    fast[f"{NEW}, float32"] = {"options": {"elastic_interactions": {"precision": "float32"}}}
+    rates = {name: [] for name in fast}
     rates["per-event O(N) kernel add"] = []
     rates["per-event FFT update"] = []
-    ratios = []
+    vs_base, vs_slow = [], []
     for _ in range(repeats):
-        for k in ks:
-            r, _, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"flush_every": k}})
-            rates[f"fast, flush every {k}"].append(r)
-        r32, _, _, _ = rate(EL, L, n_fast, {"elastic_interactions": {"precision": "float32"}})
-        rates["fast, flush every 2L, float32"].append(r32)
+        for name, kw in fast.items():
+            rates[name].append(rate(EL, L, n_fast, **kw)[0])
         r_add, _, _, _ = rate(EL_ADD, L, n_slow)
         r_fft, _, _, _ = rate(EL_FFT, L, max(n_slow // 4, 20))
         rates["per-event O(N) kernel add"].append(r_add)
         rates["per-event FFT update"].append(r_fft)
-        ratios.append(rates[f"fast, flush every {2 * L}"][-1] / max(r_add, r_fft))
-    return rates, float(np.median(ratios)), ratios
+        new = rates[f"{NEW}: flush every {flush}"][-1]
+        vs_base.append(new / rates[BASELINE][-1])
+        vs_slow.append(new / max(r_add, r_fft))
+    return rates, vs_base, vs_slow
 
 
 def bench_mean_field(n):
@@ -88,13 +113,45 @@ def bench_mean_field(n):
     return out
 
 
-def bench_sizes(sizes, events_per_L):
+def bench_scaling(sizes, repeats, blocks=2):
+    """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws
+    ``blocks`` of the new scheme's flush intervals (a whole number of both schemes' blocks)."""
     out = []
     for L in sizes:
-        n = max(8 * 2 * L, int(events_per_L * L * min(1.0, 256 / L)))  # >= 8 flushes
-        r, setup, _, _ = rate(EL, L, n)
-        out.append((L, n, r, setup))
+        flush = K.blocking(L)[0]
+        n = blocks * max(flush, 2 * L)
+        runs = {BASELINE: [], NEW: []}
+        setup = []
+        for _ in range(repeats):
+            for name in runs:
+                r, st, _, _ = rate(EL, L, n, baseline=name == BASELINE)
+                runs[name].append(r)
+                setup.append(st)
+        speedup = [b / a for a, b in zip(runs[BASELINE], runs[NEW])]
+        out.append(dict(L=L, n=n, flush=flush, sub=K.blocking(L)[1], runs=runs, setup=float(np.median(setup)),
+                        speedup=float(np.median(speedup)), speedups=speedup, load=os.getloadavg()[0]))
     return out
+
+
+def scaling_table(rows):
+    """Markdown: events/s and µs per event of both schemes, and µs/event / √(N log N) normalised to
+    its value at L = 64 and at L = 128 (1 = the cost grows as √(N log N) from there)."""
+    per = {name: {r["L"]: 1e6 / np.median(r["runs"][name]) for r in rows} for name in (BASELINE, NEW)}
+    unit = {name: {L: c / np.sqrt(L * L * np.log(L * L)) for L, c in per[name].items()} for name in per}
+    lines = ["| L | events | flush every | sub-block | baseline events/s | new events/s | baseline µs/event | "
+             "new µs/event | new / baseline (median of repeats) | new ÷ √(N log N), ×(L=64) | ×(L=128) | "
+             "baseline ×(L=64) | load |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for r in rows:
+        L = r["L"]
+        norm = [unit[NEW][L] / unit[NEW][L0] if L0 in unit[NEW] else float("nan") for L0 in (64, 128)]
+        bnorm = unit[BASELINE][L] / unit[BASELINE][64] if 64 in unit[BASELINE] else float("nan")
+        lines.append(f"| {L} | {r['n']} | {r['flush']} | {r['sub'] if r['sub'] < r['flush'] else '—'} | "
+                     f"{np.median(r['runs'][BASELINE]):.3g} | {np.median(r['runs'][NEW]):.3g} | "
+                     f"{per[BASELINE][L]:.3g} | {per[NEW][L]:.3g} | **{r['speedup']:.2f}×** "
+                     f"({', '.join(f'{x:.2f}' for x in r['speedups'])}) | {norm[0]:.2f} | {norm[1]:.2f} | "
+                     f"{bnorm:.2f} | {r['load']:.1f} |")
+    return "\n".join(lines)
 
 
 def bench_flush(L, reps=10):
@@ -126,6 +183,7 @@ def bench_flush(L, reps=10):
 
 
 def bench_precision(L, n):
+    flush = K.blocking(L)[0]
     r64, _, d64, e64 = rate(EL, L, n, table=1)
     r32, _, d32, e32 = rate(EL, L, n, {"elastic_interactions": {"precision": "float32"}}, table=1)
     same = np.flatnonzero(d64.alpha.values != d32.alpha.values)
@@ -140,8 +198,8 @@ def bench_precision(L, n):
     f = {}
     for prec in ("float64", "float32"):
         eng = engine(EL, L, 1, {"elastic_interactions": {"precision": prec}})
-        for s in range(0, n, 2 * L):
-            eng.model.flush(ix[s:s + 2 * L], iy[s:s + 2 * L], e[s:s + 2 * L])
+        for s in range(0, n, flush):
+            eng.model.flush(ix[s:s + flush], iy[s:s + flush], e[s:s + flush])
         f[prec] = eng.model.field.astype(np.float64)
     ferr = np.abs(f["float64"] - f["float32"]).max() / np.abs(f["float64"]).max()
     return dict(r64=r64, r32=r32, first_divergence=first, max_local_err=ds, local_scale=scale,
@@ -175,64 +233,80 @@ def baseline_rss():
     return int(out.stdout.strip())
 
 
+SECTIONS = ("interactions", "mean_field", "scaling", "flush", "precision", "memory")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes and counts")
+    ap.add_argument("--only", default=",".join(SECTIONS), help=f"comma-separated sections of {SECTIONS}")
+    ap.add_argument("--sizes", default="", help="L values of the scaling section (default 64 ... 4096)")
+    ap.add_argument("--repeats", type=int, default=0, help="interleaved repeats (default 3, quick 2)")
     args = ap.parse_args(argv)
     q = args.quick
+    only = set(args.only.split(","))
+    reps = args.repeats or (2 if q else 3)
     print(f"# lattice benchmarks: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}, numpy {np.__version__}; "
           f"load average at start {os.getloadavg()[0]:.2f}\n")
     warm()
 
-    L = 1024
-    rates, ratio, ratios = bench_interactions(L, 30_000 if q else 150_000, 60 if q else 200,
-                                              repeats=2 if q else 3)
-    print(f"## L = {L} with interactions (both stress components, float64, pyFFTW 1 thread, MEASURE plans)\n")
-    print("| update | events/s (median) | all repeats |\n| --- | ---: | --- |")
-    for name, rs in rates.items():
-        print(f"| {name} | {np.median(rs):.3g} | {', '.join(f'{r:.3g}' for r in rs)} |")
-    print(f"\nfast (default flush 2L) / the faster per-event full update, per repeat: "
-          f"{', '.join(f'{r:.0f}×' for r in ratios)}; median **{ratio:.0f}×**\n")
+    if "interactions" in only:
+        L = 1024
+        rates, vs_base, vs_slow = bench_interactions(L, 32_768 if q else 131_072, 60 if q else 200, reps)
+        print(f"## L = {L} with interactions (both stress components, float64 unless said, pyFFTW 1 thread, "
+              "MEASURE plans)\n")
+        print("| update | events/s (median) | all repeats |\n| --- | ---: | --- |")
+        for name, rs in rates.items():
+            print(f"| {name} | {np.median(rs):.3g} | {', '.join(f'{r:.3g}' for r in rs)} |")
+        print(f"\nnew default / baseline, per repeat: {', '.join(f'{r:.2f}×' for r in vs_base)}; median "
+              f"**{np.median(vs_base):.2f}×**; new default / the faster per-event full update: "
+              f"{', '.join(f'{r:.0f}×' for r in vs_slow)}; median **{np.median(vs_slow):.0f}×** "
+              f"(load {os.getloadavg()[0]:.2f})\n")
 
-    mf = bench_mean_field(2_000_000 if q else 20_000_000)
-    print("## Mean field (L = 1024)\n\n| event table | events/s |\n| --- | ---: |")
-    for table, r in mf:
-        print(f"| {'none' if table == 0 else f'every {table}th'} | {r:.3g} |")
+    if "mean_field" in only:
+        mf = bench_mean_field(2_000_000 if q else 20_000_000)
+        print("## Mean field (L = 1024)\n\n| event table | events/s |\n| --- | ---: |")
+        for table, r in mf:
+            print(f"| {'none' if table == 0 else f'every {table}th'} | {r:.3g} |")
 
-    sizes = (64, 256, 1024) if q else (64, 128, 256, 512, 1024, 2048, 4096)
-    sz = bench_sizes(sizes, 100 if q else 400)
-    print("\n## Cost per event against L (fast update, flush every 2L)\n")
-    print("| L | events | events/s | µs/event | setup s | µs/event / √(N log N) ×1e3 |\n| ---: | ---: | ---: | ---: | ---: | ---: |")
-    for L_, n, r, setup in sz:
-        N = L_ * L_
-        print(f"| {L_} | {n} | {r:.3g} | {1e6 / r:.2f} | {setup:.2f} | {1e9 / r / np.sqrt(N * np.log(N)):.3f} |")
+    if "scaling" in only:
+        sizes = ([int(x) for x in args.sizes.split(",")] if args.sizes else
+                 (64, 128, 256, 1024) if q else (64, 128, 256, 512, 1024, 2048, 4096))
+        rows = bench_scaling(sizes, reps)
+        print("\n## Cost per event against L: baseline and new default, interleaved in one run\n")
+        print(scaling_table(rows))
+        setups = ", ".join(f"{r['L']}: {r['setup']:.2f} s" for r in rows)
+        print(f"\nsetup (table + FFT plan), median per L: {setups}")
 
-    fl = bench_flush(1024)
-    print("\n## One flush at L = 1024 (2 forward + 2 inverse real FFTs, kernel product, field add)\n")
-    print("| backend | threads | precision | ms |\n| --- | ---: | --- | ---: |")
-    for b, t, d, s in fl:
-        print(f"| {b} | {t} | {d} | {1e3 * s:.2f} |")
+    if "flush" in only:
+        fl = bench_flush(1024)
+        print("\n## One flush at L = 1024 (2 forward + 2 inverse real FFTs, kernel product, field add)\n")
+        print("| backend | threads | precision | ms |\n| --- | ---: | --- | ---: |")
+        for b, t, d, s_ in fl:
+            print(f"| {b} | {t} | {d} | {1e3 * s_:.2f} |")
 
-    pr = bench_precision(256, 20_000 if q else 100_000)
-    print(f"\n## float32 against float64 (L = 256, {pr['n']} events, same seed)\n")
-    print(f"- events/s: float64 {pr['r64']:.3g}, float32 {pr['r32']:.3g} (ratio {pr['r32'] / pr['r64']:.2f})")
-    print(f"- identical orientations for the first {pr['first_divergence']} events; up to there the "
-          f"largest local-stress difference is {pr['max_local_err']:.2e} (local stress sd {pr['local_scale']:.3g})")
-    print(f"- field after the same {pr['n']} events: max relative error {pr['field_rel_err']:.2e}")
+    if "precision" in only:
+        pr = bench_precision(256, 20_000 if q else 100_000)
+        print(f"\n## float32 against float64 (L = 256, {pr['n']} events, same seed)\n")
+        print(f"- events/s: float64 {pr['r64']:.3g}, float32 {pr['r32']:.3g} (ratio {pr['r32'] / pr['r64']:.2f})")
+        print(f"- identical orientations for the first {pr['first_divergence']} events; up to there the "
+              f"largest local-stress difference is {pr['max_local_err']:.2e} (local stress sd {pr['local_scale']:.3g})")
+        print(f"- field after the same {pr['n']} events: max relative error {pr['field_rel_err']:.2e}")
 
     print(f"\nload average after the timings: {os.getloadavg()[0]:.2f}")
-    base = baseline_rss()
-    print(f"\n## Peak resident size (fresh process; imports alone {base / 1024:.0f} MiB)\n")
-    print("| run | L | events | peak RSS MiB | wall s |\n| --- | ---: | ---: | ---: | ---: |")
-    mem = [("mean field", "mf", 4096, 1_000_000, 0), ("mean field", "mf", 4096, 10_000_000, 0),
-           ("mean field, table every 1000th", "mf", 4096, 10_000_000, 1000),
-           ("interactions", "el", 1024, 20_000, 0)]
-    if not q:
-        mem.append(("interactions", "el", 4096, 20_000, 0))
-    for name, kind, L_, n, table in mem:
-        m = peak_rss(kind, L_, n, table)
-        print(f"| {name} | {L_} | {n} | {m['maxrss_kB'] / 1024:.0f} | {m['wall']:.1f} |")
+    if "memory" in only:
+        base = baseline_rss()
+        print(f"\n## Peak resident size (fresh process; imports alone {base / 1024:.0f} MiB)\n")
+        print("| run | L | events | peak RSS MiB | wall s |\n| --- | ---: | ---: | ---: | ---: |")
+        mem = [("mean field", "mf", 4096, 1_000_000, 0), ("mean field", "mf", 4096, 10_000_000, 0),
+               ("mean field, table every 1000th", "mf", 4096, 10_000_000, 1000),
+               ("interactions", "el", 1024, 20_000, 0)]
+        if not q:
+            mem.append(("interactions", "el", 4096, 40_000, 0))
+        for name, kind, L_, n, table in mem:
+            m = peak_rss(kind, L_, n, table)
+            print(f"| {name} | {L_} | {n} | {m['maxrss_kB'] / 1024:.0f} | {m['wall']:.1f} |")
     return 0
 
 

@@ -189,3 +189,42 @@ def far_field(dx, dy, alpha, mu=1.0, amplitude=1.0):
     th = np.arctan2(dy, dx)
     f = 2 * mu * amplitude / (np.pi * r2)
     return -f * np.cos(2 * alpha - 4 * th), f * np.sin(2 * alpha - 4 * th)
+
+
+QUADRANT_FIELDS = 6  # per folded offset: s1←e1, s2←e2, P, Q, R, S (see quadrant_table)
+
+
+def quadrant_table(table: np.ndarray) -> np.ndarray:
+    """The real-space table folded by its mirror symmetries onto one quadrant of offsets, exactly (a
+    re-indexing, no arithmetic), as a flat float64 array of (L//2 + 1)² entries of 6 numbers: entry
+    ``(b * (L//2 + 1) + a)`` holds, for a = |dx|, b = |dy| (periodic distances, 0 <= a, b <= L//2),
+
+        [G11(a, b), G22(a, b), P = G12(a, b), Q = G21(a, b), R = G12(a, −b), S = G21(a, −b)]
+
+    (G_ij(dx, dy) = ``table[dy mod L, dx mod L]`` of s_i←e_j). G11 and G22 are even in dx and in dy;
+    the mixed entries, odd about the half-cell shift of the staggered grid (and odd about 0 on the
+    collocated one), satisfy G12(−dx, −dy) = G21(dx, dy), so that for an offset on the side (sx, sy)
+
+        (G12, G21) = (P, Q) for (+, +),  (Q, P) for (−, −),  (R, S) for (+, −),  (S, R) for (−, +)
+
+    (either side for dx = 0 or L/2, and likewise dy). 48 bytes per offset, 12 L² bytes in all against
+    32 L² for the full table (about 2.7× less memory to read); :func:`unfold_quadrant_ref` undoes it."""
+    L = table.shape[0]
+    b, a = np.meshgrid(np.arange(L // 2 + 1), np.arange(L // 2 + 1), indexing="ij")
+    q = np.stack([table[b, a, 0], table[b, a, 3], table[b, a, 1], table[b, a, 2],
+                  table[-b % L, a, 1], table[-b % L, a, 2]], axis=-1)
+    return np.ascontiguousarray(q.reshape(-1), dtype=np.float64)
+
+
+def unfold_quadrant_ref(q: np.ndarray, L: int) -> np.ndarray:
+    """numpy reference: the full (L, L, 4) table rebuilt from :func:`quadrant_table` by the rule in
+    its docstring, offset by offset."""
+    H = L // 2
+    d = np.arange(L)
+    neg = d > H  # the side of each offset: d mod L in (L/2, L) is a negative offset
+    fold = np.where(neg, L - d, d)
+    e = q.reshape(H + 1, H + 1, QUADRANT_FIELDS)[fold[:, None], fold[None, :]]  # [dy, dx]
+    nx, ny = neg[None, :], neg[:, None]
+    g12 = np.where(nx == ny, np.where(nx, e[..., 3], e[..., 2]), np.where(nx, e[..., 5], e[..., 4]))
+    g21 = np.where(nx == ny, np.where(nx, e[..., 2], e[..., 3]), np.where(nx, e[..., 4], e[..., 5]))
+    return np.stack([e[..., 0], g12, g21, e[..., 1]], axis=-1)

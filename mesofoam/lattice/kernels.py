@@ -58,42 +58,176 @@ def mean_field_block(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_sign)
     smean[1] = m2
 
 
+@nb.njit(cache=True, fastmath=True)
+def pair_sum(q, L, xt, yt, xs, ys, e1, e2, p0, p1):
+    """Σ_{p0 <= p < p1} G(xt − xs[p], yt − ys[p]) · (e1[p], e2[p]) → (s1, s2), G read from the quadrant
+    table ``q`` (:func:`mesofoam.lattice.greens.quadrant_table`; offsets periodic). Branch-free and
+    vectorised (gathers); the partial sums are reassociated (``fastmath``): round-off only."""
+    H = L // 2
+    s1 = 0.0
+    s2 = 0.0
+    for p in range(p0, p1):
+        dx = xt - xs[p]
+        nx = dx < 0
+        a = -dx if nx else dx
+        fx = a > H  # the periodic image on the other side is nearer
+        a = L - a if fx else a
+        nx = nx != fx
+        dy = yt - ys[p]
+        ny = dy < 0
+        b = -dy if ny else dy
+        fy = b > H
+        b = L - b if fy else b
+        ny = ny != fy
+        k = np.uint64((b * (H + 1) + a) * 6)  # unsigned: no negative-index wraparound code
+        o12 = np.uint64(2 + 2 * (nx != ny) + nx)  # P, Q, R or S by the side (quadrant_table)
+        o21 = o12 ^ np.uint64(1)
+        s1 += q[k] * e1[p] + q[k + o12] * e2[p]
+        s2 += q[k + o21] * e1[p] + q[k + np.uint64(1)] * e2[p]
+    return s1, s2
+
+
 @nb.njit(cache=True)
-def interacting_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
-                      out_sign):
+def sort_by_row(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s):
+    """Events [0, n) sorted by y (stable counting sort) into xs, ys, e1s, e2s; ``rows`` (L + 1,) gets
+    the row starts: the events of row y are [rows[y], rows[y + 1])."""
+    L = rows.size - 1
+    rows[:] = 0
+    for j in range(n):
+        rows[iy[j] + 1] += 1
+    for y in range(L):
+        rows[y + 1] += rows[y]
+    fill = rows[:L].copy()
+    for j in range(n):
+        p = fill[iy[j]]
+        fill[iy[j]] = p + 1
+        xs[p] = ix[j]
+        ys[p] = iy[j]
+        e1s[p] = e1[j]
+        e2s[p] = e2[j]
+
+
+@nb.njit(cache=True, inline="always")
+def _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, lo, hi):
+    """pair_sum over the row-sorted sources in the cyclic rows lo..hi (lo <= hi < lo + L)."""
+    lo %= L
+    hi %= L
+    if lo <= hi:
+        return pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[lo], rows[hi + 1])
+    a, b = pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[lo], rows[L])
+    c, d = pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[0], rows[hi + 1])
+    return a + c, b + d
+
+
+@nb.njit(cache=True)
+def banded_sum(ix, iy, t0, t1, q, L, rows, xs, ys, e1s, e2s, band, acc):
+    """acc[t − t0] += Σ_p G(r_t − r_p) e_p for targets t0 <= t < t1 over all row-sorted sources p
+    (:func:`sort_by_row`), in bands of ``band`` rows of the quadrant table ``q`` (row = |dy|): every
+    target takes its sources in one band (the source rows yt ∓ |dy|) before the next band is read, so
+    the table is read once per call, a band at a time, rather than at random (a band of ≲ 1 MiB stays
+    in L2)."""
+    H = L // 2
+    up = (L - 1) // 2  # rows above the target: |dy| <= up (for even L, dy = L/2 is one row, below)
+    for b0 in range(0, H + 1, band):
+        b1 = min(b0 + band, H + 1)  # |dy| in [b0, b1)
+        for t in range(t0, t1):
+            xt = ix[t]
+            yt = iy[t]
+            a, b = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, yt - (b1 - 1), yt - b0)
+            lo = max(b0, 1)
+            hi = min(b1 - 1, up)
+            if lo <= hi:
+                c, d = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, yt + lo, yt + hi)
+                a += c
+                b += d
+            acc[t - t0, 0] += a
+            acc[t - t0, 1] += b
+
+
+@nb.njit(cache=True, inline="always")
+def _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign):
+    """Event i at local stress (s1, s2): its orientation (_choose) and eigenstrain, written to the
+    outputs; returns (e1, e2)."""
+    sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
+    out_s[i, 0] = s1
+    out_s[i, 1] = s2
+    out_e[i, 0] = sign * amp[i] * c
+    out_e[i, 1] = sign * amp[i] * s
+    out_sign[i] = sign
+    return out_e[i, 0], out_e[i, 1]
+
+
+@nb.njit(cache=True)
+def interacting_block(ix, iy, a0, u, amp, field, q, law, chi, smean, decay, out_e, out_s,
+                      out_sign, sub=0, band=1):
     """Events with elastic interactions: local stress = ``field`` at the last flush + ``smean`` + the
-    exact sum over the events of this block so far through ``table``. Fills out_e, out_s, out_sign."""
+    exact sum over the events of this block so far through the quadrant table ``q``
+    (:func:`mesofoam.lattice.greens.quadrant_table`). Fills out_e, out_s, out_sign.
+
+    ``sub`` > 0: the block is taken in sub-blocks of ``sub`` events; the events of earlier sub-blocks
+    reach a sub-block's events through :func:`banded_sum` (table read band by band), those of the
+    same sub-block through :func:`pair_sum` in event order. ``sub`` = 0 (or >= the block): all pairs
+    in event order. The same pair terms either way, summed in another order (equal to round-off)."""
+    n = a0.size
+    L = field.shape[1]
+    sub = n if sub <= 0 or sub > n else sub
+    e1 = np.empty(n)  # this block's eigenstrains, one array per component (vector loads)
+    e2 = np.empty(n)
+    rows = np.zeros(L + 1, np.int64)
+    m = n if sub < n else 0
+    xs, ys, e1s, e2s = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m)
+    acc = np.zeros((sub, 2))
+    m1 = smean[0]
+    m2 = smean[1]
+    for t0 in range(0, n, sub):
+        if t0 > 0:
+            acc[:] = 0.0
+            sort_by_row(ix, iy, e1, e2, t0, rows, xs, ys, e1s, e2s)
+            banded_sum(ix, iy, t0, min(t0 + sub, n), q, L, rows, xs, ys, e1s, e2s, band, acc)
+        for i in range(t0, min(t0 + sub, n)):
+            p1, p2 = pair_sum(q, L, ix[i], iy[i], ix, iy, e1, e2, t0, i)
+            s1 = np.float64(field[0, iy[i], ix[i]]) + m1 + acc[i - t0, 0] + p1
+            s2 = np.float64(field[1, iy[i], ix[i]]) + m2 + acc[i - t0, 1] + p2
+            e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
+            m1 -= decay * e1[i]
+            m2 -= decay * e2[i]
+    smean[0] = m1
+    smean[1] = m2
+
+
+@nb.njit(cache=True)
+def event_order_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
+                      out_sign):
+    """The original scheme, kept as the baseline of the benchmarks: as :func:`interacting_block`
+    with every pair looked up in event order in the full (L, L, 4) table, one at a time, offsets
+    wrapped with branches."""
     L = table.shape[0]
     m1 = smean[0]
     m2 = smean[1]
     for i in range(a0.size):
-        xi = ix[i]
-        yi = iy[i]
-        s1 = np.float64(field[0, yi, xi]) + m1
-        s2 = np.float64(field[1, yi, xi]) + m2
+        s1 = np.float64(field[0, iy[i], ix[i]]) + m1
+        s2 = np.float64(field[1, iy[i], ix[i]]) + m2
         for j in range(i):
-            dx = xi - ix[j]
+            dx = ix[i] - ix[j]
             if dx < 0:
                 dx += L
-            dy = yi - iy[j]
+            dy = iy[i] - iy[j]
             if dy < 0:
                 dy += L
-            e1 = out_e[j, 0]
-            e2 = out_e[j, 1]
-            s1 += table[dy, dx, 0] * e1 + table[dy, dx, 1] * e2
-            s2 += table[dy, dx, 2] * e1 + table[dy, dx, 3] * e2
-        sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
-        e1 = sign * amp[i] * c
-        e2 = sign * amp[i] * s
-        out_s[i, 0] = s1
-        out_s[i, 1] = s2
-        out_e[i, 0] = e1
-        out_e[i, 1] = e2
-        out_sign[i] = sign
+            s1 += table[dy, dx, 0] * out_e[j, 0] + table[dy, dx, 1] * out_e[j, 1]
+            s2 += table[dy, dx, 2] * out_e[j, 0] + table[dy, dx, 3] * out_e[j, 1]
+        e1, e2 = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
         m1 -= decay * e1
         m2 -= decay * e2
     smean[0] = m1
     smean[1] = m2
+
+
+def blocking(L: int, flush=4.0, sub=1.0, band_bytes=1 << 19):
+    """(flush_every, sub, band) for an L×L lattice: flush every ``flush`` L events, pending sums in
+    sub-blocks of ``sub`` L events, bands of ``band_bytes`` of the quadrant table (rows of
+    48 (L//2 + 1) bytes)."""
+    return max(1, int(flush * L)), max(1, int(sub * L)), max(1, band_bytes // (48 * (L // 2 + 1)))
 
 
 @nb.njit(cache=True)
@@ -145,7 +279,8 @@ def mean_field_block_ref(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_s
 
 def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
                           out_sign):
-    """numpy reference of :func:`interacting_block` (vectorised over earlier events)."""
+    """numpy reference of :func:`interacting_block` and :func:`event_order_block` (the full (L, L, 4)
+    table; vectorised over earlier events, in event order)."""
     L = table.shape[0]
     for i in range(a0.size):
         g = table[(iy[i] - iy[:i]) % L, (ix[i] - ix[:i]) % L].astype(np.float64)
@@ -157,6 +292,26 @@ def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, dec
         out_e[i] = sign * amp[i] * np.array([c, s])
         out_sign[i] = sign
         smean -= decay * out_e[i]
+
+
+def pair_sum_ref(table, xt, yt, xs, ys, e1, e2, p0, p1):
+    """numpy reference of :func:`pair_sum`, on the full (L, L, 4) table."""
+    L = table.shape[0]
+    g = table[(yt - ys[p0:p1]) % L, (xt - xs[p0:p1]) % L].reshape(-1, 2, 2)
+    s = np.einsum("pij,jp->i", g, np.stack([e1[p0:p1], e2[p0:p1]]))
+    return float(s[0]), float(s[1])
+
+
+def sort_by_row_ref(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s):
+    order = np.argsort(iy[:n], kind="stable")
+    rows[:] = np.searchsorted(iy[:n][order], np.arange(rows.size), side="left")
+    xs[:n], ys[:n], e1s[:n], e2s[:n] = ix[:n][order], iy[:n][order], e1[:n][order], e2[:n][order]
+
+
+def banded_sum_ref(ix, iy, t0, t1, table, rows, xs, ys, e1s, e2s, acc):
+    """numpy reference of :func:`banded_sum` (full table, all sources at once)."""
+    for t in range(t0, t1):
+        acc[t - t0] += pair_sum_ref(table, ix[t], iy[t], xs, ys, e1s, e2s, 0, rows[-1])
 
 
 def scatter_add_ref(ix, iy, e, out):
@@ -274,14 +429,7 @@ def truncated_block(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay
             e2 = out_e[j, 1]
             s1 += ctable[dy + rc, dx + rc, 0] * e1 + ctable[dy + rc, dx + rc, 1] * e2
             s2 += ctable[dy + rc, dx + rc, 2] * e1 + ctable[dy + rc, dx + rc, 3] * e2
-        sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
-        e1 = sign * amp[i] * c
-        e2 = sign * amp[i] * s
-        out_s[i, 0] = s1
-        out_s[i, 1] = s2
-        out_e[i, 0] = e1
-        out_e[i, 1] = e2
-        out_sign[i] = sign
+        e1, e2 = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
         m1 -= decay * e1
         m2 -= decay * e2
     smean[0] = m1

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import fft as fftmod
 from . import kernels as K
-from .greens import footprint_variance, fourier_kernel, real_space_table
+from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table
 from .params import LatticeParams
 
 COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
@@ -66,13 +66,16 @@ class ElasticModel:
                  fft_threads=0, fft_effort="measure", flush_every=0, footprint="bubble"):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
-        self.block_size = flush_every or 2 * L
+        # flush interval, and the pending sums' sub-blocks and table bands (kernels.blocking)
+        default_flush, self.sub_block, self.band = K.blocking(L)
+        self.block_size = flush_every or default_flush
         # the event footprint (greens module docstring): one bubble's area, or a point on one site
         self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                  deviatoric_only=True, footprint=self.footprint)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
+        self.pairs = quadrant_table(self.table)  # what the pending sums read (float64, 2.7x smaller)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":
@@ -82,8 +85,8 @@ class ElasticModel:
         COUNTERS["field_allocations"] += 1
 
     def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.table, law, chi,
-                            smean, decay, out_e, out_s, out_sign)
+        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, law, chi,
+                            smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
 
     def local(self, ix, iy, smean):
         """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""

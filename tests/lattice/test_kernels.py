@@ -4,7 +4,7 @@ import pytest
 
 from mesofoam.lattice import kernels as K
 from mesofoam.lattice.fft import available, make_plan
-from mesofoam.lattice.greens import fourier_kernel, real_space_table
+from mesofoam.lattice.greens import fourier_kernel, quadrant_table, real_space_table
 
 
 @pytest.fixture
@@ -14,21 +14,73 @@ def rng():
 
 @pytest.mark.parametrize("law", [K.TWO_STATE, K.HALVES])
 @pytest.mark.parametrize("decay", [0.0, 2.0 / 16**2])
-def test_interacting_block_matches_reference(rng, law, decay):
+@pytest.mark.parametrize("sub, band", [(None, 0), (0, 1), (1, 1), (37, 3), (64, 9), (300, 5), (500, 2)])
+def test_interacting_block_matches_reference(rng, law, decay, sub, band):
+    """The original scheme (sub None: event_order_block on the full table) and the quadrant-table
+    kernel in event order (sub = 0), in sub-blocks with banded sums of earlier sub-blocks (bands of 1
+    to all 9 quadrant rows, sub-blocks not dividing the block) or in one sub-block: all equal the
+    event-order numpy reference."""
     L, n = 16, 300
     table = real_space_table(L, variant="fd")
+    q = quadrant_table(table)
     field = rng.normal(scale=0.3, size=(2, L, L))
     ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
     a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), rng.uniform(0.05, 0.2, n)
     outs = []
-    for fn in (K.interacting_block, K.interacting_block_ref):
+    for fn in ("new", K.interacting_block_ref):
         sm = np.array([0.05, 0.1])
         e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-        fn(ix, iy, a0, u, amp, field, table, law, 2.0, sm, decay, e, s, g)
+        args = (ix, iy, a0, u, amp, field)
+        if fn != "new":
+            fn(*args, table, law, 2.0, sm, decay, e, s, g)
+        elif sub is None:
+            K.event_order_block(*args, table, law, 2.0, sm, decay, e, s, g)
+        else:
+            K.interacting_block(*args, q, law, 2.0, sm, decay, e, s, g, sub, band)
         outs.append((e, s, g, sm))
     for a, b in zip(*outs):
         assert np.allclose(a, b, rtol=0, atol=1e-12)
     assert 0.1 < np.mean(outs[0][2] > 0) < 0.9  # both outcomes occur: the test can see a wrong rule
+
+
+@pytest.mark.parametrize("L", [24, 25])
+@pytest.mark.parametrize("variant", ["fd", "continuum"])
+def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
+    """The pending-sum kernels against numpy (even and odd L, bands that do not divide the quadrant's
+    rows; sources on every side of the targets, so that the cyclic row ranges split)."""
+    ns, nt = 400, 50
+    table = real_space_table(L, 0.7, variant=variant, footprint=0.3)
+    q = quadrant_table(table)
+    ix, iy = rng.integers(0, L, ns + nt), rng.integers(0, L, ns + nt)
+    e1, e2 = rng.normal(size=ns + nt), rng.normal(size=ns + nt)
+    for p0, p1 in [(0, ns), (5, 6), (7, 7), (3, 200)]:
+        a = K.pair_sum(q, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1)
+        b = K.pair_sum_ref(table, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1)
+        assert np.allclose(a, b, rtol=1e-13, atol=1e-15)
+    srt, ref = [], []
+    for fn, out in ((K.sort_by_row, srt), (K.sort_by_row_ref, ref)):
+        rows = np.zeros(L + 1, np.int64)
+        xs, ys, e1s, e2s = np.empty(ns, np.int64), np.empty(ns, np.int64), np.empty(ns), np.empty(ns)
+        fn(ix, iy, e1, e2, ns, rows, xs, ys, e1s, e2s)
+        out.extend((rows, xs, ys, e1s, e2s))
+    for a, b in zip(srt, ref):
+        assert np.array_equal(a, b)
+    rows, xs, ys, e1s, e2s = srt
+    assert np.all(np.diff(ys) >= 0) and rows[-1] == ns
+    want = np.zeros((nt, 2))
+    K.banded_sum_ref(ix, iy, ns, ns + nt, table, rows, xs, ys, e1s, e2s, want)
+    assert np.abs(want).max() > 0.1
+    for band in (1, 5, 7, L // 2 + 1, 100):
+        acc = np.zeros((nt, 2))
+        K.banded_sum(ix, iy, ns, ns + nt, q, L, rows, xs, ys, e1s, e2s, band, acc)
+        assert np.allclose(acc, want, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("L", [4, 16, 64, 1024, 4096])
+def test_blocking_is_positive_and_bands_fit_in_l2(L):
+    flush, sub, band = K.blocking(L)
+    assert flush >= 1 and sub >= 0 and band >= 1
+    assert band * 48 * (L // 2 + 1) <= max(1 << 20, 48 * (L // 2 + 1))  # ~1 MiB of table (or one row)
 
 
 def test_mean_field_block_matches_reference(rng):
