@@ -66,7 +66,8 @@ def pair_sum(q, L, xt, yt, xs, ys, e1, e2, p0, p1):
     H = L // 2
     s1 = 0.0
     s2 = 0.0
-    for p in range(p0, p1):
+    xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]  # a loop from 0 vectorises better
+    for p in range(xs.size):
         dx = xt - xs[p]
         nx = dx < 0
         a = -dx if nx else dx
