@@ -196,8 +196,9 @@ QUADRANT_FIELDS = 6  # per folded offset: s1←e1, s2←e2, P, Q, R, S (see quad
 
 def quadrant_table(table: np.ndarray) -> np.ndarray:
     """The real-space table folded by its mirror symmetries onto one quadrant of offsets, exactly (a
-    re-indexing, no arithmetic), as a flat float64 array of (L//2 + 1)² entries of 6 numbers: entry
-    ``(b * (L//2 + 1) + a)`` holds, for a = |dx|, b = |dy| (periodic distances, 0 <= a, b <= L//2),
+    re-indexing, no arithmetic), as a flat array (the table's dtype) of (L//2 + 1)² entries of 6
+    numbers: entry ``b * (L//2 + 1) + a`` holds, for a = |dx|, b = |dy| (periodic distances,
+    0 <= a, b <= L//2),
 
         [G11(a, b), G22(a, b), P = G12(a, b), Q = G21(a, b), R = G12(a, −b), S = G21(a, −b)]
 
@@ -207,13 +208,14 @@ def quadrant_table(table: np.ndarray) -> np.ndarray:
 
         (G12, G21) = (P, Q) for (+, +),  (Q, P) for (−, −),  (R, S) for (+, −),  (S, R) for (−, +)
 
-    (either side for dx = 0 or L/2, and likewise dy). 48 bytes per offset, 12 L² bytes in all against
-    32 L² for the full table (about 2.7× less memory to read); :func:`unfold_quadrant_ref` undoes it."""
+    (either side for dx = 0 or L/2, and likewise dy). In float64, 48 bytes per offset: 12 L² bytes in
+    all against 32 L² for the full table (2.7× less memory to read); :func:`unfold_quadrant_ref`
+    undoes it."""
     L = table.shape[0]
     b, a = np.meshgrid(np.arange(L // 2 + 1), np.arange(L // 2 + 1), indexing="ij")
     q = np.stack([table[b, a, 0], table[b, a, 3], table[b, a, 1], table[b, a, 2],
                   table[-b % L, a, 1], table[-b % L, a, 2]], axis=-1)
-    return np.ascontiguousarray(q.reshape(-1), dtype=np.float64)
+    return np.ascontiguousarray(q.reshape(-1))
 
 
 def unfold_quadrant_ref(q: np.ndarray, L: int) -> np.ndarray:

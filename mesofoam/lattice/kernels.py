@@ -224,11 +224,19 @@ def event_order_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, 
     smean[1] = m2
 
 
-def blocking(L: int, flush=4.0, sub=1.0, band_bytes=1 << 19):
-    """(flush_every, sub, band) for an L×L lattice: flush every ``flush`` L events, pending sums in
-    sub-blocks of ``sub`` L events, bands of ``band_bytes`` of the quadrant table (rows of
-    48 (L//2 + 1) bytes)."""
-    return max(1, int(flush * L)), max(1, int(sub * L)), max(1, band_bytes // (48 * (L // 2 + 1)))
+BANDED_ABOVE = 4 << 20  # bytes of quadrant table above which the pending sums go by sub-blocks
+BAND_BYTES = 3 << 19  # a band of the quadrant table: 1.5 MiB, within the 2 MiB L2 of a core
+SUB_MAX = 2048  # sub-block size cap: the in-sub-block pairs are random look-ups
+
+
+def blocking(L: int) -> tuple[int, int, int]:
+    """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
+    "The exact fast update"): flush every 4L events; pending sums in event order while the quadrant
+    table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 512), else in sub-blocks of min(L,
+    ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""
+    row = 48 * (L // 2 + 1)
+    sub = 0 if row * (L // 2 + 1) <= BANDED_ABOVE else min(L, SUB_MAX)
+    return 4 * L, sub, max(1, BAND_BYTES // row)
 
 
 @nb.njit(cache=True)

@@ -75,7 +75,7 @@ class ElasticModel:
                                  deviatoric_only=True, footprint=self.footprint)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
-        self.pairs = quadrant_table(self.table)  # what the pending sums read (float64, 2.7x smaller)
+        self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":

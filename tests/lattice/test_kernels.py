@@ -76,11 +76,12 @@ def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
         assert np.allclose(acc, want, rtol=0, atol=1e-13)
 
 
-@pytest.mark.parametrize("L", [4, 16, 64, 1024, 4096])
-def test_blocking_is_positive_and_bands_fit_in_l2(L):
+@pytest.mark.parametrize("L", [4, 16, 64, 512, 1024, 4096])
+def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     flush, sub, band = K.blocking(L)
-    assert flush >= 1 and sub >= 0 and band >= 1
-    assert band * 48 * (L // 2 + 1) <= max(1 << 20, 48 * (L // 2 + 1))  # ~1 MiB of table (or one row)
+    row = 48 * (L // 2 + 1)
+    assert flush == 4 * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
+    assert (sub == 0) == (L <= 512) and sub <= min(L, K.SUB_MAX)
 
 
 def test_mean_field_block_matches_reference(rng):
