@@ -58,16 +58,19 @@ def use_baseline(model):
 
 
 def rate(effects, L, n, options=None, baseline=False, **kw):
-    """(events/s of run(), setup s, the Dataset, the Engine); ``baseline``: today's look-up scheme."""
+    """(events/s of run(), setup s, the Dataset, the Engine); ``baseline``: today's look-up scheme.
+    The Engine's ``cpu_per_event`` is the process CPU time of run() per event (less sensitive to other
+    sessions on the machine than the wall time)."""
     t0 = time.perf_counter()
     if baseline:
         options = {**(options or {}), "elastic_interactions": {"flush_every": 2 * L}}
     eng = engine(effects, L, n, options, **kw)
     if baseline:
         use_baseline(eng.model)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     ds = eng.run()
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
+    eng.cpu_per_event = (c2 - c1) / n
     return n / (t2 - t1), t1 - t0, ds, eng
 
 
@@ -113,22 +116,26 @@ def bench_mean_field(n):
     return out
 
 
-def bench_scaling(sizes, repeats, blocks=2):
-    """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws
-    ``blocks`` of the new scheme's flush intervals (a whole number of both schemes' blocks)."""
+def bench_scaling(sizes, repeats, events=204_800):
+    """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws a whole
+    number (>= 2) of the new scheme's flush intervals (4L, so also of the baseline's 2L), about
+    ``events`` × min(1, 512/L)."""
     out = []
     for L in sizes:
         flush = K.blocking(L)[0]
-        n = blocks * max(flush, 2 * L)
+        n = flush * max(2, round(events * min(1.0, 512 / L) / flush))
         runs = {BASELINE: [], NEW: []}
+        cpu = {BASELINE: [], NEW: []}
         setup = []
         for _ in range(repeats):
             for name in runs:
-                r, st, _, _ = rate(EL, L, n, baseline=name == BASELINE)
+                r, st, _, eng = rate(EL, L, n, baseline=name == BASELINE)
                 runs[name].append(r)
+                cpu[name].append(eng.cpu_per_event)
                 setup.append(st)
         speedup = [b / a for a, b in zip(runs[BASELINE], runs[NEW])]
         out.append(dict(L=L, n=n, flush=flush, sub=K.blocking(L)[1], runs=runs, setup=float(np.median(setup)),
+                        cpu={k: float(np.median(v)) for k, v in cpu.items()},
                         speedup=float(np.median(speedup)), speedups=speedup, load=os.getloadavg()[0]))
     return out
 
@@ -140,8 +147,8 @@ def scaling_table(rows):
     unit = {name: {L: c / np.sqrt(L * L * np.log(L * L)) for L, c in per[name].items()} for name in per}
     lines = ["| L | events | flush every | sub-block | baseline events/s | new events/s | baseline µs/event | "
              "new µs/event | new / baseline (median of repeats) | new ÷ √(N log N), ×(L=64) | ×(L=128) | "
-             "baseline ×(L=64) | load |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+             "baseline ×(L=64) | CPU µs/event baseline, new | load |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
         L = r["L"]
         norm = [unit[NEW][L] / unit[NEW][L0] if L0 in unit[NEW] else float("nan") for L0 in (64, 128)]
@@ -150,7 +157,7 @@ def scaling_table(rows):
                      f"{np.median(r['runs'][BASELINE]):.3g} | {np.median(r['runs'][NEW]):.3g} | "
                      f"{per[BASELINE][L]:.3g} | {per[NEW][L]:.3g} | **{r['speedup']:.2f}×** "
                      f"({', '.join(f'{x:.2f}' for x in r['speedups'])}) | {norm[0]:.2f} | {norm[1]:.2f} | "
-                     f"{bnorm:.2f} | {r['load']:.1f} |")
+                     f"{bnorm:.2f} | {1e6 * r['cpu'][BASELINE]:.3g}, {1e6 * r['cpu'][NEW]:.3g} | {r['load']:.1f} |")
     return "\n".join(lines)
 
 
