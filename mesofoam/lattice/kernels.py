@@ -125,13 +125,14 @@ def banded_sum(ix, iy, t0, t1, q, L, rows, xs, ys, e1s, e2s, band, acc):
     """acc[t − t0] += Σ_p G(r_t − r_p) e_p for targets t0 <= t < t1 over all row-sorted sources p
     (:func:`sort_by_row`), in bands of ``band`` rows of the quadrant table ``q`` (row = |dy|): every
     target takes its sources in one band (the source rows yt ∓ |dy|) before the next band is read, so
-    the table is read once per call, a band at a time, rather than at random (a band of ≲ 1 MiB stays
-    in L2)."""
+    the table is read once per call, a band at a time, rather than at random (a band of ≲ 1.5 MiB
+    stays in L2); the targets go by row, so that consecutive ones read the same sources."""
     H = L // 2
+    order = t0 + np.argsort(iy[t0:t1])  # targets by row: consecutive ones share their sources
     up = (L - 1) // 2  # rows above the target: |dy| <= up (for even L, dy = L/2 is one row, below)
     for b0 in range(0, H + 1, band):
         b1 = min(b0 + band, H + 1)  # |dy| in [b0, b1)
-        for t in range(t0, t1):
+        for t in order:
             xt = ix[t]
             yt = iy[t]
             a, b = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, yt - (b1 - 1), yt - b0)

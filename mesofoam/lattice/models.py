@@ -5,7 +5,8 @@
   the events pending since, through the real-space kernel table; every ``flush_every`` events their
   eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
   every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
-  round-off. Cost per event ≈ F/k + c k/2 (F the flush, c ≈ 7 ns per pair), smallest at k ≈ 2L.
+  round-off. Cost per event ≈ F/k + c k/2 (F the flush, c the cost of a pending pair: 2–6 ns through
+  the quadrant table, read band by band at large L); k, sub-blocks and bands from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
 
 Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, law, chi,
@@ -114,6 +115,7 @@ class TruncatedModel(ElasticModel):
 
     def __init__(self, L, params: LatticeParams, cutoff: int, **options):
         super().__init__(L, params, **options)
+        self.block_size = options.get("flush_every") or 2 * L  # its accuracy was studied at 2L
         self.ctable = K.compact_table(self.table, min(cutoff, L // 2))
 
     def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
