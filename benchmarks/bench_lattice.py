@@ -94,10 +94,13 @@ def bench_interactions(L, n_fast, n_slow, repeats=3):
     rates = {name: [] for name in fast}
     rates["per-event O(N) kernel add"] = []
     rates["per-event FFT update"] = []
-    vs_base, vs_slow = [], []
+    cpu = {name: [] for name in fast}
+    vs_base, vs_slow, cpu_vs_base = [], [], []
     for _ in range(repeats):
         for name, kw in fast.items():
-            rates[name].append(rate(EL, L, n_fast, **kw)[0])
+            r, _, _, eng = rate(EL, L, n_fast, **kw)
+            rates[name].append(r)
+            cpu[name].append(eng.cpu_per_event)
         r_add, _, _, _ = rate(EL_ADD, L, n_slow)
         r_fft, _, _, _ = rate(EL_FFT, L, max(n_slow // 4, 20))
         rates["per-event O(N) kernel add"].append(r_add)
@@ -105,7 +108,8 @@ def bench_interactions(L, n_fast, n_slow, repeats=3):
         new = rates[f"{NEW}: flush every {flush}"][-1]
         vs_base.append(new / rates[BASELINE][-1])
         vs_slow.append(new / max(r_add, r_fft))
-    return rates, vs_base, vs_slow
+        cpu_vs_base.append(cpu[BASELINE][-1] / cpu[f"{NEW}: flush every {flush}"][-1])
+    return rates, cpu, vs_base, vs_slow, cpu_vs_base
 
 
 def bench_mean_field(n):
@@ -260,14 +264,18 @@ def main(argv=None):
 
     if "interactions" in only:
         L = 1024
-        rates, vs_base, vs_slow = bench_interactions(L, 32_768 if q else 131_072, 60 if q else 200, reps)
+        rates, cpu, vs_base, vs_slow, cpu_vs_base = bench_interactions(L, 32_768 if q else 131_072,
+                                                                       60 if q else 200, reps)
         print(f"## L = {L} with interactions (both stress components, float64 unless said, pyFFTW 1 thread, "
               "MEASURE plans)\n")
-        print("| update | events/s (median) | all repeats |\n| --- | ---: | --- |")
+        print("| update | events/s (median) | all repeats | CPU µs/event (median) |\n| --- | ---: | --- | ---: |")
         for name, rs in rates.items():
-            print(f"| {name} | {np.median(rs):.3g} | {', '.join(f'{r:.3g}' for r in rs)} |")
+            c = f"{1e6 * np.median(cpu[name]):.3g}" if name in cpu else ""
+            print(f"| {name} | {np.median(rs):.3g} | {', '.join(f'{r:.3g}' for r in rs)} | {c} |")
         print(f"\nnew default / baseline, per repeat: {', '.join(f'{r:.2f}×' for r in vs_base)}; median "
-              f"**{np.median(vs_base):.2f}×**; new default / the faster per-event full update: "
+              f"**{np.median(vs_base):.2f}×** (in CPU time per event: "
+              f"{', '.join(f'{r:.2f}×' for r in cpu_vs_base)}; median **{np.median(cpu_vs_base):.2f}×**); "
+              f"new default / the faster per-event full update: "
               f"{', '.join(f'{r:.0f}×' for r in vs_slow)}; median **{np.median(vs_slow):.0f}×** "
               f"(load {os.getloadavg()[0]:.2f})\n")
 
