@@ -6,7 +6,10 @@ Orchestration (which kernel runs when) lives in ``mesofoam.lattice.engine``.
 Shared conventions: sites ``(ix, iy)`` are ints in [0, L); fields are ``(2, L, L)`` arrays of the
 zero-mean stress (s1, s2) indexed ``[component, y, x]``; the real-space table is ``(L, L, 4)``
 (s1←e1, s1←e2, s2←e1, s2←e2), see :func:`mesofoam.lattice.greens.real_space_table` (on the staggered
-grid the s2, e2 of site (x, y) sit at its corner (x + ½, y + ½)).
+grid the s2, e2 of site (x, y) sit at its corner (x + ½, y + ½)). The pending-event sums
+(:func:`interacting_block`, :func:`pair_sum`, :func:`banded_sum`) read the same kernel folded onto one
+quadrant of offsets (:func:`mesofoam.lattice.greens.quadrant_table`); their references read the full
+table, so that the tests check the layout as well as the sums.
 
 The orientation rule of one event (``law`` 0 = two-state, 1 = halves; docs/design.md §6): with a0 uniform
 in [0, π/2) the event takes α = a0 with probability P and α = a0 − π/2 otherwise, where
