@@ -122,7 +122,7 @@ def bench_mean_field(n):
 
 def bench_scaling(sizes, repeats, events=204_800):
     """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws a whole
-    number (>= 2) of the new scheme's flush intervals (4L, so also of the baseline's 2L), about
+    number (>= 2) of the new scheme's flush intervals (4L or 6L, so also of the baseline's 2L), about
     ``events`` × min(1, 512/L)."""
     out = []
     for L in sizes:

@@ -235,12 +235,14 @@ SUB_MAX = 2048  # sub-block size cap: the in-sub-block pairs are random look-ups
 
 def blocking(L: int) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
-    "The exact fast update"): flush every 4L events; pending sums in event order while the quadrant
-    table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 512), else in sub-blocks of min(L,
-    ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""
+    "The exact fast update"): while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE``
+    (L <= 512), flush every 4L events with the pending sums in event order; beyond, flush every 6L
+    with the pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES``
+    of table (rows of 48 (L//2 + 1) bytes)."""
     row = 48 * (L // 2 + 1)
-    sub = 0 if row * (L // 2 + 1) <= BANDED_ABOVE else min(L, SUB_MAX)
-    return 4 * L, sub, max(1, BAND_BYTES // row)
+    if row * (L // 2 + 1) <= BANDED_ABOVE:
+        return 4 * L, 0, max(1, BAND_BYTES // row)
+    return 6 * L, min(L, SUB_MAX), max(1, BAND_BYTES // row)
 
 
 @nb.njit(cache=True)
