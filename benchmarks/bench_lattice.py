@@ -267,7 +267,7 @@ def main(argv=None):
         rates, cpu, vs_base, vs_slow, cpu_vs_base = bench_interactions(L, 32_768 if q else 131_072,
                                                                        60 if q else 200, reps)
         print(f"## L = {L} with interactions (both stress components, float64 unless said, pyFFTW 1 thread, "
-              "MEASURE plans)\n")
+              "the scenes' default FFTW planning)\n")
         print("| update | events/s (median) | all repeats | CPU µs/event (median) |\n| --- | ---: | --- | ---: |")
         for name, rs in rates.items():
             c = f"{1e6 * np.median(cpu[name]):.3g}" if name in cpu else ""
