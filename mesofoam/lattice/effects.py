@@ -245,7 +245,7 @@ class ElasticInteractions(Effect):
                             "FFTW planning: estimate (the same plan in every process: same seed, same bits) | "
                             "measure, patient (plans chosen by timing, ~20 % faster FFTs at L = 1024; separate "
                             "runs then differ in the last bits)")
-    flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic, 2 L)")
+    flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic: 4 L up to L = 512, 6 L beyond; 2 L for the truncated kernel)")
     footprint: str = param("bubble", Choice("bubble", "site"), "",
                            "bubble: an event spread over one bubble's area (a Gaussian, when a bubble covers "
                            "more than a site); site: a point eigenstrain on one site")
