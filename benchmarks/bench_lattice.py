@@ -51,8 +51,8 @@ def engine(effects, L, n, options=None, sigma=0.02, seed=1, table=0, **p):
 def use_baseline(model):
     """Today's look-up scheme on this ElasticModel: every pending pair looked up in event order in the
     full (L, L, 4) table (kernels.event_order_block)."""
-    def process(ev, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.event_order_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, model.field, model.table, law, chi,
+    def process(ev, rule, smean, decay, out_e, out_s, out_sign):
+        K.event_order_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, model.field, model.table, rule,
                             smean, decay, out_e, out_s, out_sign)
     model.process = process
 

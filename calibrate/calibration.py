@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.contract import AGEING_VARIABLES, CALIBRATION_VARIABLES
+from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES
 from ..core.errors import InputError
 from ..core.io import read_dataset, write_dataset
 from . import ageing, fit
@@ -26,8 +26,7 @@ OTHER_VARIABLES = {
     "k_binned_R0": "1", "chi_intercept": "1", "chi_sigma_y": "1", "chi_halves_mle": "sqrt(A)/T",
     "chi_two_state_mle": "sqrt(A)/T", "alpha_b_slope": "1", "alpha_b_intercept": "rad", "alpha_b_cos2": "1",
     "fraction_4_to_3": "1", "R_mean": "1/(A time)", "eq7_factor": "1", "loglik_halves": "1",
-    "loglik_two_state": "1", "c_tangent": "1", "G_t1_mean": "T/sqrt(A)", "c_plastic": "1",
-    "lambda_alpha_coupling": "1",
+    "loglik_two_state": "1", "c_tangent": "1", "G_t1_mean": "T/sqrt(A)",
 }
 _RUN_KEYS = ("time", "strain", "bubbles", "mean_area", "stress")
 
@@ -262,7 +261,7 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "lambda_alpha_coupling": (beta.value, beta.err, "beta: lambda / <lambda>(t) = 1 + beta sigma sin 2alpha / "
                                                         "sigma_y (longer films in the favoured orientation)"),
     }
-    units = {**CALIBRATION_VARIABLES, **OTHER_VARIABLES}
+    units = {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **OTHER_VARIABLES}
     data = {}
     for name, (v, e, ln) in scalars.items():
         data[name] = ((), float(v), {"units": units[name], "long_name": ln})
@@ -328,7 +327,7 @@ def write_calibration(ds: xr.Dataset, path):
 
 def check(ds: xr.Dataset, where: str = "calibration") -> None:
     """Every parameter present as a finite-or-NaN scalar with its units and its ``_err``; else InputError."""
-    for name, unit in {**CALIBRATION_VARIABLES, **OTHER_VARIABLES}.items():
+    for name, unit in {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **OTHER_VARIABLES}.items():
         for v in (name, f"{name}_err"):
             if v not in ds:
                 raise InputError(f"{where}: calibration variable {v} is missing")

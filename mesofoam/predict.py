@@ -27,8 +27,8 @@ from .lattice.config import RunConfig, check_creep_stress
 from .lattice.effects import build_effects
 from .lattice.engine import Engine
 from .lattice.params import Calibration, LatticeParams
+from .prediction_models import MODELS, effect_names
 
-MODELS = ("mean_field", "elastic_interactions")
 POINTS = 200  # rows of the time axis
 
 
@@ -72,9 +72,9 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
     expected = law.events_by(area, t_end)
     # past t_end in every sample, but no more than the box can ever make (its bubbles coarsen away)
     n_events = min(int(math.ceil(expected + 6 * math.sqrt(expected) + 10)), int(0.99 * law.total_events(area)))
-    effects = build_effects(["coarsening_events", "stress_bias", model, "ageing_material"],
-                            {model: {"fft_backend": "numpy", "fft_effort": "estimate"}} if model != "mean_field"
-                            else {})
+    effects = build_effects(effect_names(model), {"elastic_interactions": {"fft_backend": "numpy",
+                                                                           "fft_effort": "estimate"}}
+                            if "elastic_interactions" in MODELS[model] else {})
     times = np.linspace(0.0, t_end, POINTS)
     children = np.random.SeedSequence(seed).spawn(samples)
     curves = np.empty((samples, POINTS))

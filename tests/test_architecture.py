@@ -13,6 +13,7 @@ SOURCES = {"mesofoam": ROOT / "mesofoam", "mesofoam.calibrate": ROOT / "calibrat
 LAYERS = [
     ("mesofoam.core", 0),
     ("mesofoam.lattice", 1), ("mesofoam.calibrate", 1), ("mesofoam.study.settings", 1), ("mesofoam.runs", 1),
+    ("mesofoam.prediction_models", 1),
     ("mesofoam.estimators", 2), ("mesofoam.analysis", 2), ("mesofoam.scene", 2), ("mesofoam.pipeline", 2),
     ("mesofoam.sweep", 2), ("mesofoam.predict", 2), ("mesofoam.scaling", 2), ("mesofoam.study", 2),
     ("mesofoam.cli", 3), ("mesofoam.commands", 3), ("mesofoam.__main__", 3),

@@ -24,6 +24,7 @@ from .errors import InputError
 CALIBRATION_VARIABLES = {
     "G": "T/sqrt(A)", "sigma_y": "T/sqrt(A)", "k": "1/sqrt(A)", "A_cal": "A", "c": "1", "chi": "sqrt(A)/T",
     "R": "1/(A time)", "R_age_time": "time", "R_age_exponent": "1", "lambda_mean": "sqrt(A)", "T": "T",
+    "lambda_alpha_coupling": "1",
 }
 #: the laws of an ageing foam (over the dimension ``age``; coordinate ``age``, bin centres in time), read by
 #: the lattice's ageing_material effect: name -> (units, meaning)
@@ -35,7 +36,7 @@ AGEING_VARIABLES = {
     "age_chi": ("sqrt(A)/T", "susceptibility P+ - P- = chi sigma fitted in the age bin"),
 }
 #: scalars the ageing_material effect reads besides the laws: name -> units
-AGEING_SCALARS = {"c_plastic": "1", "lambda_alpha_coupling": "1"}
+AGEING_SCALARS = {"c_plastic": "1"}
 #: the orientation laws; the index is the code the lattice kernels use
 ALPHA_LAWS = ("two_state", "halves")
 

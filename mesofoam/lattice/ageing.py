@@ -44,7 +44,6 @@ class AgeingLaw:
     lambda_mean: tuple
     chi: tuple
     c_plastic: float
-    lambda_alpha_coupling: float
 
     def __post_init__(self):
         n = len(self.time)
@@ -75,8 +74,7 @@ class AgeingLaw:
         col = {n: tuple(float(x) for x in ds[n].values) for n in AGEING_VARIABLES}
         return cls(time=tuple(float(x) for x in ds["age"].values), mean_area=col["age_mean_area"],
                    t1_rate_per_bubble=col["age_t1_rate_per_bubble"], G=col["age_G"],
-                   lambda_mean=col["age_lambda_mean"], chi=col["age_chi"], c_plastic=float(ds["c_plastic"]),
-                   lambda_alpha_coupling=float(ds["lambda_alpha_coupling"]))
+                   lambda_mean=col["age_lambda_mean"], chi=col["age_chi"], c_plastic=float(ds["c_plastic"]))
 
     # -- the laws at any time
     def _area_slope(self) -> float:

@@ -80,6 +80,9 @@ class Effect:
     def orientation_bias(self, params, state) -> float:
         return 0.0
 
+    def length_coupling(self, params, state) -> float:
+        return 0.0
+
     def stress_model(self, L: int, params):
         return None
 
@@ -127,7 +130,7 @@ class CoarseningEvents(Effect):
         ev = engine.draw(n)
         out_e, out_s, sign = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         s2_start = engine.smean[1]
-        engine.model.process(ev, engine.law, engine.chi, engine.smean, engine.decay, out_e, out_s, sign)
+        engine.model.process(ev, engine.rule, engine.smean, engine.decay, out_e, out_s, sign)
         return ev, out_e, out_s, sign, s2_start
 
 
@@ -148,7 +151,7 @@ class CoarseningEventsFixedStep(CoarseningEvents):
         out_e, sign = np.empty((n, 2)), np.empty(n)
         out_s = np.array(engine.model.local(ev.ix, ev.iy, engine.smean) if ev.ix is not None
                          else np.broadcast_to(engine.smean, (n, 2)), dtype=np.float64)
-        _kernels().binned_choice(out_s, ev.a0, ev.u, ev.amp, engine.law, engine.chi, out_e, sign)
+        _kernels().binned_choice(out_s, ev.a0, ev.u, ev.amp, engine.rule, out_e, sign)
         s2_start = engine.smean[1]
         engine.smean -= engine.decay * out_e.sum(axis=0)
         return ev, out_e, out_s, sign, s2_start
@@ -164,6 +167,22 @@ class StressBias(Effect):
 
     def orientation_bias(self, params, state) -> float:
         return chi_coefficient(params.alpha_law, state.chi)
+
+
+@dataclass(kw_only=True)
+class FilmLengthStress(Effect):
+    """The new film is longer when the stress resolved on its orientation favours it: λ → λ · max(0, 1 +
+    β s_α/σ_y), s_α = s1 cos 2α + s2 sin 2α the local stress on the event's orientation α, β =
+    params.lambda_alpha_coupling (the bubble scale's λ–α coupling, read from the calibration), σ_y =
+    params.sigma_y. The dipole strength follows λ; the orientation law is unchanged."""
+
+    name: ClassVar[str] = "film_length_stress"
+
+    def length_coupling(self, params, state) -> float:
+        if not math.isfinite(params.sigma_y):
+            raise SceneError("film_length_stress needs a finite sigma_y (from the calibration or "
+                             "[lattice.material] sigma_y)")
+        return params.lambda_alpha_coupling / params.sigma_y
 
 
 @dataclass(kw_only=True)
@@ -385,7 +404,7 @@ class FieldSnapshots(Effect):
 
 
 EFFECTS = {cls.name: cls for cls in (
-    CoarseningEvents, CoarseningEventsFixedStep, StressBias, Ageing, AgeingMaterial, MeanField, ElasticInteractions,
+    CoarseningEvents, CoarseningEventsFixedStep, StressBias, FilmLengthStress, Ageing, AgeingMaterial, MeanField, ElasticInteractions,
     ElasticInteractionsTruncated, ElasticInteractionsPerEventFFT, ElasticInteractionsPerEventAdd, Yielding,
     FieldSnapshots)}
 

@@ -30,6 +30,7 @@ from .config import RunConfig, check_creep_stress
 from .events import ConstantRate, streams
 from .greens import kappa_prime
 from .memory import estimate_bytes
+from .kernels import make_rule
 from .models import Block
 from .params import LatticeParams
 
@@ -156,7 +157,7 @@ class Engine:
             rate = e.rate(rate, self)
         self.rate = rate
         self.law = law_code(params.alpha_law)
-        self.chi = self._chi()
+        self.rule = self._rule()
         self.model = next(m for e in self.effects if (m := e.stress_model(L, params)) is not None)
         self.source = next(e for e in self.effects if e.role == "source")
         self.decay = 2 * params.G / self.N if config.control == "strain" else 0.0
@@ -180,15 +181,19 @@ class Engine:
             return State(G=p.G, c=p.c, lambda_mean=p.lambda_mean, chi=p.chi, mean_area=1.0)
         return self.ageing.state(t)
 
-    def _chi(self) -> float:
-        return sum(e.orientation_bias(self.p, self.state) for e in self.effects)
+    def _rule(self):
+        """The kernels' rule at the current material (kernels.make_rule): the orientation law, the
+        effects' orientation bias (χ coefficient) and film-length coupling κ (1/(T/√A))."""
+        p, m = self.p, self.state
+        return make_rule(self.law, sum(e.orientation_bias(p, m) for e in self.effects),
+                         sum(e.length_coupling(p, m) for e in self.effects))
 
     def _age(self) -> None:
         """Between blocks: the material at the current time; the field's stress follows the modulus
         (the eigenstrains of past events are frozen, their stress is G(t) times theirs)."""
         old = self.state
         self.state = self._state_at(self.t)
-        self.chi = self._chi()
+        self.rule = self._rule()
         if self.model.field is not None and self.state.G != old.G:
             self.model.field *= self.state.G / old.G
 
@@ -252,7 +257,7 @@ class Engine:
     def _restore(self, st, rec) -> None:
         self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
         self.plastic, self.state = st["plastic"], st["state"]
-        self.chi = self._chi()
+        self.rule = self._rule()
         self.smean[:] = st["smean"]
         for k, g in self.rng.items():
             g.bit_generator.state = st["rng"][k]
@@ -288,6 +293,8 @@ class Engine:
             n = ev.a0.size
             if n == 0:  # a fixed time step without events
                 continue
+            if self.rule[2] != 0.0:  # film_length_stress: the strength each event was made with
+                ev.strength = ev.strength * (np.hypot(out_e[:, 0], out_e[:, 1]) / ev.amp)
             gamma, sbar2 = self.account(out_e, s2_start)
             self.done_before, self.done = self.done, self.done + n
             self.t = float(ev.t[-1])

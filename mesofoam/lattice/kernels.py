@@ -16,7 +16,10 @@ in [0, π/2) the event takes α = a0 with probability P and α = a0 − π/2 oth
 
     two-state: P = ½ [1 + χ̃ (s1 cos 2a0 + s2 sin 2a0)],   halves: P = ½ [1 + χ s2]   (clipped to [0, 1]),
 
-s the local stress. Its eigenstrain is e = sign · amp · (cos 2a0, sin 2a0), sign = ±1.
+s the local stress. Its eigenstrain is e = sign · amp · f · (cos 2a0, sin 2a0), sign = ±1, with the
+film-length factor f = max(0, 1 + κ · sign · (s1 cos 2a0 + s2 sin 2a0)) (the stress resolved on the
+chosen orientation; κ = β/σ_y of the ``film_length_stress`` effect, 0 without it). The three numbers
+travel as one array ``rule`` = (law code, χ̃ or χ, κ), float64 (:func:`make_rule`).
 The uniform part of the stress, ``smean`` (2,), is updated in place by ``−decay · e`` per event
 (``decay`` = 2G/N at imposed strain, 0 at imposed stress).
 """
@@ -28,26 +31,35 @@ import numpy as np
 TWO_STATE, HALVES = 0, 1
 
 
+def make_rule(law: int, chi: float, kappa: float = 0.0) -> np.ndarray:
+    """The orientation rule the kernels read: (law code, χ coefficient, κ (T/√A)⁻¹) as float64 (3,)."""
+    return np.array([float(law), float(chi), float(kappa)])
+
+
 @nb.njit(cache=True, inline="always")
-def _choose(law, chi, s1, s2, a0, u):
+def _choose(rule, s1, s2, a0, u):
+    """(sign, f cos 2a0, f sin 2a0) of one event: orientation and film-length factor (module docstring)."""
     c = np.cos(2.0 * a0)
     s = np.sin(2.0 * a0)
-    if law == TWO_STATE:
-        p = 0.5 * (1.0 + chi * (s1 * c + s2 * s))
+    res = s1 * c + s2 * s
+    if rule[0] == TWO_STATE:
+        p = 0.5 * (1.0 + rule[1] * res)
     else:
-        p = 0.5 * (1.0 + chi * s2)
+        p = 0.5 * (1.0 + rule[1] * s2)
     sign = 1.0 if u < p else -1.0
-    return sign, c, s
+    f = 1.0 + rule[2] * sign * res
+    f = f if f > 0.0 else 0.0
+    return sign, f * c, f * s
 
 
 @nb.njit(cache=True)
-def mean_field_block(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_sign):
+def mean_field_block(a0, u, amp, rule, smean, decay, out_e, out_s, out_sign):
     """Events whose local stress is the uniform stress ``smean``; fills out_e (n,2), out_s (n,2),
     out_sign (n,) and updates ``smean``."""
     m1 = smean[0]
     m2 = smean[1]
     for i in range(a0.size):
-        sign, c, s = _choose(law, chi, m1, m2, a0[i], u[i])
+        sign, c, s = _choose(rule, m1, m2, a0[i], u[i])
         e1 = sign * amp[i] * c
         e2 = sign * amp[i] * s
         out_s[i, 0] = m1
@@ -150,10 +162,10 @@ def banded_sum(ix, iy, t0, t1, q, L, rows, xs, ys, e1s, e2s, band, acc):
 
 
 @nb.njit(cache=True, inline="always")
-def _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign):
+def _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign):
     """Event i at local stress (s1, s2): its orientation (_choose) and eigenstrain, written to the
     outputs; returns (e1, e2)."""
-    sign, c, s = _choose(law, chi, s1, s2, a0[i], u[i])
+    sign, c, s = _choose(rule, s1, s2, a0[i], u[i])
     out_s[i, 0] = s1
     out_s[i, 1] = s2
     out_e[i, 0] = sign * amp[i] * c
@@ -163,7 +175,7 @@ def _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign):
 
 
 @nb.njit(cache=True)
-def interacting_block(ix, iy, a0, u, amp, field, q, law, chi, smean, decay, out_e, out_s,
+def interacting_block(ix, iy, a0, u, amp, field, q, rule, smean, decay, out_e, out_s,
                       out_sign, sub=0, band=1):
     """Events with elastic interactions: local stress = ``field`` at the last flush + ``smean`` + the
     exact sum over the events of this block so far through the quadrant table ``q``
@@ -193,7 +205,7 @@ def interacting_block(ix, iy, a0, u, amp, field, q, law, chi, smean, decay, out_
             p1, p2 = pair_sum(q, L, ix[i], iy[i], ix, iy, e1, e2, t0, i)
             s1 = np.float64(field[0, iy[i], ix[i]]) + m1 + acc[i - t0, 0] + p1
             s2 = np.float64(field[1, iy[i], ix[i]]) + m2 + acc[i - t0, 1] + p2
-            e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
+            e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
             m1 -= decay * e1[i]
             m2 -= decay * e2[i]
     smean[0] = m1
@@ -201,7 +213,7 @@ def interacting_block(ix, iy, a0, u, amp, field, q, law, chi, smean, decay, out_
 
 
 @nb.njit(cache=True)
-def event_order_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
+def event_order_block(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_e, out_s,
                       out_sign):
     """The original scheme, kept as the baseline of the benchmarks: as :func:`interacting_block`
     with every pair looked up in event order in the full (L, L, 4) table, one at a time, offsets
@@ -221,7 +233,7 @@ def event_order_block(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, 
                 dy += L
             s1 += table[dy, dx, 0] * out_e[j, 0] + table[dy, dx, 1] * out_e[j, 1]
             s2 += table[dy, dx, 2] * out_e[j, 0] + table[dy, dx, 3] * out_e[j, 1]
-        e1, e2 = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
+        e1, e2 = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
         m1 -= decay * e1
         m2 -= decay * e2
     smean[0] = m1
@@ -276,23 +288,26 @@ def add_into(field, real):
 
 
 # ---------------------------------------------------------------------------------- references
-def _choose_ref(law, chi, s1, s2, a0, u):
+def _choose_ref(rule, s1, s2, a0, u):
+    law, chi, kappa = rule
     c, s = np.cos(2 * a0), np.sin(2 * a0)
     p = 0.5 * (1 + chi * (s1 * c + s2 * s)) if law == TWO_STATE else 0.5 * (1 + chi * s2)
-    return (1.0 if u < p else -1.0), c, s
+    sign = 1.0 if u < p else -1.0
+    f = max(0.0, 1 + kappa * sign * (s1 * c + s2 * s))
+    return sign, f * c, f * s
 
 
-def mean_field_block_ref(a0, u, amp, law, chi, smean, decay, out_e, out_s, out_sign):
+def mean_field_block_ref(a0, u, amp, rule, smean, decay, out_e, out_s, out_sign):
     """numpy reference of :func:`mean_field_block`."""
     for i in range(a0.size):
-        sign, c, s = _choose_ref(law, chi, smean[0], smean[1], a0[i], u[i])
+        sign, c, s = _choose_ref(rule, smean[0], smean[1], a0[i], u[i])
         out_s[i] = smean
         out_e[i] = sign * amp[i] * np.array([c, s])
         out_sign[i] = sign
         smean -= decay * out_e[i]
 
 
-def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, decay, out_e, out_s,
+def interacting_block_ref(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_e, out_s,
                           out_sign):
     """numpy reference of :func:`interacting_block` and :func:`event_order_block` (the full (L, L, 4)
     table; vectorised over earlier events, in event order)."""
@@ -302,7 +317,7 @@ def interacting_block_ref(ix, iy, a0, u, amp, field, table, law, chi, smean, dec
         e = out_e[:i]
         s1 = field[0, iy[i], ix[i]] + smean[0] + np.sum(g[:, 0] * e[:, 0] + g[:, 1] * e[:, 1])
         s2 = field[1, iy[i], ix[i]] + smean[1] + np.sum(g[:, 2] * e[:, 0] + g[:, 3] * e[:, 1])
-        sign, c, s = _choose_ref(law, chi, s1, s2, a0[i], u[i])
+        sign, c, s = _choose_ref(rule, s1, s2, a0[i], u[i])
         out_s[i] = (s1, s2)
         out_e[i] = sign * amp[i] * np.array([c, s])
         out_sign[i] = sign
@@ -411,7 +426,7 @@ def compact_table(table: np.ndarray, rc: int) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def truncated_block(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay, out_e, out_s,
+def truncated_block(ix, iy, a0, u, amp, field, ctable, L, rule, smean, decay, out_e, out_s,
                     out_sign):
     """As :func:`interacting_block`, but the events of this block act on each other only within the
     cut-off radius rc of ``ctable`` (see :func:`compact_table`); the flush adds the full field later.
@@ -444,14 +459,14 @@ def truncated_block(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay
             e2 = out_e[j, 1]
             s1 += ctable[dy + rc, dx + rc, 0] * e1 + ctable[dy + rc, dx + rc, 1] * e2
             s2 += ctable[dy + rc, dx + rc, 2] * e1 + ctable[dy + rc, dx + rc, 3] * e2
-        e1, e2 = _decide(i, s1, s2, a0, u, amp, law, chi, out_e, out_s, out_sign)
+        e1, e2 = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
         m1 -= decay * e1
         m2 -= decay * e2
     smean[0] = m1
     smean[1] = m2
 
 
-def truncated_block_ref(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, decay, out_e, out_s,
+def truncated_block_ref(ix, iy, a0, u, amp, field, ctable, L, rule, smean, decay, out_e, out_s,
                         out_sign):
     rc = (ctable.shape[0] - 1) // 2
     for i in range(a0.size):
@@ -463,18 +478,21 @@ def truncated_block_ref(ix, iy, a0, u, amp, field, ctable, L, law, chi, smean, d
                 t = ctable[dy + rc, dx + rc]
                 s = s + np.array([t[0] * out_e[j, 0] + t[1] * out_e[j, 1],
                                   t[2] * out_e[j, 0] + t[3] * out_e[j, 1]])
-        sign, c, sn = _choose_ref(law, chi, s[0], s[1], a0[i], u[i])
+        sign, c, sn = _choose_ref(rule, s[0], s[1], a0[i], u[i])
         out_s[i] = s
         out_e[i] = sign * amp[i] * np.array([c, sn])
         out_sign[i] = sign
         smean -= decay * out_e[i]
 
 
-def binned_choice(s, a0, u, amp, law, chi, out_e, out_sign):
+def binned_choice(s, a0, u, amp, rule, out_e, out_sign):
     """Fixed time steps: every event of a step sees the stress ``s`` (n, 2) of the step's start (no
     interaction within the step). Vectorised; fills out_e (n, 2) and out_sign (n,)."""
+    law, chi, kappa = rule
     c, sn = np.cos(2.0 * a0), np.sin(2.0 * a0)
-    p = 0.5 * (1.0 + chi * (s[:, 0] * c + s[:, 1] * sn)) if law == TWO_STATE else 0.5 * (1.0 + chi * s[:, 1])
+    res = s[:, 0] * c + s[:, 1] * sn
+    p = 0.5 * (1.0 + chi * res) if law == TWO_STATE else 0.5 * (1.0 + chi * s[:, 1])
     out_sign[:] = np.where(u < p, 1.0, -1.0)
-    out_e[:, 0] = out_sign * amp * c
-    out_e[:, 1] = out_sign * amp * sn
+    f = np.maximum(0.0, 1.0 + kappa * out_sign * res)
+    out_e[:, 0] = out_sign * amp * f * c
+    out_e[:, 1] = out_sign * amp * f * sn

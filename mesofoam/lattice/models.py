@@ -9,7 +9,7 @@
   the quadrant table, read band by band at large L); k, sub-blocks and bands from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
 
-Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, law, chi,
+Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, rule,
 smean, decay, out_e, out_s, out_sign)`` (local stress, orientation and eigenstrain of each event of a
 block, in order); ``local(ix, iy, smean)`` (stress as of the last flush, for fixed time steps);
 ``flush(ix, iy, e)`` (the block's eigenstrains into the field); ``apply_now(ix, iy, e)`` (events put
@@ -50,8 +50,8 @@ class MeanFieldModel:
     def __init__(self, block: int):
         self.block_size = block
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.mean_field_block(ev.a0, ev.u, ev.amp, law, chi, smean, decay, out_e, out_s, out_sign)
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.mean_field_block(ev.a0, ev.u, ev.amp, rule, smean, decay, out_e, out_s, out_sign)
 
     def flush(self, ix, iy, e):
         pass
@@ -85,8 +85,8 @@ class ElasticModel:
         self.field = np.zeros((2, L, L), dtype=dtype)
         COUNTERS["field_allocations"] += 1
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, law, chi,
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
 
     def local(self, ix, iy, smean):
@@ -118,21 +118,21 @@ class TruncatedModel(ElasticModel):
         self.block_size = options.get("flush_every") or 2 * L  # its accuracy was studied at 2L
         self.ctable = K.compact_table(self.table, min(cutoff, L // 2))
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, law, chi,
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, rule,
                           smean, decay, out_e, out_s, out_sign)
 
 
 class PerEventFFTModel(ElasticModel):
     """Slow reference: the whole field is updated by one FFT after every event."""
 
-    def process(self, ev, law, chi, smean, decay, out_e, out_s, out_sign):
+    def process(self, ev, rule, smean, decay, out_e, out_s, out_sign):
         loc = np.empty(2)
         for i in range(ev.a0.size):
             loc[0] = self.field[0, ev.iy[i], ev.ix[i]] + smean[0]
             loc[1] = self.field[1, ev.iy[i], ev.ix[i]] + smean[1]
             out_s[i] = loc
-            K.mean_field_block(ev.a0[i:i + 1], ev.u[i:i + 1], ev.amp[i:i + 1], law, chi, loc.copy(),
+            K.mean_field_block(ev.a0[i:i + 1], ev.u[i:i + 1], ev.amp[i:i + 1], rule, loc.copy(),
                                0.0, out_e[i:i + 1], out_s[i:i + 1].copy(), out_sign[i:i + 1])
             smean -= decay * out_e[i]
             self._apply(ev.ix[i:i + 1], ev.iy[i:i + 1], out_e[i:i + 1])

@@ -7,7 +7,7 @@ lattice spacings.
 
 **Calibration file** (``calibration.nc``, written by the calibration stage): the scalar variables of
 :data:`mesofoam.core.contract.CALIBRATION_VARIABLES`, each with its ``units``: G, sigma_y, c (or k and
-A_cal: c = 2 G A_cal k / T), chi, R, R_age_time, R_age_exponent, lambda_mean, T; optionally the 1-D
+A_cal: c = 2 G A_cal k / T), chi, R, R_age_time, R_age_exponent, lambda_mean, T, lambda_alpha_coupling; optionally the 1-D
 ``lambda_samples`` (measured λ of the T1s: λ is then resampled from them, ``lambda_law = "empirical"``)
 and the global attribute ``alpha_law``. Values given in ``[lattice.material]`` override the file's.
 """
@@ -45,6 +45,8 @@ class LatticeParams:
     alpha_law: str = param("two_state", Choice(*ALPHA_LAWS), "", "orientation law (docs/design.md §6)")
     lambda_law: str = param("fixed", Choice(*LAMBDA_LAWS), "",
                             "lambda law: fixed (lambda = <lambda>), exponential (mean <lambda>), empirical")
+    lambda_alpha_coupling: float = param(0.0, Num(), "1", "beta of film_length_stress: lambda -> lambda "
+                                         "(1 + beta s_alpha / sigma_y), s_alpha the stress on the film")
     R_age_time: float = param(1.0, _pos, "time", "ageing time tau of R(t) = R (1 + t/tau)^-beta (with ageing)")
     R_age_exponent: float = param(1.0, Num(0), "1", "ageing exponent beta (with ageing)")
     lambda_samples: tuple = param((), Seq(_pos, allowed="a list of lengths > 0"), "sqrt(A)",

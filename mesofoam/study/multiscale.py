@@ -37,6 +37,7 @@ from ..core.lock import lock
 from ..lattice.params import Calibration
 from ..pipeline import run_calibration
 from ..predict import predict
+from ..prediction_models import effect_names
 
 MEMORY_RADIUS = 0.5  # √⟨A⟩₀: "the same place" (half a bubble's size; on the lattice, the same site)
 STEP_EDGES = np.linspace(-0.02, 0.02, 41)  # strain steps of events, per unit strain, in N_cal boxes
@@ -100,7 +101,8 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
     """A lattice prediction and the statistics of its events (cached in ``folder``)."""
     name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
-    key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "samples": cfg.lattice_samples,
+    key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "effects": effect_names(model),
+                      "samples": cfg.lattice_samples,
                       "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble})
     if path.is_file():
         ds = read_dataset(path)
@@ -263,7 +265,7 @@ def figure(cfg, curves, sigma_y, path):
 
     fig, axes = plt.subplots(1, len(cfg.sizes), figsize=(4.6 * len(cfg.sizes), 4), squeeze=False)
     cmap = plt.get_cmap("viridis")
-    styles = {"mean_field": "--", "elastic_interactions": ":"}
+    styles = {"mean_field": "--", "mean_field_constant_length": "-.", "elastic_interactions": ":"}
     for ax, size in zip(axes[0], cfg.sizes):
         N = size * cfg.bubbles
         for j, f in enumerate(cfg.stresses):
@@ -275,7 +277,7 @@ def figure(cfg, curves, sigma_y, path):
             for model in cfg.models:
                 t, m, e = curves[(N, f, model)]
                 ax.plot(t, m / s, styles[model], color=col, lw=1)
-        ax.set_title(f"{N} bubbles (lines: direct; -- mean field, ·· interactions)", fontsize=8)
+        ax.set_title(f"{N} bubbles (lines: direct; -- mean field, -. its λ fixed, ·· interactions)", fontsize=8)
         ax.set_xlabel(r"time [$1/(\kappa T)$]")
         ax.set_ylabel(r"creep compliance $(\gamma(t)-\gamma(0))/\sigma$ [$\sqrt{A}/T$]")
     axes[0][0].legend(fontsize=6)

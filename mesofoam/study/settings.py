@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from ..core.errors import SceneError
 from ..core.schema import Choice, Int, Num, Seq, param, table
+from ..prediction_models import MODELS
 
 _pos = Num(0, lo_open=True)
 
@@ -101,8 +102,8 @@ class MultiscaleConfig:
     lattice_samples: int = param(48, Int(2), "samples", "lattice samples per prediction")
     resolutions: tuple = param((0.25, 1.0, 4.0), Seq(Num(0, lo_open=True), 1, True), "sites per bubble",
                                "lattice resolutions compared (at the largest size and the largest |stress| <= 0.25)")
-    models: tuple = param(("mean_field", "elastic_interactions"),
-                          Seq(Choice("mean_field", "elastic_interactions"), 1, True), "", "lattice models compared")
+    models: tuple = param(("mean_field", "mean_field_constant_length", "elastic_interactions"),
+                          Seq(Choice(*MODELS), 1, True), "", "lattice models compared")
     seed: int = param(13, Int(0), "", "entropy: the calibration's foams, the direct foams (other seeds), the lattice",
                       shown_default="the top-level seed")
     workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes for the bubble-scale runs")

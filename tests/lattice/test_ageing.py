@@ -20,7 +20,7 @@ T = np.array([0.1, 0.5, 1.0, 1.5, 2.0])
 AREA = 1.0 + 0.5 * T
 LAW = AgeingLaw(time=tuple(T), mean_area=tuple(AREA), t1_rate_per_bubble=tuple(1.4 * 0.5 / AREA),
                 G=tuple(0.42 / np.sqrt(AREA)), lambda_mean=tuple(0.5 * np.sqrt(AREA)), chi=tuple(5.0 + 0 * T),
-                c_plastic=1.5, lambda_alpha_coupling=0.0)
+                c_plastic=1.5)
 P = dict(G=0.42, c=1.5, lambda_mean=0.5, chi=5.0, R=1.0, sigma_y=0.25)
 SIGMA = 0.05
 

@@ -20,7 +20,7 @@ def test_truncated_block_matches_reference_and_keeps_zero_sum(rc):
     outs = []
     for fn in (K.truncated_block, K.truncated_block_ref):
         e, s, sg, sm = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.array([0.0, 0.02])
-        fn(ix, iy, a0, u, amp, field, ct, L, 0, 5.0, sm, 0.01, e, s, sg)
+        fn(ix, iy, a0, u, amp, field, ct, L, K.make_rule(0, 5.0, 3.0), sm, 0.01, e, s, sg)
         outs.append((e, s, sg, sm))
     for a, b in zip(*outs):
         np.testing.assert_allclose(a, b, atol=1e-12)

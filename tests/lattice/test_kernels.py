@@ -15,7 +15,8 @@ def rng():
 @pytest.mark.parametrize("law", [K.TWO_STATE, K.HALVES])
 @pytest.mark.parametrize("decay", [0.0, 2.0 / 16**2])
 @pytest.mark.parametrize("sub, band", [(None, 0), (0, 1), (1, 1), (37, 3), (64, 9), (300, 5), (500, 2)])
-def test_interacting_block_matches_reference(rng, law, decay, sub, band):
+@pytest.mark.parametrize("kappa", [0.0, 2.5])
+def test_interacting_block_matches_reference(rng, law, decay, sub, band, kappa):
     """The original scheme (sub None: event_order_block on the full table) and the quadrant-table
     kernel in event order (sub = 0), in sub-blocks with banded sums of earlier sub-blocks (bands of 1
     to all 9 quadrant rows, sub-blocks not dividing the block) or in one sub-block: all equal the
@@ -32,11 +33,11 @@ def test_interacting_block_matches_reference(rng, law, decay, sub, band):
         e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         args = (ix, iy, a0, u, amp, field)
         if fn != "new":
-            fn(*args, table, law, 2.0, sm, decay, e, s, g)
+            fn(*args, table, K.make_rule(law, 2.0, kappa), sm, decay, e, s, g)
         elif sub is None:
-            K.event_order_block(*args, table, law, 2.0, sm, decay, e, s, g)
+            K.event_order_block(*args, table, K.make_rule(law, 2.0, kappa), sm, decay, e, s, g)
         else:
-            K.interacting_block(*args, q, law, 2.0, sm, decay, e, s, g, sub, band)
+            K.interacting_block(*args, q, K.make_rule(law, 2.0, kappa), sm, decay, e, s, g, sub, band)
         outs.append((e, s, g, sm))
     for a, b in zip(*outs):
         assert np.allclose(a, b, rtol=0, atol=1e-12)
@@ -91,10 +92,31 @@ def test_mean_field_block_matches_reference(rng):
     for fn in (K.mean_field_block, K.mean_field_block_ref):
         sm = np.array([0.0, 0.3])
         e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-        fn(a0, u, amp, K.TWO_STATE, 1.5, sm, 0.01, e, s, g)
+        fn(a0, u, amp, K.make_rule(K.TWO_STATE, 1.5, 2.0), sm, 0.01, e, s, g)
         outs.append((e, s, g, sm))
     for a, b in zip(*outs):
         assert np.allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_film_length_factor_follows_the_resolved_stress(rng):
+    """κ ≠ 0: |e| = amp · max(0, 1 + κ · sign · (s1 cos 2a0 + s2 sin 2a0)) event by event (clipped at 0
+    where the stress opposes the film strongly), the orientation choice unchanged by κ."""
+    n = 2000
+    a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), rng.uniform(0.05, 0.2, n)
+    out = {}
+    for kappa in (0.0, 4.0):
+        sm = np.array([0.1, 0.3])
+        e, s, g = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        K.mean_field_block(a0, u, amp, K.make_rule(K.TWO_STATE, 1.5, kappa), sm, 0.0, e, s, g)
+        out[kappa] = e, g
+    e0, g0 = out[0.0]
+    e4, g4 = out[4.0]
+    assert np.array_equal(g0, g4)
+    res = 0.1 * np.cos(2 * a0) + 0.3 * np.sin(2 * a0)
+    f = np.maximum(0.0, 1 + 4.0 * g4 * res)
+    np.testing.assert_allclose(np.hypot(e4[:, 0], e4[:, 1]), amp * f, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(np.hypot(e0[:, 0], e0[:, 1]), amp, rtol=1e-13)
+    assert (f == 0).any() and (f > 1.5).any()  # both the clip and the growth are exercised
 
 
 def test_scatter_apply_add_shifted_and_unstable_match_references(rng):

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from mesofoam.core.errors import SceneError
 from mesofoam.core.contract import mean_sin2alpha
 from mesofoam.lattice.events import AgeingRate
 from mesofoam.lattice.params import LatticeParams
@@ -204,3 +205,32 @@ def test_float32_tracks_float64(engine_factory):
     assert np.array_equal(a.alpha.values, b.alpha.values)
     err = np.abs(a.local_s2.values - b.local_s2.values).max() / a.local_s2.std()
     assert 1e-10 < err < 1e-5  # float32 is not exact, but close
+
+
+def test_film_length_stress_raises_the_mean_field_creep_rate_by_kappa_over_chi(engine_factory):
+    """film_length_stress, two-state law, pure σ12 = σ in mean field: each film length is scaled by
+    1 + β σ sin 2α / σ_y (recorded strength, event by event), so ⟨sign sin 2α0 f⟩ = (χ̃ + κ) σ / 2 and the
+    creep rate is Eq. 7's times 1 + κ/χ̃ (κ = β/σ_y, χ̃ = πχ/2), within 4 standard errors; with the
+    same seed the orientations are those of the run without it."""
+    sigma, beta, sigma_y = 0.1, 0.4, 0.5
+    p = LatticeParams(G=0.7, c=1.2, lambda_mean=0.5, chi=2.0, R=3.0, sigma_y=sigma_y, lambda_alpha_coupling=beta)
+    runs = {}
+    for extra in ([], ["film_length_stress"]):
+        eng = engine_factory(["coarsening_events", "stress_bias", *extra, "mean_field"], params=p, L=64,
+                             n_events=400_000, sigma=sigma, seed=11)
+        runs[bool(extra)] = eng.run()
+    plain, coupled = runs[False], runs[True]
+    np.testing.assert_array_equal(plain.alpha.values, coupled.alpha.values)
+    f = 1 + beta * sigma * np.sin(2 * coupled.alpha.values) / sigma_y
+    np.testing.assert_allclose(coupled.strength.values, plain.strength.values * f, rtol=1e-12)
+    rate, err = _creep_rate(coupled)
+    chi_t = math.pi * p.chi / 2
+    pred = p.R * p.strength * mean_sin2alpha("two_state", chi_t, 0.0, sigma) / (2 * p.G) * (1 + beta / sigma_y / chi_t)
+    assert abs(rate - pred) < 4 * err
+    assert abs(_creep_rate(plain)[0] - pred) > 10 * err  # the coupling is resolved by this run
+
+
+def test_film_length_stress_needs_a_yield_stress(engine_factory):
+    with pytest.raises(SceneError, match="film_length_stress needs a finite sigma_y"):
+        engine_factory(["coarsening_events", "stress_bias", "film_length_stress", "mean_field"], L=8,
+                       n_events=10, sigma=0.01)

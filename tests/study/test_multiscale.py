@@ -39,7 +39,8 @@ def test_files_and_the_comparison(study):
     for f in ("multiscale.nc", "multiscale.md", "figures/compliance.png", "calibration/calibration.nc"):
         assert (out / f).is_file(), f
     ds = xr.open_dataset(out / "multiscale.nc")
-    assert list(ds["size"].values) == [20, 40] and list(ds.model.values) == ["mean_field", "elastic_interactions"]
+    assert list(ds["size"].values) == [20, 40] and list(ds.model.values) == ["mean_field", "mean_field_constant_length",
+                                                                           "elastic_interactions"]
     # the direct creep strain is the mean over its runs of gamma(t_c) - gamma(0)
     runs = sorted((out / "direct").glob("N40_*.nc"))
     assert len(runs) == 2
@@ -62,6 +63,10 @@ def test_files_and_the_comparison(study):
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert "| 40 | +0.25 | mean_field |" in (out / "multiscale.md").read_text()
+    # the film-length coupling moves the mean-field creep the way the calibrated beta says
+    beta = float(xr.open_dataset(out / "calibration" / "calibration.nc").lambda_alpha_coupling)
+    fixed = float(ds.lattice.sel(size=40, stress=0.25, model="mean_field_constant_length"))
+    assert (float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) - fixed) * beta > 0
 
 
 def test_a_rerun_only_reads(study, capsys):
