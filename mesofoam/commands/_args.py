@@ -53,6 +53,17 @@ def add_checkpoint_options(p, unit: str):
                    help="checkpoint every S seconds of wall time")
 
 
+def scene_command(sub, name: str, help: str, doc: str, scene_help: str, func, **parser):
+    """A subcommand that reads a scene: its parser with the positional ``scene``, ``--no-progress`` and
+    ``func`` (the caller adds the rest); ``doc`` is the command module's docstring (its first line
+    becomes the description)."""
+    p = sub.add_parser(name, help=help, description=doc.splitlines()[0], **parser)
+    p.add_argument("scene", help=scene_help)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=func)
+    return p
+
+
 def add_workers_options(p, what: str):
     p.add_argument("--workers", type=whole(1, 1024, "--workers"), default=None,
                    help=f"LocalCluster processes (default: {what})")

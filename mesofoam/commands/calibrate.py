@@ -9,17 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 
-from ._args import add_workers_options, out_folder, scene_with
+from ._args import add_workers_options, out_folder, scene_command, scene_with
 
 
 def register(sub):
-    p = sub.add_parser("calibrate", help="calibrate the lattice from bubble-scale creep runs (writes calibration.nc)",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("scene", help="scene file (TOML) with a [calibrate] table")
+    p = scene_command(sub, "calibrate", "calibrate the lattice from bubble-scale creep runs (writes calibration.nc)",
+                      __doc__, "scene file (TOML) with a [calibrate] table", _calibrate)
     p.add_argument("--out", required=True, help="output folder: calibration.nc, figures/, calibrate_runs/")
     add_workers_options(p, "calibrate.workers")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.set_defaults(func=_calibrate)
 
 
 def _calibrate(args) -> int:

@@ -8,22 +8,18 @@ from __future__ import annotations
 
 import time
 
-from ._args import add_checkpoint_options, interrupted_message, make_control, scene_with, whole
+from ._args import add_checkpoint_options, interrupted_message, make_control, scene_command, scene_with, whole
 
 
 def register(subparsers):
-    p = subparsers.add_parser("lattice", help="run the mesoscale force-dipole lattice of a scene",
-                              description=__doc__.splitlines()[0],
-                              epilog="Also: mesofoam lattice draw OUT.nc --out field.png [--animate] "
-                                     "(mesofoam lattice draw --help)")
-    p.add_argument("scene", help="TOML scene file with a [lattice] table")
+    p = scene_command(subparsers, "lattice", "run the mesoscale force-dipole lattice of a scene", __doc__,
+                      "TOML scene file with a [lattice] table", run,
+                      epilog="Also: mesofoam lattice draw OUT.nc --out field.png [--animate] (mesofoam lattice draw --help)")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
     p.add_argument("--seed", type=whole(0, name="--seed"), default=None, help="override the scene's seed")
     p.add_argument("--calibration", default=None, metavar="FILE",
                    help="calibration.nc to read (for a scene whose [lattice] reads its [calibrate] stage)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_checkpoint_options(p, "events (at the next block boundary)")
-    p.set_defaults(func=run)
     register_draw(p)
 
 

@@ -8,17 +8,14 @@ size, stress, …, calibrate_bubbles, …, seed). Exit status 1 if a task or a c
 """
 from __future__ import annotations
 
-from ._args import add_workers_options, scene_with
+from ._args import add_workers_options, scene_command, scene_with
 
 
 def register(sub):
-    p = sub.add_parser("sweep", help="run a scene's [sweep] grid of (calibrate ->) lattice runs on Dask",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("scene", help="scene file (TOML) with [lattice] and [sweep] tables (and [calibrate])")
+    p = scene_command(sub, "sweep", "run a scene's [sweep] grid of (calibrate ->) lattice runs on Dask", __doc__,
+                      "scene file (TOML) with [lattice] and [sweep] tables (and [calibrate])", _sweep)
     p.add_argument("--out", default=None, help="output folder (default: the scene's output)")
     add_workers_options(p, "sweep.workers")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.set_defaults(func=_sweep)
 
 
 def _sweep(args) -> int:

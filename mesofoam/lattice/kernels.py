@@ -425,6 +425,16 @@ def compact_table(table: np.ndarray, rc: int) -> np.ndarray:
     return out
 
 
+@nb.njit(cache=True, inline="always")
+def _nearest(d, L, half):
+    """The periodic offset d of an L-periodic lattice folded into [−half, half)."""
+    if d >= half:
+        return d - L
+    if d < -half:
+        return d + L
+    return d
+
+
 @nb.njit(cache=True)
 def truncated_block(ix, iy, a0, u, amp, field, ctable, L, rule, smean, decay, out_e, out_s,
                     out_sign):
@@ -441,18 +451,10 @@ def truncated_block(ix, iy, a0, u, amp, field, ctable, L, rule, smean, decay, ou
         s1 = np.float64(field[0, yi, xi]) + m1
         s2 = np.float64(field[1, yi, xi]) + m2
         for j in range(i):
-            dx = xi - ix[j]
-            if dx >= half:
-                dx -= L
-            elif dx < -half:
-                dx += L
+            dx = _nearest(xi - ix[j], L, half)
             if dx > rc or dx < -rc:
                 continue
-            dy = yi - iy[j]
-            if dy >= half:
-                dy -= L
-            elif dy < -half:
-                dy += L
+            dy = _nearest(yi - iy[j], L, half)
             if dy > rc or dy < -rc:
                 continue
             e1 = out_e[j, 0]

@@ -99,7 +99,7 @@ def test_stress_bias_only_when_named(present):
     ls = lattice(names, sigma=0.2, n_events=20000)
     eng = ls.engine()
     ds = eng.run()
-    assert (eng.chi != 0) == present
+    assert (eng.rule[1] != 0) == present and eng.rule[2] == 0  # the chi of the kernels' rule; no film-length coupling
     pplus = float(np.mean(ds.alpha.values > 0))
     # chi_tilde sigma = pi/2 * 2 * 0.2 = 0.63: P+ = 0.5 + 0.2 with the bias; 0.5 +- 0.0035 without
     assert (abs(pplus - 0.5) > 0.05) == present, pplus
@@ -124,3 +124,14 @@ def test_greens_function_is_only_built_with_interactions(monkeypatch):
     lattice(["coarsening_events", "mean_field"]).engine()
     with pytest.raises(AssertionError, match="absent effect"):
         lattice(["coarsening_events", "elastic_interactions"]).engine()
+
+
+@pytest.mark.parametrize("present", [False, True])
+def test_film_length_stress_only_when_named(present):
+    """Without film_length_stress the strengths are c T <lambda> exactly, whatever lambda_alpha_coupling."""
+    names = ["coarsening_events", "stress_bias", "mean_field"] + (["film_length_stress"] if present else [])
+    ls = lattice(names, sigma=0.2, n_events=2000).replace("material.lambda_alpha_coupling", 0.5)
+    eng = ls.engine()
+    ds = eng.run()
+    assert (eng.rule[2] != 0) == present
+    assert (np.ptp(ds.strength.values) > 0) == present
