@@ -79,3 +79,12 @@ def test_effect_options_are_typed_scene_parameters(monkeypatch):
     ImposedStress(opts).prepare(None, 0.02, 0.05, 1e-11)
     ImposedStress().prepare(None, 0.02, 0.05, 1e-11)
     assert seen == [3, 8]
+
+
+def test_imposed_strain_holds_the_box_while_the_stress_moves():
+    """Coarsening at fixed box strain: every step has the starting strain, and the T1s move the stress
+    instead (the same driver as creep, another control effect)."""
+    ds = CreepTask(["coarsening", "imposed_strain", "t1_records"])(SPEC)
+    assert ds.sizes["t1"] > 0
+    np.testing.assert_array_equal(ds.strain.values, ds.strain.values[0])
+    assert np.ptp(ds.stress.values) > 1e-3
