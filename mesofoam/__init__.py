@@ -1,7 +1,7 @@
 """mesofoam: creep of coarsening liquid foams, from T1 force dipoles to a mesoscale lattice.
 
 Subpackages: ``mesofoam.lattice`` (FFT force-dipole lattice), ``mesofoam.core.io`` (Datasets, netCDF),
-``mesofoam.cli`` (the ``mesofoam`` command). The bubble-scale simulator is the ``calibrate`` package.
+``mesofoam.cli`` (the ``mesofoam`` command). The bubble-scale simulator is ``mesofoam.calibrate`` (the repository's calibrate/ folder).
 """
 
 import os as _os

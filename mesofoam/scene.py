@@ -37,6 +37,7 @@ from pathlib import Path
 from .calibrate.config import CalibrateConfig
 from .core import schema as S
 from .core.errors import InputError, MesofoamError, SceneError
+from .core.io import write_text
 from .core.schema import Bool, Choice, Int, Num, Text, param
 from .lattice.config import RunConfig, check_creep_stress, events_for
 from .lattice.effects import EFFECTS, build_effects, with_stress_model
@@ -400,8 +401,6 @@ BEGIN, END = "<!-- keys:begin (python -m mesofoam.scene --write docs/scenes.md) 
 
 def write_reference(path) -> None:
     """Replace the table between the markers of ``path`` (docs/scenes.md) by :func:`reference_markdown`."""
-    from .core.io import write_text
-
     path = Path(path)
     text = path.read_text()
     head, rest = text.split(BEGIN, 1)

@@ -39,6 +39,7 @@ import numpy as np
 import xarray as xr
 
 from . import analysis as an
+from .calibrate.calibration import read_calibration
 from .core import parallel
 from .core import progress as P
 from .core import schema as S
@@ -100,8 +101,6 @@ def tasks(scene) -> list[Task]:
 def load_calibration(path) -> tuple[Calibration, xr.Dataset]:
     """A calibration file, checked, as a task needs it: what the lattice reads, and the scalars (with their
     errors) a task reports."""
-    from .calibrate.calibration import read_calibration
-
     ds = read_calibration(path)
     names = [v for name in CALIBRATION_VARIABLES for v in (name, f"{name}_err") if v in ds]
     return Calibration.read(Path(path).resolve(), dataset=ds), ds[names]

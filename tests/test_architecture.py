@@ -111,3 +111,56 @@ def test_no_private_names_across_modules():
            for target, line, _, names in _imports(name) for a in names
            if a.startswith("_") and not a.startswith("__") and target != name]
     assert not bad, "\n".join(bad)
+
+
+def _graph():
+    return {n: {t for t, *_ in _imports(n) if t in MODULES and t not in (n, ROOT_MODULE)} for n in MODULES}
+
+
+def test_no_import_cycles():
+    """No module reaches itself through mesofoam imports, module-level or deferred (a deferred import
+    that only hides a cycle is still a cycle)."""
+    graph, state, found = _graph(), {}, []
+
+    def visit(n, stack):
+        state[n] = 1
+        for t in sorted(graph[n]):
+            if state.get(t) == 1:
+                found.append(" -> ".join(stack[stack.index(t):] + [t]))
+            elif not state.get(t):
+                visit(t, stack + [t])
+        state[n] = 2
+
+    for n in sorted(graph):
+        if not state.get(n):
+            visit(n, [n])
+    known = [c for c in found if set(c.split(" -> ")) <= KNOWN_CYCLE]
+    assert len(known) == len(found), "import cycles:\n" + "\n".join(c for c in found if c not in known)
+
+
+#: the one cycle left, broken when CreepTask moves beside the ensemble (effects then no longer import the
+#: driver that imports them); nothing may join it
+KNOWN_CYCLE = {"mesofoam.calibrate.creep", "mesofoam.calibrate.ensemble", "mesofoam.calibrate.effects",
+               "mesofoam.calibrate.config"}
+
+#: (importing module prefix, imported module prefix): why that import waits for the function that needs it
+DEFERRED = {
+    ("mesofoam.cli", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.32 s)",
+    ("mesofoam.commands", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.32 s)",
+    ("mesofoam.scene", "mesofoam.lattice.engine"): "numba loads when a run is built, not when a scene is read",
+    ("mesofoam.lattice.effects", "mesofoam.lattice"): "numba kernels and FFT plans load when a run is built",
+    ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",
+    # the known cycle above, until it is broken
+    ("mesofoam.calibrate.ensemble", "mesofoam.calibrate"): "known cycle",
+    ("mesofoam.calibrate.effects", "mesofoam.calibrate"): "known cycle",
+    ("mesofoam.calibrate.creep", "mesofoam.calibrate.effects"): "known cycle",
+}
+
+
+def test_deferred_imports_only_where_a_reason_is_given():
+    """Imports at module level; a function-level import of mesofoam code only where DEFERRED says why."""
+    bad = [f"{name}:{line} imports {target} inside a function" for name in MODULES
+           for target, line, deferred, _ in _imports(name)
+           if deferred and not any((name == a or name.startswith(a + ".")) and (target == b or target.startswith(b + "."))
+                                   for a, b in DEFERRED)]
+    assert not bad, "\n".join(bad)

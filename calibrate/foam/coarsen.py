@@ -40,7 +40,8 @@ from mesofoam.core.errors import ConvergenceError, YieldError
 from . import linsolve
 from .equilibrium import EquilibriumProblem, shear_modulus, solve
 from .geometry import stress_tensor
-from .network import Foam
+from .invariants import check_invariants
+from .network import Foam, signed_chords
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -364,8 +365,6 @@ class Coarsening:
         for obs in self.observers:
             obs.after_event(self, ev)
         if self.params.check:
-            from .network import check_invariants
-
             check_invariants(self.foam, area_tol=1e-9)
         self._remap()
         self._point(kind)
@@ -536,8 +535,6 @@ def _loop_films(foam: Foam):
 
 def _bubble_centre(foam: Foam, b: int) -> np.ndarray:
     """Mean of a bubble's vertices, unwrapped around its loop (a point inside small convex bubbles)."""
-    from .network import signed_chords
-
     sc = signed_chords(foam)[foam.ptr[b]:foam.ptr[b + 1]]
     s = foam.loops[foam.ptr[b]]
     e = s if s >= 0 else ~s

@@ -34,6 +34,7 @@ import numpy as np
 from ...core.errors import InputError
 from ...core.io import write_text
 
+from .geometry import foam_arcs
 from .network import Box, Foam, polygon_areas
 
 #: relative tolerance on sum(body VOLUMEs) and sum(face areas) against the cell area
@@ -581,8 +582,6 @@ def write_datafile(foam: Foam, path: str | os.PathLike, *, arcs: bool = True) ->
     curved = arcs and F and np.ptp(foam.pressure) > 0
     mid = None
     if curved:
-        from .geometry import foam_arcs
-
         geo = foam_arcs(foam)
         c = foam.chords()
         sag = 0.5 * geo.L * np.tan(0.5 * geo.beta)  # > 0: bulge to the right of the chord

@@ -14,8 +14,9 @@ import numpy as np
 
 from mesofoam.core.errors import ConvergenceError, YieldError
 
-from .equilibrium import SolveInfo, solve
-from .topology import T1Result, TopologyError, t1
+from .equilibrium import INERTIA_MAX_UNKNOWNS, SolveInfo, is_stable, solve
+from .geometry import bubble_areas, stress_tensor
+from .topology import T1Result, TopologyError, t1, t1_bubbles
 
 
 @dataclass
@@ -53,8 +54,6 @@ def relax(
     matters: a film shorter than 2 ``lc`` is left, i.e. near a T1) the result is checked to be a minimum, not a saddle (``equilibrium.is_stable``); a saddle is left by a tiny
     seeded nudge of the vertices and a new relaxation (``res.saddle_escapes`` counts them).
     """
-    from .geometry import bubble_areas, stress_tensor
-
     t1s: list[T1Result] = []
     if continuation:
         A_now = bubble_areas(foam)
@@ -89,8 +88,6 @@ def relax(
 
 def _escape_saddles(foam, res, rerun, tries: int = 3, amplitude: float = 1e-3) -> None:
     """If the equilibrium is a saddle, nudge the vertices (seeded, tiny) and relax again."""
-    from .equilibrium import INERTIA_MAX_UNKNOWNS, is_stable
-
     if 2 * foam.n_vertices + foam.n_bubbles > INERTIA_MAX_UNKNOWNS:
         return
     rng = np.random.default_rng(12345)
@@ -231,6 +228,4 @@ def relax_topology(
 
 
 def _bubbles(foam, e):
-    from .topology import t1_bubbles
-
     return t1_bubbles(foam, e)

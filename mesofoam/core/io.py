@@ -12,6 +12,7 @@ import platform
 import tempfile
 from pathlib import Path
 
+from .. import __version__
 from .errors import InputError
 
 
@@ -131,8 +132,6 @@ def provenance(**extra) -> dict:
     import numpy as np
     import scipy
     import xarray as xr
-
-    from .. import __version__
 
     attrs = {
         "mesofoam_version": __version__,

@@ -26,6 +26,7 @@ import xarray as xr
 from ..core.checkpoint import fingerprint
 from ..core.contract import law_code
 from ..core.resources import check_memory
+from .ageing import State
 from .config import RunConfig, check_creep_stress
 from .events import ConstantRate, streams
 from .greens import kappa_prime
@@ -174,8 +175,6 @@ class Engine:
 
     # -- the material
     def _state_at(self, t: float):
-        from .ageing import State
-
         p = self.p
         if self.ageing is None:
             return State(G=p.G, c=p.c, lambda_mean=p.lambda_mean, chi=p.chi, mean_area=1.0)

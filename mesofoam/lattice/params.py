@@ -22,7 +22,9 @@ from pathlib import Path
 from ..core import schema as S
 from ..core.contract import ALPHA_LAWS, CALIBRATION_VARIABLES, check_variable, chi_coefficient
 from ..core.errors import InputError, SceneError
+from ..core.io import read_dataset
 from ..core.schema import Choice, Num, Seq, param
+from .ageing import AgeingLaw
 
 LAMBDA_LAWS = ("fixed", "exponential", "empirical")
 _pos = Num(0, lo_open=True)
@@ -131,8 +133,6 @@ class Calibration:
         """Open ``path`` (or use ``dataset``, its contents already in memory, with the file's ``sha256``)
         and check it: every variable the lattice reads has its units and a finite value, and G, chi and
         c (or k with A_cal) are there. A one-line InputError otherwise."""
-        from ..core.io import read_dataset
-
         path = Path(path)
         ds = dataset if dataset is not None else read_dataset(path)
         values = {name: check_variable(ds, name, str(path), unit)
@@ -163,8 +163,6 @@ class Calibration:
                 raise InputError(f"{path}: alpha_law {law!r} unknown; allowed: {', '.join(ALPHA_LAWS)}")
             values["alpha_law"] = law
         digest = sha256 if sha256 is not None else hashlib.sha256(path.read_bytes()).hexdigest()
-        from .ageing import AgeingLaw
-
         try:
             ageing = AgeingLaw.from_calibration(ds, str(path))
         except InputError as exc:

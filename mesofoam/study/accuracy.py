@@ -30,15 +30,18 @@ import time
 import numpy as np
 import xarray as xr
 
+from ..calibrate.creep import creep, creep_dataset, t1_statistics
+from ..calibrate.foam.generate import voronoi_foam
 from ..core.io import save_figure
 from ..core.stats import linfit
+from ..lattice.config import RunConfig
+from ..lattice.effects import build_effects
+from ..lattice.engine import Engine
+from ..lattice.params import LatticeParams
 from .settings import REFERENCE
 
 # ------------------------------------------------------------------------------------ bubble scale
 def _creep_run(n, seed, sigma, until_fraction, tol, lc, theta):
-    from mesofoam.calibrate.creep import creep, creep_dataset, t1_statistics
-    from mesofoam.calibrate.foam.generate import voronoi_foam
-
     foam = voronoi_foam(int(n), int(seed), areas="voronoi")
     t0 = time.perf_counter()
     run = creep(foam, sigma, max(3, int(round(n * until_fraction))), lc=lc, tol=tol, theta=theta)
@@ -101,11 +104,6 @@ def bubble_rows(cfg, log=print):
 # ----------------------------------------------------------------------------------------- lattice
 def _lattice_run(c, sites_per_bubble=1.0, kernel="fd", precision="float64", flush_every=0, cutoff=0,
                  events_per_step=0):
-    from ..lattice.config import RunConfig
-    from ..lattice.effects import build_effects
-    from ..lattice.engine import Engine
-    from ..lattice.params import LatticeParams
-
     area = c.L ** 2  # box area in <A>, fixed
     site_area = 1.0 / sites_per_bubble
     L = int(round(math.sqrt(area / site_area)))

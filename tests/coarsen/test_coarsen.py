@@ -5,7 +5,7 @@ import pytest
 from mesofoam.calibrate.foam.coarsen import Coarsening, linear_response, von_neumann_rates
 from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
 from mesofoam.calibrate.foam.geometry import area_rates, bubble_areas, film_lengths
-from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.invariants import check_invariants
 
 
 def _quiet_stretch(c, n_points):

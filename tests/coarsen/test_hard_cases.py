@@ -5,7 +5,7 @@ import pytest
 from mesofoam.calibrate.creep import creep
 from mesofoam.calibrate.foam.coarsen import Coarsening
 from mesofoam.calibrate.foam.geometry import bubble_areas, energy, stress_tensor, vertex_forces
-from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.invariants import check_invariants
 from mesofoam.calibrate.foam.relax import relax
 from mesofoam.calibrate.foam.remap import remap_box
 from mesofoam.calibrate.foam.topology import rebase_vertex

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mesofoam.calibrate.foam.geometry import bubble_areas, von_neumann_residual
-from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.invariants import check_invariants
 from mesofoam.calibrate.foam.relax import relax
 from mesofoam.calibrate.foam.topology import TopologyError, t1, t2
 

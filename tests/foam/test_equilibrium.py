@@ -12,7 +12,7 @@ from mesofoam.calibrate.foam.geometry import (
     vertex_forces,
     von_neumann_residual,
 )
-from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.invariants import check_invariants
 from mesofoam.calibrate.foam.relax import relax
 
 E_HEX = np.sqrt(2 * np.sqrt(3))  # energy per bubble of the honeycomb, T sqrt(A)

@@ -11,7 +11,8 @@ from mesofoam.calibrate.foam.arcs import arc_geometry
 from mesofoam.calibrate.foam.evolver_io import read_datafile, read_dump, read_evolver, write_datafile
 from mesofoam.calibrate.foam.generate import voronoi_foam
 from mesofoam.calibrate.foam.geometry import bubble_areas, energy, film_curvatures
-from mesofoam.calibrate.foam.network import check_invariants, polygon_areas
+from mesofoam.calibrate.foam.invariants import check_invariants
+from mesofoam.calibrate.foam.network import polygon_areas
 from mesofoam.core.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]

@@ -8,7 +8,8 @@ from scipy.spatial import ConvexHull, Voronoi
 from mesofoam.calibrate.foam import generate
 from mesofoam.calibrate.foam.generate import honeycomb, periodic_voronoi, voronoi_foam
 from mesofoam.calibrate.foam.geometry import bubble_areas
-from mesofoam.calibrate.foam.network import check_invariants, polygon_areas
+from mesofoam.calibrate.foam.invariants import check_invariants
+from mesofoam.calibrate.foam.network import polygon_areas
 
 E_HEX = np.sqrt(2 * np.sqrt(3))  # E/N of the unit-area honeycomb, T sqrt(A)
 

@@ -6,7 +6,7 @@ import pytest
 from mesofoam.calibrate.creep import creep
 from mesofoam.calibrate.foam.coarsen import Coarsening
 from mesofoam.calibrate.foam.geometry import bubble_areas, vertex_forces
-from mesofoam.calibrate.foam.network import check_invariants
+from mesofoam.calibrate.foam.invariants import check_invariants
 from mesofoam.calibrate.foam.relax import relax
 from mesofoam.calibrate.shear import strain_ramp
 from mesofoam.core.errors import YieldError
