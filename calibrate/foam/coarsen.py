@@ -123,6 +123,10 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
 #: the algorithm before issue #12 (numpy assembly, linsolve.krylov), the benchmarks' reference. The same
 #: run either way (steps, events, T1s, event times and strain).
 SOLVERS = ("fast", "baseline")
+#: fast path: precondition the relaxation after a T1 with the anchor of the topology before, updated to
+#: the T1 by a low-rank (Woodbury) correction (``linsolve.follow``), instead of a fresh factorisation.
+#: Off: measured slower (docs/benchmarks.md, "Creep"): the anchor is stale everywhere, not only at the T1
+FOLLOW_T1 = False
 
 
 @dataclass(frozen=True)
@@ -388,6 +392,8 @@ class Coarsening:
         tried again from the state before with a shorter new film (``t1_retry`` factors of lc)."""
         f, p = self.foam, self.params
         pre, g0, s0 = self._before_event("t1")
+        # fast, with FOLLOW_T1: the anchor updated to the T1 (``linsolve.follow``)
+        anchor = self.lin.anchor if (self._fast and FOLLOW_T1) else None
         for e in cand:
             try:
                 L, R, P, Q, *_ = t1_bubbles(f, e)
@@ -404,7 +410,7 @@ class Coarsening:
                 except TopologyError:
                     break
                 try:
-                    res = self._relax(trial)
+                    res = self._relax(trial, anchor)
                 except ConvergenceError as exc:
                     err = exc
                     continue
@@ -478,12 +484,12 @@ class Coarsening:
         self._point("step")
 
     # --- helpers ------------------------------------------------------------------------------
-    def _relax(self, foam: Foam | None = None):
+    def _relax(self, foam: Foam | None = None, factor=None):
         p = self.params
         try:
             res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                                  t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                                 compiled=self._fast, fast=self._fast)
+                                 compiled=self._fast, fast=self._fast, factor=factor)
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)

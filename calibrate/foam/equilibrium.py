@@ -380,6 +380,8 @@ class NewtonSolver:
         self.R, self.J, self.c, self.geo, self.areas = prob.evaluate(self.X, jacobian=True)
         self.nrm = np.linalg.norm(self.R[self.keep])
         self.M = self._merit(self.geo, self.areas, self.X)
+        if options.fast and factor is not None:  # an earlier topology's factorisation, updated (a T1)
+            factor = linsolve.follow(factor, self.J)
         self.reuse = factor if options.reuse_factor else None  # the GMRES preconditioner, if any
         self.factor = factor  # the last factorisation used (handed on in SolveInfo)
         self.tau = 0.1  # fall-back time step (length per unit force)

@@ -133,6 +133,115 @@ def factorize(A: sp.spmatrix) -> Factor:
     return Factor(A)
 
 
+#: largest rank of the correction :func:`follow` puts on a factorisation (beyond it: factorise afresh).
+#: A T1 changes the rows and columns of its 4 vertices and 4 bubbles (rank ≤ 2 × 12)
+LOWRANK_MAX = 96
+
+
+def _pattern_changed(A: sp.csc_matrix, B: sp.csc_matrix) -> np.ndarray:
+    """Indices i whose row or column has a different sparsity pattern in A and B (same shape)."""
+    a = sp.csc_matrix((np.ones(A.nnz), A.indices, A.indptr), shape=A.shape)
+    b = sp.csc_matrix((np.ones(B.nnz), B.indices, B.indptr), shape=B.shape)
+    d = (a - b).tocoo()
+    hit = d.data != 0
+    return np.unique(np.concatenate([d.row[hit], d.col[hit]])).astype(np.int64)
+
+
+class LowRankFactor:
+    """The exact inverse of P = J_a + D_S by the Woodbury identity, with ``base`` the factorisation of J_a
+    (a :class:`Factor`), D = J − J_a and D_S its rows and columns S (D elsewhere ignored): P equals J on
+    those rows and columns and J_a on the rest. Written D_S = U Vᵀ with U = [E_S, D[T, S]] (T the other
+    indices), Vᵀ = [D[S, :]; E_Sᵀ] (rank k ≤ 2|S|): P⁻¹ = F⁻¹ − F⁻¹U (I + Vᵀ F⁻¹ U)⁻¹ Vᵀ F⁻¹, so forming it
+    costs k solves with F and a dense k×k LU, and each :meth:`solve` one solve with F and O(n k).
+
+    Made by :func:`follow` when the topology changed but not the number of unknowns (a T1): J_a is the
+    anchor's Jacobian at the old topology, S the rows and columns whose pattern changed. ``A`` is P (what
+    GMRES is preconditioned with), ``rank`` is k."""
+
+    def __init__(self, base: Factor, J: sp.spmatrix, S: np.ndarray):
+        import scipy.linalg as sl
+
+        self.base = base
+        J = J.tocsc()
+        n = J.shape[0]
+        S = np.asarray(S, dtype=np.int64)
+        self.S = S
+        D = (J - base.A).tocsr()
+        DS_rows = D[S, :]  # |S| × n
+        inS = np.zeros(n, bool)
+        inS[S] = True
+        Dc = D.tocsc()[:, S].tocoo()  # n × |S|, rows outside S only
+        keep = ~inS[Dc.row]
+        DcT = sp.csc_matrix((Dc.data[keep], (Dc.row[keep], Dc.col[keep])), shape=(n, len(S)))
+        m = len(S)
+        U = np.zeros((n, 2 * m))
+        U[S, np.arange(m)] = 1.0
+        U[:, m:] = DcT.toarray()
+        self._Vt_rows = DS_rows.tocsr()  # the first m rows of Vᵀ (sparse); the last m are E_Sᵀ
+        W = np.empty((2 * m, n))
+        for j in range(2 * m):
+            w = base.solve(U[:, j], verify=False)
+            if w is None:
+                raise np.linalg.LinAlgError("singular anchor in the low-rank update")
+            W[j] = w
+        self._W = W  # (F⁻¹ U)ᵀ, k × n
+        C = np.eye(2 * m) + self._vt(W.T)
+        self._C = sl.lu_factor(C)
+        # P itself (so GMRES and the shape checks see the matrix it preconditions with)
+        E = sp.csc_matrix((np.ones(m), (S, np.arange(m))), shape=(n, m))
+        self.A = (base.A + E @ DS_rows.tocsc() + DcT @ E.T).tocsc()
+        self.rank = 2 * m
+
+    def _vt(self, Z: np.ndarray) -> np.ndarray:
+        """Vᵀ Z for Z (n,) or (n, c)."""
+        return np.concatenate([self._Vt_rows @ Z, Z[self.S]])
+
+    def __getstate__(self):
+        """Pickled as its base factorisation, its target rows and columns and P: rebuilt the same on loading."""
+        return {"base": self.base, "A": self.A, "S": self.S}
+
+    def __setstate__(self, state):
+        self.__init__(state["base"], state["A"], state["S"])
+
+    def solve(self, b: np.ndarray, verify: bool = False, check: float = 1e-8) -> np.ndarray | None:
+        """x = P⁻¹ b (Woodbury); ``verify``: checked against P as :meth:`Factor.solve` does."""
+        import scipy.linalg as sl
+
+        z = self.base.solve(b, verify=False)
+        if z is None:
+            return None
+        x = z - sl.lu_solve(self._C, self._vt(z)) @ self._W
+        if not np.all(np.isfinite(x)):
+            return None
+        if verify and not _ok(self.A, x, b, check):
+            return None
+        return x
+
+
+def follow(factor, J: sp.spmatrix):
+    """A preconditioner for J from ``factor`` (a :class:`Factor` or :class:`LowRankFactor`) of an earlier
+    Jacobian with the same unknowns: ``factor`` itself if the sparsity pattern is the same, else a
+    :class:`LowRankFactor` on its base that is exact on the rows and columns whose pattern changed (the
+    topology changed there, e.g. a T1); None if the shapes differ, the base is singular or the rank would
+    exceed ``LOWRANK_MAX`` (then factorise J)."""
+    if factor is None or factor.A.shape != J.shape:
+        return None
+    J = J.tocsc()
+    if (factor.A.nnz == J.nnz and np.array_equal(factor.A.indptr, J.indptr)
+            and np.array_equal(factor.A.indices, J.indices)):
+        return factor
+    base = factor.base if isinstance(factor, LowRankFactor) else factor
+    S = _pattern_changed(base.A, J)
+    if 2 * len(S) > LOWRANK_MAX:
+        return None
+    if len(S) == 0:
+        return base
+    try:
+        return LowRankFactor(base, J, S)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | None:
     """Solve A x = b; None if A is singular. ``check`` bounds |A x − b| / (|A| |x| + |b|)."""
     n = A.shape[0]

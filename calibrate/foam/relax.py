@@ -161,11 +161,15 @@ def relax_topology(
     on_t1=None,
     compiled: bool = False,
     fast: bool = False,
+    factor=None,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
     ``on_t1(foam, T1Result)``, if given, is called right after every T1 (e.g. to check invariants).
     ``compiled``, ``fast``: the numba residual and Jacobian, the fast Newton–Krylov (``SolveOptions``).
+    ``factor``: a factorisation of an earlier Jacobian with the same unknowns (e.g. from before a T1), the
+    first solve's preconditioner; then each round's last one preconditions the next, across the round's
+    T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
@@ -176,11 +180,14 @@ def relax_topology(
     refused: set[frozenset] = set()
     t1s: list[T1Result] = []
     rounds = 0
+    info = None
     while True:
         rounds += 1
+        if info is not None and factor is not None:
+            factor = info.factor  # carried across the round's T1s (updated to them by the solve)
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast)
+                     compiled=compiled, fast=fast, factor=factor)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
@@ -224,7 +231,7 @@ def relax_topology(
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
-                         fast=fast)
+                         fast=fast, factor=None if factor is None else info.factor)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")
