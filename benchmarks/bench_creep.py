@@ -11,7 +11,10 @@ Newton–Krylov as before issue #12; ``--no-baseline`` skips it) — until ``unt
 remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same sequence of
 steps and events, the same T1s, event times and strain to 1e-8). With ``--repeat k`` each solver runs k
 times, interleaved (fast, baseline, baseline, fast, ...): walls are medians, the speed-up is the median of
-the k pairs' ratios (on a shared machine the load changes between runs). ``--only fast|baseline`` runs one solver
+the k pairs' ratios (on a shared machine the load changes between runs); the process CPU time of each
+run (``time.process_time``) is reported beside the wall time, with the median ratio of its pairs (less
+sensitive to the other processes on a loaded machine). ``--follow-t1`` runs the fast solver with
+``coarsen.FOLLOW_T1`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
 alone in each process, from its own start (its peak memory: the baseline path does not load numba). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
@@ -44,7 +47,7 @@ def _coarsen(c0, until_fraction, t1_events, solver):
     linsolve.factorize = counting
     n = c.foam.n_bubbles
     kinds = []
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     try:
         if t1_events:  # a fixed number of T1s instead of a fraction of the bubbles (large N)
             while len(c.t1s) < t1_events:
@@ -55,9 +58,9 @@ def _coarsen(c0, until_fraction, t1_events, solver):
                 kinds.append(c.advance())
     finally:
         linsolve.factorize = real
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     c.kinds = kinds
-    return c, dict(wall=wall, t1=len(c.t1s), t2=len(c.t2s), steps=c.steps, factorisations=calls["n"],
+    return c, dict(wall=wall, cpu=cpu, t1=len(c.t1s), t2=len(c.t2s), steps=c.steps, factorisations=calls["n"],
                    t1_per_s=len(c.t1s) / wall, events_per_s=(len(c.t1s) + len(c.t2s)) / wall)
 
 
@@ -75,8 +78,12 @@ def same_run(a, b, tol: float = 1e-8) -> dict:
 
 
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True,
-        repeat: int = 1, only: str | None = None) -> dict:
+        repeat: int = 1, only: str | None = None, follow_t1: bool = False) -> dict:
     import resource
+
+    from mesofoam.calibrate.foam import coarsen
+
+    coarsen.FOLLOW_T1 = follow_t1
 
     from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
     from mesofoam.calibrate.foam.coarsen import Coarsening
@@ -105,17 +112,23 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         # interleaved repeats (fast, baseline, baseline, fast, ...): on a shared machine the ratio of each
         # pair is taken, and the median reported
         walls = {"fast": [rk["wall"]], "baseline": []}
+        cpus = {"fast": [rk["cpu"]], "baseline": []}
         cb, rb = _coarsen(c0, until_fraction, t1_events, "baseline")
         walls["baseline"].append(rb["wall"])
+        cpus["baseline"].append(rb["cpu"])
         for r in range(1, repeat):
             for s in (("baseline", "fast") if r % 2 else ("fast", "baseline")):
-                walls[s].append(_coarsen(c0, until_fraction, t1_events, s)[1]["wall"])
+                m = _coarsen(c0, until_fraction, t1_events, s)[1]
+                walls[s].append(m["wall"])
+                cpus[s].append(m["cpu"])
         ratios = sorted(b / f for b, f in zip(walls["baseline"], walls["fast"]))
-        rk["wall"] = float(np.median(walls["fast"]))
-        rb["wall"] = float(np.median(walls["baseline"]))
-        for r_ in (rk, rb):
+        cpu_ratios = sorted(b / f for b, f in zip(cpus["baseline"], cpus["fast"]))
+        for r_, s in ((rk, "fast"), (rb, "baseline")):
+            r_["wall"] = float(np.median(walls[s]))
+            r_["cpu"] = float(np.median(cpus[s]))
             r_["t1_per_s"] = r_["t1"] / r_["wall"]
         out.update(baseline=rb, speedup=float(np.median(ratios)), ratios=ratios, walls=walls,
+                   cpu_speedup=float(np.median(cpu_ratios)), cpu_ratios=cpu_ratios, cpus=cpus,
                    **same_run(ck, cb))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
@@ -132,16 +145,19 @@ def main(argv=None) -> int:
                     help="runs of each solver, interleaved; the speed-up is the median of the pairs' ratios")
     ap.add_argument("--only", choices=("fast", "baseline"),
                     help="run this solver alone (from its own start: its peak memory); no comparison")
+    ap.add_argument("--follow-t1", action="store_true",
+                    help="fast path with coarsen.FOLLOW_T1 (the low-rank updated anchor in T1 relaxations)")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat, a.only)))
+        print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat, a.only,
+                             a.follow_t1)))
         return 0
-    print("| N | linear solver | start | wall (fast) | T1s | T2s | steps | factorisations | T1s per s "
-          "| wall (baseline) | factorisations | speed-up | same run (max time / strain diff) "
-          "| peak RSS (start + fast run / process) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| N | linear solver | start | wall (fast) | CPU (fast) | T1s | T2s | steps | factorisations | T1s per s "
+          "| wall (baseline) | CPU (baseline) | factorisations | speed-up wall (pairs) | speed-up CPU (pairs) "
+          "| same run (max time / strain diff) | peak RSS (start + fast run / process) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for n in (int(x) for x in a.sizes.split(",")):
         cmd = [sys.executable, "-m", "benchmarks.bench_creep", "--one", str(n), "--until-fraction",
@@ -151,6 +167,8 @@ def main(argv=None) -> int:
             cmd.append("--no-baseline")
         if a.only:
             cmd += ["--only", a.only]
+        if a.follow_t1:
+            cmd.append("--follow-t1")
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode:
             print(f"| {n} | failed: {p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode} |")
@@ -159,10 +177,13 @@ def main(argv=None) -> int:
         rows.append(r)
         k = r["fast"]
         each = ", ".join(f"{x:.2f}" for x in r["ratios"]) if "ratios" in r else ""
-        base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['factorisations']} | {r['speedup']:.2f}× ({each}) | "
+        each_cpu = ", ".join(f"{x:.2f}" for x in r["cpu_ratios"]) if "cpu_ratios" in r else ""
+        base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['cpu']:.1f} s | {r['baseline']['factorisations']} | "
+                f"{r['speedup']:.2f}× ({each}) | {r['cpu_speedup']:.2f}× ({each_cpu}) | "
                 f"{'yes' if r['same_run'] else 'NO'} ({r['max_time_diff']:.0e} / {r['max_strain_diff']:.0e})"
-                ) if "baseline" in r else "– | – | – | –"
-        print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['t1']} | {k['t2']} | {k['steps']} | "
+                ) if "baseline" in r else "– | – | – | – | – | –"
+        print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['cpu']:.1f} s | {k['t1']} | {k['t2']} | "
+              f"{k['steps']} | "
               f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_fast_mib']:.0f} / "
               f"{r['peak_rss_mib']:.0f} MiB |", flush=True)
     if a.json:

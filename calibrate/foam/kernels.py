@@ -231,3 +231,53 @@ def csc_pattern(rr, cc, n):
             slot[order[q]] = local[rr[order[q]]]
         indptr[j + 1] = nnz
     return slot, indices[:nnz].copy(), indptr
+
+
+@nb.njit(cache=True)
+def arnoldi(data, indices, indptr, z, Q, k, R, cs, sn, g):
+    """One GMRES (Arnoldi) iteration for the CSC matrix A (data, indices, indptr), as ``linsolve.gmres``
+    does it in numpy: w = A z, classical Gram–Schmidt twice against the basis rows Q[:k+1], the column of
+    the Hessenberg matrix rotated by the earlier Givens rotations and a new one (cs[k], sn[k]) into R[:k+1, k],
+    the rotated right-hand side g updated, and Q[k+1] = w / |w| (if room and |w| > 0). Returns |w|."""
+    n = z.shape[0]
+    w = np.zeros(n)
+    for j in range(n):
+        zj = z[j]
+        if zj != 0.0:
+            for q in range(indptr[j], indptr[j + 1]):
+                w[indices[q]] += data[q] * zj
+    h = np.zeros(k + 1)
+    d = np.empty(k + 1)
+    for sweep in range(2):
+        for i in range(k + 1):  # all the projections first (classical), then subtract them
+            s = 0.0
+            for j in range(n):
+                s += Q[i, j] * w[j]
+            d[i] = s
+            h[i] += s
+        for i in range(k + 1):
+            s = d[i]
+            for j in range(n):
+                w[j] -= s * Q[i, j]
+    hn = 0.0
+    for j in range(n):
+        hn += w[j] * w[j]
+    hn = math.sqrt(hn)
+    for i in range(k):  # the earlier rotations
+        a, b = h[i], h[i + 1]
+        h[i] = cs[i] * a + sn[i] * b
+        h[i + 1] = -sn[i] * a + cs[i] * b
+    r = math.hypot(h[k], hn)
+    if r == 0.0:
+        cs[k], sn[k] = 1.0, 0.0
+    else:
+        cs[k], sn[k] = h[k] / r, hn / r
+    h[k] = r
+    for i in range(k + 1):
+        R[i, k] = h[i]
+    g[k + 1] = -sn[k] * g[k]
+    g[k] = cs[k] * g[k]
+    if k + 1 < Q.shape[0] and hn > 0.0:
+        for j in range(n):
+            Q[k + 1, j] = w[j] / hn
+    return hn

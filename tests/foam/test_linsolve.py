@@ -128,3 +128,79 @@ def test_compiled_csc_pattern_equals_the_numpy_reference():
     np.testing.assert_array_equal(p2, indptr)
     np.testing.assert_array_equal(s2[keep], slot)
     assert (s2[~keep] == -1).all()
+
+
+def test_compiled_gmres_is_the_numpy_gmres():
+    """gmres with the compiled Arnoldi step (kernels.arnoldi) gives the numpy one's iterations and solution
+    to round-off."""
+    J0, J1, b = _nearby(1e-3)
+    M = linsolve.factorize(J0)
+    for rtol in (1e-6, 1e-10):
+        xa, na = linsolve.gmres(J1, b, M, rtol=rtol)
+        xb, nb = linsolve.gmres(J1, b, M, rtol=rtol, compiled=True)
+        assert na == nb > 1
+        np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-12 * np.abs(xa).max())
+
+
+def _t1_jacobians():
+    """Jacobians of a foam (J_a, its factorisation F) and of the same foam after a T1 on its shortest film
+    swappable (J): the same unknowns, another topology."""
+    from mesofoam.calibrate.foam.topology import TopologyError, t1
+
+    f = voronoi_foam(40, 2, areas="voronoi")
+    prob = EquilibriumProblem(f, "stress", 0.01)
+    Ja = prob.evaluate(prob.pack(), jacobian=True)[1]
+    g = f.copy()
+    for e in np.argsort(np.hypot(*f.chords().T)):
+        try:
+            t1(g, int(e), 0.05)
+            break
+        except TopologyError:
+            continue
+    p2 = EquilibriumProblem(g, "stress", 0.01)
+    R, J, *_ = p2.evaluate(p2.pack(), jacobian=True)
+    return Ja, J, -R[p2.keep]
+
+
+def test_woodbury_update_is_a_direct_solve_with_the_updated_matrix():
+    """follow(F of J_a, J) after a T1: P = J_a + U Vᵀ equals J on the rows and columns whose pattern changed
+    and J_a elsewhere, and its Woodbury solve equals a dense solve with P to round-off; its rank is at most
+    2 × (4 vertices × 2 + 4 bubbles + γ)."""
+    Ja, J, b = _t1_jacobians()
+    F = linsolve.factorize(Ja)
+    P = linsolve.follow(F, J)
+    assert isinstance(P, linsolve.LowRankFactor) and P.base is F
+    S = linsolve._pattern_changed(Ja.tocsc(), J.tocsc())
+    assert 0 < P.rank == 2 * len(S) <= 2 * 13
+    n = J.shape[0]
+    inS = np.zeros(n, bool)
+    inS[S] = True
+    on = inS[:, None] | inS[None, :]
+    Pd, Jd, Jad = P.A.toarray(), J.toarray(), Ja.toarray()
+    np.testing.assert_allclose(Pd[on], Jd[on], rtol=0, atol=1e-13 * np.abs(Jd).max())
+    np.testing.assert_array_equal(Pd[~on], Jad[~on])
+    x = P.solve(b)
+    ref = np.linalg.solve(Pd, b)
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    assert P.solve(b, verify=True) is not None
+    # GMRES on J preconditioned with P: J and P differ only where the T1 moved vertices a and b without
+    # changing the pattern (their neighbours' rows), so a few iterations, far fewer than with F alone
+    xg, its = linsolve.gmres(J, b, P, rtol=1e-10)
+    _, its_f = linsolve.gmres(J, b, F, rtol=1e-10)
+    assert xg is not None and its <= 6 and its < its_f
+    # the same pattern again: the preconditioner itself; another T1 on top: rebased on F
+    assert linsolve.follow(P, J) is P
+    assert linsolve.follow(F, Ja) is F
+
+
+def test_woodbury_update_pickles_and_refuses_large_ranks(monkeypatch):
+    import pickle
+
+    Ja, J, b = _t1_jacobians()
+    P = linsolve.follow(linsolve.factorize(Ja), J)
+    Q = pickle.loads(pickle.dumps(P))
+    np.testing.assert_array_equal(Q.solve(b), P.solve(b))
+    assert linsolve.follow(Q, J) is Q
+    monkeypatch.setattr(linsolve, "LOWRANK_MAX", 4)
+    assert linsolve.follow(linsolve.factorize(Ja), J) is None
+    assert linsolve.follow(linsolve.factorize(Ja[:-1, :-1]), J) is None  # other unknowns
