@@ -11,7 +11,9 @@ factorisation is faster there (10 000 bubbles: 1.2 s against 3.2 s, the same fil
 
 Factorisations are the cost of a solve, and consecutive Newton iterates and coarsening steps have nearby
 Jacobians: :func:`krylov` solves with GMRES preconditioned by an earlier factorisation (Newton–Krylov,
-used by ``equilibrium.solve`` and ``coarsen.linear_response``).
+used by ``equilibrium.solve`` and ``coarsen.linear_response``). :func:`follow` carries a factorisation
+across a change of topology that keeps the unknowns (a T1) by an exact low-rank correction on the rows and
+columns that changed (:class:`LowRankFactor`, the Woodbury identity).
 """
 from __future__ import annotations
 
