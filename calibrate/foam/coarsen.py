@@ -74,11 +74,9 @@ RESPONSE_RTOL = 1e-10
 
 
 def _gmres(fast, J, b, factor):
-    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (``linsolve.gmres`` with the compiled
-    Arnoldi step; not ``fast``: the baseline's ``linsolve.krylov``)."""
-    if fast:
-        return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL, compiled=True)
-    return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
+    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (``linsolve.gmres``; not ``fast``:
+    the baseline's ``linsolve.krylov``)."""
+    return (linsolve.gmres if fast else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL)
 
 
 def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False) -> Response:

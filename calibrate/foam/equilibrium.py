@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
@@ -372,9 +371,8 @@ class NewtonSolver:
 
     def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None):
         self.prob, self.opt = prob, options
-        # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper; its Arnoldi
-        # step compiled with the kernels)
-        self.gmres = partial(linsolve.gmres, compiled=options.compiled) if options.fast else linsolve.krylov
+        # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
+        self.gmres = linsolve.gmres if options.fast else linsolve.krylov
         self.keep = prob.keep
         self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
         self.npr = prob.F - 1

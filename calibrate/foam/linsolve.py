@@ -332,30 +332,8 @@ def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, at
     return None, maxiter
 
 
-def _arnoldi_numpy(A, z, Q, k, R, cs, sn, g) -> float:
-    """``kernels.arnoldi`` in numpy (its reference): one Arnoldi iteration with Givens rotations."""
-    w = A @ z
-    h = Q[:k + 1] @ w
-    v = w - h @ Q[:k + 1]
-    h2 = Q[:k + 1] @ v
-    v -= h2 @ Q[:k + 1]
-    h += h2
-    hn = float(np.linalg.norm(v))
-    for i in range(k):  # the earlier rotations
-        h[i], h[i + 1] = cs[i] * h[i] + sn[i] * h[i + 1], -sn[i] * h[i] + cs[i] * h[i + 1]
-    r = float(np.hypot(h[k], hn))
-    cs[k], sn[k] = (1.0, 0.0) if r == 0.0 else (h[k] / r, hn / r)
-    h[k] = r
-    R[:k + 1, k] = h
-    g[k + 1] = -sn[k] * g[k]
-    g[k] = cs[k] * g[k]
-    if k + 1 < Q.shape[0] and hn > 0.0:
-        Q[k + 1] = v / hn
-    return hn
-
-
 def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
-          maxiter: int = KRYLOV_MAXITER, compiled: bool = False) -> tuple[np.ndarray | None, int]:
+          maxiter: int = KRYLOV_MAXITER) -> tuple[np.ndarray | None, int]:
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
     whose numbers it gives to round-off): Arnoldi by classical Gram–Schmidt twice
     on a preallocated basis (matrix products), the least squares by Givens rotations updated each
@@ -377,23 +355,31 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     Q[0] = b / bn
     k = 0
     converged = False
-    if compiled:
-        from .kernels import arnoldi
-
-        A = A.tocsc()
     while k < maxiter:
         z = factor.solve(Q[k], verify=False)
         if z is None:
             return None, k
         Z[k] = z
-        if compiled:
-            hn = arnoldi(A.data, A.indices, A.indptr, z, Q, k, R, cs, sn, g)
-        else:
-            hn = _arnoldi_numpy(A, z, Q, k, R, cs, sn, g)
+        w = A @ z
+        h = Q[:k + 1] @ w
+        v = w - h @ Q[:k + 1]
+        h2 = Q[:k + 1] @ v
+        v -= h2 @ Q[:k + 1]
+        h += h2
+        hn = float(np.linalg.norm(v))
+        for i in range(k):  # the earlier rotations
+            h[i], h[i + 1] = cs[i] * h[i] + sn[i] * h[i + 1], -sn[i] * h[i] + cs[i] * h[i + 1]
+        r = float(np.hypot(h[k], hn))
+        cs[k], sn[k] = (1.0, 0.0) if r == 0.0 else (h[k] / r, hn / r)
+        h[k] = r
+        R[:k + 1, k] = h
+        g[k + 1] = -sn[k] * g[k]
+        g[k] = cs[k] * g[k]
         k += 1
         if abs(g[k]) <= goal or hn <= 1e-14 * bn:
             converged = True
             break
+        Q[k] = v / hn
     if not converged:
         return None, k
     y = np.linalg.solve(R[:k, :k], g[:k])

@@ -130,18 +130,6 @@ def test_compiled_csc_pattern_equals_the_numpy_reference():
     assert (s2[~keep] == -1).all()
 
 
-def test_compiled_gmres_is_the_numpy_gmres():
-    """gmres with the compiled Arnoldi step (kernels.arnoldi) gives the numpy one's iterations and solution
-    to round-off."""
-    J0, J1, b = _nearby(1e-3)
-    M = linsolve.factorize(J0)
-    for rtol in (1e-6, 1e-10):
-        xa, na = linsolve.gmres(J1, b, M, rtol=rtol)
-        xb, nb = linsolve.gmres(J1, b, M, rtol=rtol, compiled=True)
-        assert na == nb > 1
-        np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-12 * np.abs(xa).max())
-
-
 def _t1_jacobians():
     """Jacobians of a foam (J_a, its factorisation F) and of the same foam after a T1 on its shortest film
     swappable (J): the same unknowns, another topology."""
