@@ -136,7 +136,7 @@ def factorize(A: sp.spmatrix) -> Factor:
 
 
 #: largest rank of the correction :func:`follow` puts on a factorisation (beyond it: factorise afresh).
-#: A T1 changes the rows and columns of its 4 vertices and 4 bubbles (rank ≤ 2 × 12)
+#: A T1 changes the rows and columns of its 4 vertices, 4 bubbles and γ (rank ≤ 2 × 13): about 3 T1s
 LOWRANK_MAX = 96
 
 
