@@ -13,8 +13,8 @@ steps and events, the same T1s, event times and strain to 1e-8). With ``--repeat
 times, interleaved (fast, baseline, baseline, fast, ...): walls are medians, the speed-up is the median of
 the k pairs' ratios (on a shared machine the load changes between runs); the process CPU time of each
 run (``time.process_time``) is reported beside the wall time, with the median ratio of its pairs (less
-sensitive to the other processes on a loaded machine). ``--follow-t1`` runs the fast solver with
-``coarsen.FOLLOW_T1`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
+sensitive to the other processes on a loaded machine). ``--follow-t1`` measures the solver
+``"follow_t1"`` in place of ``"fast"`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
 alone in each process, from its own start (its peak memory: the baseline path does not load numba). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
@@ -81,9 +81,7 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         repeat: int = 1, only: str | None = None, follow_t1: bool = False) -> dict:
     import resource
 
-    from mesofoam.calibrate.foam import coarsen
-
-    coarsen.FOLLOW_T1 = follow_t1
+    fast = "follow_t1" if follow_t1 else "fast"  # the solver measured against the baseline
 
     from mesofoam.calibrate.foam import linsolve  # first: the package sets one BLAS thread before numpy loads
     from mesofoam.calibrate.foam.coarsen import Coarsening
@@ -105,7 +103,7 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         return dict(n=n, start=start, solver=solver, only=only, fast=r1,
                     peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                     peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
-    ck, rk = _coarsen(c0, until_fraction, t1_events, "fast")
+    ck, rk = _coarsen(c0, until_fraction, t1_events, fast)
     out = dict(n=n, start=start, solver=solver, fast=rk,
                peak_rss_fast_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
     if baseline:
@@ -118,7 +116,7 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         cpus["baseline"].append(rb["cpu"])
         for r in range(1, repeat):
             for s in (("baseline", "fast") if r % 2 else ("fast", "baseline")):
-                m = _coarsen(c0, until_fraction, t1_events, s)[1]
+                m = _coarsen(c0, until_fraction, t1_events, fast if s == "fast" else s)[1]
                 walls[s].append(m["wall"])
                 cpus[s].append(m["cpu"])
         ratios = sorted(b / f for b, f in zip(walls["baseline"], walls["fast"]))
@@ -146,7 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", choices=("fast", "baseline"),
                     help="run this solver alone (from its own start: its peak memory); no comparison")
     ap.add_argument("--follow-t1", action="store_true",
-                    help="fast path with coarsen.FOLLOW_T1 (the low-rank updated anchor in T1 relaxations)")
+                    help="measure solver follow_t1 in place of fast (the low-rank updated anchor in T1 relaxations)")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)

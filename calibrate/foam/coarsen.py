@@ -120,14 +120,13 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
 
 
 #: how a run solves. "fast": compiled residual and Jacobian, ``SolveOptions.fast`` Newton–Krylov
-#: (docs/foam.md); "baseline":
-#: the algorithm before issue #12 (numpy assembly, linsolve.krylov), the benchmarks' reference. The same
-#: run either way (steps, events, T1s, event times and strain).
-SOLVERS = ("fast", "baseline")
-#: fast path: precondition the relaxation after a T1 with the anchor of the topology before, updated to
-#: the T1 by a low-rank (Woodbury) correction (``linsolve.follow``), instead of a fresh factorisation.
-#: Off: measured slower (docs/benchmarks.md, "Creep"): the anchor is stale everywhere, not only at the T1
-FOLLOW_T1 = False
+#: (docs/foam.md); "baseline": the algorithm before issue #12 (numpy assembly, linsolve.krylov), the
+#: benchmarks' reference; "follow_t1": "fast", with the relaxation after a T1 preconditioned by the anchor
+#: of the topology before, updated to the T1 by a low-rank (Woodbury) correction (``linsolve.follow``)
+#: instead of a fresh factorisation — measured slower (docs/benchmarks.md, "Creep": the anchor is stale
+#: everywhere, not only at the T1), kept as the measured alternative. The same run every way (steps,
+#: events, T1s, event times and strain).
+SOLVERS = ("fast", "baseline", "follow_t1")
 
 
 @dataclass(frozen=True)
@@ -139,7 +138,7 @@ class CoarseningParams:
     after a T1 fails; max_area_change: largest relative area loss of a shrinking bubble in a step;
     dt_max: largest step; tol: equilibrium tolerance; max_strain_change: yield when one step or event
     moves γ more; remap_limit: re-map the cell past |γ| = this; check: check_invariants after every event
-    (tests); solver: ``"fast"`` or ``"baseline"`` (see :data:`SOLVERS`).
+    (tests); solver: one of :data:`SOLVERS`.
     """
 
     lc: float = 0.05
@@ -324,7 +323,7 @@ class Coarsening:
 
     @property
     def _fast(self) -> bool:
-        return self.params.solver == "fast"
+        return self.params.solver != "baseline"
 
     # --- events -----------------------------------------------------------------------------------
     def t2_due(self, resp: Response):
@@ -391,8 +390,8 @@ class Coarsening:
         tried again from the state before with a shorter new film (``t1_retry`` factors of lc)."""
         f, p = self.foam, self.params
         pre, g0, s0 = self._before_event("t1")
-        # fast, with FOLLOW_T1: the anchor updated to the T1 (``linsolve.follow``)
-        anchor = self.lin.anchor if (self._fast and FOLLOW_T1) else None
+        # follow_t1: the anchor updated to the T1 (``linsolve.follow``)
+        anchor = self.lin.anchor if self.params.solver == "follow_t1" else None
         for e in cand:
             try:
                 L, R, P, Q, *_ = t1_bubbles(f, e)

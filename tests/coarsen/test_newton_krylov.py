@@ -96,11 +96,9 @@ def test_fast_solver_is_the_baseline_run(foams):
 
 
 def test_low_rank_updated_anchor_is_the_baseline_run(foams, monkeypatch):
-    """With coarsen.FOLLOW_T1 the relaxations after T1s are preconditioned by the anchor of the topology
+    """With solver "follow_t1" the relaxations after T1s are preconditioned by the anchor of the topology
     before, updated to the T1 by the Woodbury identity (linsolve.follow), instead of a fresh factorisation:
     still the baseline's run (steps, events, T1s, times, strain, moduli), and the update was used."""
-    from mesofoam.calibrate.foam import coarsen
-
     built = {"n": 0}
     real = linsolve.LowRankFactor.__init__
 
@@ -110,14 +108,13 @@ def test_low_rank_updated_anchor_is_the_baseline_run(foams, monkeypatch):
 
     monkeypatch.setattr(linsolve.LowRankFactor, "__init__", init)
     runs = {}
-    for solver, follow in (("fast", True), ("baseline", False)):
-        monkeypatch.setattr(coarsen, "FOLLOW_T1", follow)
+    for solver in ("follow_t1", "baseline"):
         c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03, solver=solver).start()
         kinds = []
         while sum(k == "t1" for k in kinds) < 6:
             kinds.append(c.advance())
         runs[solver] = c, kinds
-    (cf, kf), (cb, kb) = runs["fast"], runs["baseline"]
+    (cf, kf), (cb, kb) = runs["follow_t1"], runs["baseline"]
     assert built["n"] >= 6  # one update per T1 at least
     assert kf == kb and [r.bubble_ids for r in cf.t1s] == [r.bubble_ids for r in cb.t1s]
     np.testing.assert_allclose([p.time for p in cf.series], [p.time for p in cb.series], rtol=1e-9)
