@@ -69,7 +69,9 @@ def _direct_name(spec) -> str:
 
 
 def run_direct(specs, folder: Path, client, log) -> dict:
-    """The direct runs (resumed from ``folder``), largest first on ``client``: {file name: Dataset}."""
+    """The direct runs (resumed from ``folder``), largest foams first and, within a size, sample by sample
+    over every stress (an interrupted study has all its stresses at fewer samples) on ``client``:
+    {file name: Dataset}."""
     folder = Path(folder)
     done, todo = {}, []
     for sp in specs:
@@ -82,7 +84,7 @@ def run_direct(specs, folder: Path, client, log) -> dict:
         todo.append(sp)
     if todo:
         log(f"multiscale: {len(todo)} direct bubble-scale runs to do ({len(done)} found in {folder})")
-    todo.sort(key=lambda sp: -sp["bubbles"])
+    todo.sort(key=lambda sp: (-sp["bubbles"], sp["sample"]))
     task = CreepTask()
     futures = {client.submit(task, sp, pure=False): sp for sp in todo}
     t0 = time.perf_counter()
