@@ -173,10 +173,13 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                 comb = math.hypot(dse, lse)
                 ok = abs(lm - dm) <= max(0.1 * abs(dm), 2 * comb)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
+                # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
+                spread_err = spread * math.sqrt(1 / (2 * (len(l_strain) - 1)) + 1 / (2 * (len(d_strain) - 1)))
                 rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
                              "direct_sd": d_strain.std(ddof=1), "direct_runs": len(runs), "lattice": lm,
                              "lattice_err": lse, "lattice_sd": l_strain.std(ddof=1), "ratio": lm / dm,
                              "sigmas": (lm - dm) / comb, "agrees": ok, "spread_ratio": spread,
+                             "spread_ratio_err": spread_err,
                              "spread_ok": abs(spread - 1) <= 0.3,
                              "pm_direct": float(np.mean(d_stats["p_plus_minus"][1])),
                              "pm_direct_err": float(np.std(d_stats["p_plus_minus"][1], ddof=1) / math.sqrt(len(runs))),
@@ -215,6 +218,7 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "lattice_err": ("1", "its standard error"), "lattice_sd": ("1", "sample-to-sample sd of the lattice"),
             "ratio": ("1", "lattice / direct"), "sigmas": ("1", "(lattice - direct) / combined standard error"),
             "spread_ratio": ("1", "lattice sd / direct sd"),
+            "spread_ratio_err": ("1", "its standard error (normal samples: each sd to 1/sqrt(2(n-1)))"),
             "pm_direct": ("1", "P+ - P- of the direct runs' T1s"), "pm_direct_err": ("1", "its standard error"),
             "pm_lattice": ("1", "P+ - P- of the lattice events"), "pm_lattice_err": ("1", "its standard error"),
             "memory_direct": ("1", "memory of successive T1s at one place"),
@@ -299,8 +303,35 @@ def table(ds: xr.Dataset) -> str:
                 lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.direct):+.4f} ± {float(d.direct_err):.4f} | "
                              f"{float(d.lattice):+.4f} ± {float(d.lattice_err):.4f} | {float(d.ratio):.3f} | "
                              f"{float(d.sigmas):+.1f} | {'yes' if int(d.agrees) else 'no'} | "
-                             f"{float(d.spread_ratio):.2f} | {float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f} | "
+                             f"{float(d.spread_ratio):.2f} ± {float(d.spread_ratio_err):.2f} | {float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f} | "
                              f"{float(d.pm_lattice):+.3f} ± {float(d.pm_lattice_err):.3f} |")
+    return "\n".join(lines)
+
+
+def step_moments(density) -> tuple[float, float]:
+    """Mean and sd of a strain-step density over :data:`STEP_EDGES` (events outside the range not counted)."""
+    x, w = 0.5 * (STEP_EDGES[1:] + STEP_EDGES[:-1]), np.asarray(density, float) * np.diff(STEP_EDGES)
+    if not np.nansum(w) > 0:
+        return math.nan, math.nan
+    m = float(np.nansum(w * x) / np.nansum(w))
+    return m, float(np.sqrt(np.nansum(w * (x - m) ** 2) / np.nansum(w)))
+
+
+def events_table(ds: xr.Dataset) -> str:
+    """The events of both scales through the one estimator set (``mesofoam.estimators``): memory of
+    successive events at one place, Q(r) nearest bin, strain steps (mean and sd, per unit strain)."""
+    lines = ["| bubbles | σ/σ_y | model | memory direct | memory lattice | Q(r₁) direct | Q(r₁) lattice | "
+             "step mean direct | step mean lattice | step sd direct | step sd lattice |",
+             "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for N in ds["size"].values:
+        for f in ds.stress.values:
+            for m in ds.model.values:
+                d = ds.sel(size=N, stress=f, model=m)
+                md, sd = step_moments(d.step_density_direct.values)
+                ml, sl = step_moments(d.step_density_lattice.values)
+                lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.memory_direct):+.3f} | {float(d.memory_lattice):+.3f} | "
+                             f"{float(d.Q1_direct):+.3f} | {float(d.Q1_lattice):+.3f} | {md:+.2e} | {ml:+.2e} | "
+                             f"{sd:.2e} | {sl:.2e} |")
     return "\n".join(lines)
 
 
@@ -340,7 +371,8 @@ def _run_study(cfg, out, client, log, scene_text):
                                wall_time_s=round(time.perf_counter() - t0, 1)))
     write_dataset(ds, out / "multiscale.nc")
     figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
-    text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## Resolution of the lattice\n\n"
+    text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## Events, one estimator for both scales\n\n"
+            + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
