@@ -292,20 +292,25 @@ def figure(cfg, curves, sigma_y, path):
     plt.close(fig)
 
 
-def table(ds: xr.Dataset) -> str:
-    lines = ["| bubbles | σ/σ_y | model | direct creep strain | lattice | lattice/direct | s.e. apart | agrees | "
-             "spread ratio | P+−P− direct | P+−P− lattice |",
-             "| ---: | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+def _rows(ds: xr.Dataset, columns: list[str], cells) -> str:
+    """A markdown table with a row per (size, stress, model): bubbles, σ/σ_y, model, then ``cells(d)``."""
+    lines = ["| bubbles | σ/σ_y | model | " + " | ".join(columns) + " |",
+             "| ---: | ---: | --- | " + " | ".join("---:" for _ in columns) + " |"]
     for N in ds["size"].values:
         for f in ds.stress.values:
             for m in ds.model.values:
-                d = ds.sel(size=N, stress=f, model=m)
-                lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.direct):+.4f} ± {float(d.direct_err):.4f} | "
-                             f"{float(d.lattice):+.4f} ± {float(d.lattice_err):.4f} | {float(d.ratio):.3f} | "
-                             f"{float(d.sigmas):+.1f} | {'yes' if int(d.agrees) else 'no'} | "
-                             f"{float(d.spread_ratio):.2f} ± {float(d.spread_ratio_err):.2f} | {float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f} | "
-                             f"{float(d.pm_lattice):+.3f} ± {float(d.pm_lattice_err):.3f} |")
+                lines.append(f"| {N} | {f:+.3g} | {m} | " + " | ".join(cells(ds.sel(size=N, stress=f, model=m))) + " |")
     return "\n".join(lines)
+
+
+def table(ds: xr.Dataset) -> str:
+    """The comparison: creep strain at t_c of both scales, how far apart, spread, P+ − P−."""
+    return _rows(ds, ["direct creep strain", "lattice", "lattice/direct", "s.e. apart", "agrees", "spread ratio",
+                      "P+−P− direct", "P+−P− lattice"], lambda d: [
+        f"{float(d.direct):+.4f} ± {float(d.direct_err):.4f}", f"{float(d.lattice):+.4f} ± {float(d.lattice_err):.4f}",
+        f"{float(d.ratio):.3f}", f"{float(d.sigmas):+.1f}", "yes" if int(d.agrees) else "no",
+        f"{float(d.spread_ratio):.2f} ± {float(d.spread_ratio_err):.2f}",
+        f"{float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f}", f"{float(d.pm_lattice):+.3f} ± {float(d.pm_lattice_err):.3f}"])
 
 
 def step_moments(density) -> tuple[float, float]:
@@ -320,19 +325,13 @@ def step_moments(density) -> tuple[float, float]:
 def events_table(ds: xr.Dataset) -> str:
     """The events of both scales through the one estimator set (``mesofoam.estimators``): memory of
     successive events at one place, Q(r) nearest bin, strain steps (mean and sd, per unit strain)."""
-    lines = ["| bubbles | σ/σ_y | model | memory direct | memory lattice | Q(r₁) direct | Q(r₁) lattice | "
-             "step mean direct | step mean lattice | step sd direct | step sd lattice |",
-             "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
-    for N in ds["size"].values:
-        for f in ds.stress.values:
-            for m in ds.model.values:
-                d = ds.sel(size=N, stress=f, model=m)
-                md, sd = step_moments(d.step_density_direct.values)
-                ml, sl = step_moments(d.step_density_lattice.values)
-                lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.memory_direct):+.3f} | {float(d.memory_lattice):+.3f} | "
-                             f"{float(d.Q1_direct):+.3f} | {float(d.Q1_lattice):+.3f} | {md:+.2e} | {ml:+.2e} | "
-                             f"{sd:.2e} | {sl:.2e} |")
-    return "\n".join(lines)
+    def cells(d):
+        (md, sd), (ml, sl) = step_moments(d.step_density_direct.values), step_moments(d.step_density_lattice.values)
+        return [f"{float(d.memory_direct):+.3f}", f"{float(d.memory_lattice):+.3f}", f"{float(d.Q1_direct):+.3f}",
+                f"{float(d.Q1_lattice):+.3f}", f"{md:+.2e}", f"{ml:+.2e}", f"{sd:.2e}", f"{sl:.2e}"]
+
+    return _rows(ds, ["memory direct", "memory lattice", "Q(r₁) direct", "Q(r₁) lattice", "step mean direct",
+                      "step mean lattice", "step sd direct", "step sd lattice"], cells)
 
 
 def budget_markdown(runs, samples) -> str:
