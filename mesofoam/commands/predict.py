@@ -22,6 +22,7 @@ def register(sub):
     p.add_argument("--sites-per-bubble", type=finite, default=1.0,
                    help="lattice resolution (default 1: the model's definition, docs/multiscale.md)")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_predict)
 
 
@@ -35,7 +36,7 @@ def _predict(args) -> int:
     from ..predict import predict
 
     t0 = time.perf_counter()
-    with P.bar("predict", args.samples, "samples") as bar:
+    with P.bar("predict", args.samples, "samples", enabled=not args.no_progress) as bar:
         ds = predict(args.calibration, bubbles=args.bubbles, stress=args.stress, until_bubbles=args.until_bubbles,
                      samples=args.samples, model=args.model, seed=args.seed, sites_per_bubble=args.sites_per_bubble,
                      progress=lambda k: bar.update(k - bar.n))
