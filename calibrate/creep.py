@@ -60,7 +60,8 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
     is a run loaded from such a checkpoint (``foam`` is then not used). A stop request (Ctrl-C) ends the
     run after the current step with a final checkpoint; the run is then short of ``until_bubbles``.
-    A resumed run gives the same numbers as the uninterrupted one (the state is pickled whole).
+    The state is written whole, as data (``mesofoam.core.statefile``, the classes of
+    :func:`checkpoint_types`), so a resumed run gives the same numbers as the uninterrupted one.
     """
     from mesofoam.calibrate.effects import DEFAULT, build_effects
 
@@ -91,6 +92,19 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     except _Stop:
         pass
     return run
+
+
+def checkpoint_types() -> tuple:
+    """The classes a creep checkpoint may hold (``{"run": Coarsening, **extra}``), and no other: a
+    checkpoint's objects are rebuilt from this list only (``mesofoam.core.statefile``)."""
+    from mesofoam.calibrate import effects
+    from mesofoam.calibrate.foam import coarsen, linsolve, network, records
+    from mesofoam.calibrate.frames import FrameRecorder
+
+    return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation,
+            linsolve.Factor, network.Foam, network.Box, records.Records, records.T1Record, records.T2Record,
+            records.SeriesPoint, records.T1Recorder, effects.NoOptions, effects.ImposedStressOptions,
+            *effects.EFFECTS.values(), FrameRecorder)
 
 
 def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:

@@ -6,31 +6,30 @@ with the progress count and a function returning its full state; the control wri
 one is due (every ``every`` counts and/or every ``every_seconds`` of wall time) and says whether the run
 must stop (Ctrl-C was pressed: see :func:`interrupts`).
 
-Checkpoint files are pickles of ``{"magic", "version", "kind", "fingerprint", "count", "state"}``,
-written atomically (a temporary file in the same folder, fsync, ``os.replace``), so a SIGKILL at any
-moment leaves either the previous checkpoint or the new one, never half of one. The state holds the
-RNG streams (``Generator.bit_generator.state``), the physical state and every record so far, so a run
-resumed from it continues with exactly the numbers the uninterrupted run would have produced.
-The ``fingerprint`` (a hash of everything that defines the run) must match on resume: a checkpoint of
-another run is refused with a one-line error. Only load checkpoints you wrote yourself (pickle).
+Checkpoint files hold data only (``mesofoam.core.statefile``: a zip of a JSON header, the state as
+JSON and its arrays as ``.npy``, read with ``allow_pickle=False``; nothing in a file is executed or
+imported), written atomically (``mesofoam.core.io.write_bytes``: a temporary file in the same folder,
+fsync, ``os.replace``), so a SIGKILL at any moment leaves either the previous checkpoint or the new one,
+never half of one. The state holds the RNG streams (``Generator.bit_generator.state``), the physical
+state and every record so far, so a run resumed from it continues with exactly the numbers the
+uninterrupted run would have produced. Objects in a state are rebuilt only for the classes the run
+names (``types``). The header's ``kind`` and ``fingerprint`` (a hash of everything that defines the run)
+must match on resume, and its SHA-256 the payload: a checkpoint of another run, a damaged, truncated or
+foreign file, one of another format version or of the old pickle format is refused in one line.
 """
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import os
-import pickle
 import signal
 import threading
 import time
 from pathlib import Path
 
+from . import statefile
 from .errors import InputError
 from .io import write_bytes
 from .lock import lock
-
-MAGIC = "mesofoam-checkpoint"
-VERSION = 1
 
 
 def fingerprint(*parts) -> str:
@@ -43,11 +42,12 @@ class RunControl:
 
     ``path``: checkpoint file (None: no checkpoints); ``every``: counts (events or steps) between
     checkpoints (0: none by count); ``every_seconds``: wall seconds between checkpoints (0: none by
-    time); ``kind`` and ``fingerprint`` identify the run (checked on resume).
+    time); ``kind`` and ``fingerprint`` identify the run (checked on resume); ``types``: the classes
+    whose objects its state may hold (none: plain data, arrays and numbers only).
     """
 
     def __init__(self, path=None, every: int = 0, every_seconds: float = 0.0, kind: str = "",
-                 fingerprint: str = ""):
+                 fingerprint: str = "", types=()):
         if path is not None and not (every > 0 or every_seconds > 0):
             raise InputError("a checkpoint file needs a cadence: --checkpoint-every N (> 0) or "
                              "--checkpoint-seconds S (> 0)")
@@ -55,7 +55,7 @@ class RunControl:
             raise InputError(f"checkpoint cadence must be >= 0, got {every} counts, {every_seconds} s")
         self.path = None if path is None else Path(path)
         self.every, self.every_seconds = int(every), float(every_seconds)
-        self.kind, self.fingerprint = kind, fingerprint
+        self.kind, self.fingerprint, self.types = kind, fingerprint, tuple(types)
         self.stop_requested = False
         self.saved = 0              # checkpoints written by this process
         self.resumed_from = None    # count of the checkpoint this run resumed from
@@ -66,27 +66,21 @@ class RunControl:
         """The state stored in an existing checkpoint of this run, or None if there is none."""
         if self.path is None or not self.path.exists():
             return None
-        try:
-            with open(self.path, "rb") as fh:
-                doc = pickle.load(fh)
-        except Exception as exc:
-            raise InputError(f"cannot read checkpoint {self.path}: {type(exc).__name__}; delete it to "
-                             "start afresh") from None
-        if not (isinstance(doc, dict) and doc.get("magic") == MAGIC):
-            raise InputError(f"{self.path} is not a mesofoam checkpoint; delete it or choose another file")
-        if doc.get("version") != VERSION or doc.get("kind") != self.kind:
-            raise InputError(f"checkpoint {self.path} is of a {doc.get('kind')!r} run (version "
-                             f"{doc.get('version')}), not of this {self.kind!r} run (version {VERSION})")
-        if doc.get("fingerprint") != self.fingerprint:
+        header, state = statefile.read(self.path, self.types, check=self._check)
+        self.resumed_from = self._last_count = header["count"]
+        return state
+
+    def _check(self, header: dict) -> None:
+        if header["kind"] != self.kind:
+            raise InputError(f"checkpoint {self.path} is of a {header['kind']!r} run, not of this {self.kind!r} "
+                             "run; delete it or choose another --checkpoint file")
+        if header["fingerprint"] != self.fingerprint:
             raise InputError(f"checkpoint {self.path} belongs to another run (different scene, options "
                              "or seed); delete it to start afresh or choose another --checkpoint file")
-        self.resumed_from = self._last_count = int(doc["count"])
-        return doc["state"]
 
     def save(self, count: int, state) -> None:
-        doc = {"magic": MAGIC, "version": VERSION, "kind": self.kind, "fingerprint": self.fingerprint,
-               "count": int(count), "state": state}
-        write_bytes(self.path, pickle.dumps(doc, protocol=pickle.HIGHEST_PROTOCOL))
+        header = {"kind": self.kind, "fingerprint": self.fingerprint, "count": int(count)}
+        write_bytes(self.path, statefile.dumps(header, state, self.types))
         self.saved += 1
         self._last_count, self._last_time = count, time.monotonic()
 

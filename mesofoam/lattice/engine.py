@@ -18,6 +18,7 @@ lattice spacings; the box area is L² · site_area ⟨A⟩.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -238,20 +239,23 @@ class Engine:
         return run_fingerprint(self.cfg, self.p, self.effects)
 
     def _state(self, rec) -> dict:
-        """The full state at a block boundary (pending list empty: everything is in the field)."""
+        """The full state at a block boundary (pending list empty: everything is in the field), as plain
+        data (numbers, strings, arrays, lists, tuples, dicts: ``core.statefile``)."""
         r = {k: v for k, v in rec.__dict__.items() if k not in ("rng", "series", "table")}
-        # the record lists compacted to one array each (pickling thousands of small arrays is slow)
+        # the record lists compacted to one array each (not thousands of small members in the file)
         r["series"] = {k: [np.concatenate(v)] for k, v in rec.series.items()}
         r["table"] = {k: ([np.concatenate(v)] if v else []) for k, v in rec.table.items()}
         return {"done": self.done, "t": self.t, "lam": self.lam, "smean": self.smean.copy(),
-                "gamma": self.gamma, "plastic": self.plastic, "state": self.state,
+                "gamma": self.gamma, "plastic": self.plastic, "state": dataclasses.asdict(self.state),
                 "rng": {k: g.bit_generator.state for k, g in self.rng.items()},
                 "field": None if self.model.field is None else self.model.field.copy(),
                 "recorder": r, "effects": [e.state() for e in self.effects]}
 
     def _restore(self, st, rec) -> None:
         self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
-        self.plastic, self.state = st["plastic"], st["state"]
+        from .ageing import State
+
+        self.plastic, self.state = st["plastic"], State(**st["state"])
         self.chi = self._chi()
         self.smean[:] = st["smean"]
         for k, g in self.rng.items():
