@@ -178,8 +178,8 @@ def read(path, types=(), check=None):
         doc = json.loads(data[STATE], parse_constant=_no_constant)
         dec = _Decoder(doc["types"], types, data, len(header["members"]))
         state = dec(doc["tree"])
-    except Refused:
-        raise
+    except _NotAllowed as exc:
+        raise Refused(f"{what}: {exc}") from None
     except Exception as exc:
         raise Refused(f"{what}: inconsistent content ({_why(exc)}); delete it to start the run afresh") from None
     return header, state
@@ -236,6 +236,10 @@ def _header(zf: zipfile.ZipFile, size: int, what: str) -> dict:
     return h
 
 
+class _NotAllowed(Exception):
+    pass
+
+
 class _Decoder:
     def __init__(self, names, types, data: dict, n_members: int):
         allowed = {class_name(cls): cls for cls in types}
@@ -244,7 +248,7 @@ class _Decoder:
         self.classes = []
         for name in names:
             if not isinstance(name, str) or name not in allowed:
-                raise Refused(f"it holds an object of class {str(name)[:80]!r}, which a checkpoint of this "
+                raise _NotAllowed(f"it holds an object of class {str(name)[:80]!r}, which a checkpoint of this "
                               "run may not hold; delete it or choose another --checkpoint file")
             self.classes.append(allowed[name])
         self.data, self.arrays, self.objects = data, {}, {}
