@@ -169,8 +169,8 @@ def test_a_worker_killed_during_a_calibration_changes_nothing(tmp_path):
 
 def test_a_checkpointed_run_is_the_plain_run_bit_for_bit(tmp_path):
     """Interactions through pyFFTW (its default, deterministic planning), each run in its own process: a
-    run that writes checkpoints (and one resumed from the first of them) equals the plain run to the
-    last bit, local stresses included."""
+    run that writes checkpoints, and one resumed from the last of them (in a third process), equal the
+    plain run to the last bit, local stresses included."""
     pytest.importorskip("pyfftw")
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE.replace('"mean_field"', '"elastic_interactions"').replace("L = 16", "L = 64")
@@ -180,6 +180,11 @@ def test_a_checkpointed_run_is_the_plain_run_bit_for_bit(tmp_path):
     ck = tmp_path / "run.ck"
     subprocess.run(cli + ["--out", str(tmp_path / "ck.nc"), "--checkpoint", str(ck), "--checkpoint-every", "3000"],
                    check=True, capture_output=True)
-    a, b = (xr.open_dataset(tmp_path / f).load().drop_attrs() for f in ("plain.nc", "ck.nc"))
+    done = subprocess.run(cli + ["--out", str(tmp_path / "resumed.nc"), "--checkpoint", str(ck),
+                                 "--checkpoint-every", "3000"], check=True, capture_output=True)
+    a, b, c = (xr.open_dataset(tmp_path / f).load() for f in ("plain.nc", "ck.nc", "resumed.nc"))
+    assert 15000 < c.attrs["resumed_from_events"] < 20000, done.stderr  # the last checkpoint of the 2nd run
+    a, b, c = (ds.drop_attrs() for ds in (a, b, c))
     assert a.local_s2.std() > 0.05  # interactions that matter
     xr.testing.assert_identical(a, b)
+    xr.testing.assert_identical(a, c)
