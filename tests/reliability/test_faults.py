@@ -1,5 +1,6 @@
 """Faults a trusted simulation survives (docs/reliability.md): a full disk or a read-only folder during a
-write, two processes on one output, a lock left by a dead process, an impossible size, a calibration file
+write, two processes on one output, a lock left by a dead process, an impossible size (a lattice, a creep
+run, a calibration or a sweep whose workers would not fit together), a calibration file
 that is not one, a Dask worker killed during a calibration. Each: one line, exit status 2 (or the same
 result), nothing already written damaged."""
 import errno
@@ -104,6 +105,52 @@ def test_impossible_sizes_are_refused_before_work(tmp_path, capsys):
     line = _one_line(capsys)
     assert "needs about" in line and "GiB of memory" in line and "available" in line
     assert not (tmp_path / "x.nc").exists()
+
+
+def _memory(monkeypatch, nbytes):
+    """The memory available made small (``core.resources.available_memory``)."""
+    from mesofoam.core import resources
+
+    monkeypatch.setattr(resources, "available_memory", lambda: float(nbytes))
+
+
+def test_a_creep_run_larger_than_memory_is_refused(tmp_path, capsys, monkeypatch):
+    from mesofoam.calibrate.config import run_bytes
+
+    fe, out = tmp_path / "f.fe", tmp_path / "o.nc"
+    assert main(["foam", "generate", "--bubbles", "30", "--seed", "3", "--out", str(fe)]) == 0
+    _memory(monkeypatch, 0.9 * run_bytes(30))
+    capsys.readouterr()
+    assert main(["foam", "creep", str(fe), "--stress", "0.02", "--until-bubbles", "12", "--out", str(out)]) == 2
+    assert "a creep run of 30 bubbles needs about" in _one_line(capsys) and not out.exists()
+
+
+def test_a_calibration_whose_workers_would_not_fit_together_is_refused(tmp_path, capsys, monkeypatch):
+    from mesofoam.calibrate.config import run_bytes
+
+    scene = tmp_path / "s.toml"
+    scene.write_text("[calibrate]\nbubbles = 30\nuntil_bubbles = 10\nfigures = false\n")
+    _memory(monkeypatch, 1.5 * run_bytes(30))  # one run fits, two at once do not
+    assert main(["calibrate", str(scene), "--out", str(tmp_path / "cal"), "--workers", "2", "--no-progress"]) == 2
+    line = _one_line(capsys)
+    assert "a calibration of 30-bubble foams needs about" in line and "(2 at once" in line
+    assert not list(tmp_path.glob("cal/**/*.nc"))
+
+
+def test_a_sweep_whose_workers_would_not_fit_together_is_refused(scene, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    from mesofoam.lattice.memory import estimate_bytes
+    from mesofoam.scene import load
+    from mesofoam.sweep import tasks
+
+    scene.write_text(scene.read_text() + '[sweep]\nseeds = 2\n[sweep.grid]\n"lattice.L" = [8, 16]\n')
+    sc = load(scene)
+    biggest = max(estimate_bytes(sc.at(t.point).lattice.run, sc.at(t.point).lattice.effects) for t in tasks(sc))
+    _memory(monkeypatch, 1.5 * biggest)
+    assert main(["sweep", str(scene), "--out", str(tmp_path / "sw"), "--workers", "2", "--no-progress"]) == 2
+    line = _one_line(capsys)
+    assert "the sweep's largest task" in line and "(2 at once" in line
+    assert not list(tmp_path.glob("sw/**/*.nc"))
 
 
 def test_a_calibration_file_that_is_not_one_is_refused_and_never_recorded(tmp_path, capsys):
