@@ -410,3 +410,53 @@ def test_a_checkpoint_opens_with_numpy_without_pickle(lattice_ck, tmp_path):
         assert head["format"] == "mesofoam-checkpoint" and head["version"] == 2 and head["kind"] == "lattice"
         arrays = [z[n] for n in z.files if n.startswith("arrays/")]
     assert len(arrays) == len(head["members"]) - 1 and any(a.shape == (2, 16, 16) for a in arrays)
+
+
+# ------------------------------------------------------------- what ensembles and sweeps resume from
+def test_an_ensemble_resumes_only_from_netcdf_and_a_pickle_there_never_runs(tmp_path):
+    """A calibration's ensemble resumes from its finished runs, netCDF files read by netCDF4: a pickle
+    put in their place is refused in one line, and never unpickled."""
+    from mesofoam.calibrate.config import CalibrateConfig
+    from mesofoam.calibrate.ensemble import run_ensemble
+    from mesofoam.core.parallel import SerialClient
+
+    def no_creep(spec):
+        raise AssertionError("no creep run may start before the saved ones are read")
+
+    cfg = CalibrateConfig(samples=2, bubbles=20, stress_fractions=(0.0,), until_bubbles=16, seed=4)
+    ramps = lambda spec: {"G": 0.4, "sigma_y": 0.2, "sigma_y_err": 0.01}  # noqa: E731
+    marker = tmp_path / "MARKER"
+    data = pickle.dumps(Hostile(marker))
+    for name in ("ramps.nc", "sample000_stress00.nc"):
+        runs = tmp_path / name.split(".")[0]
+        if name != "ramps.nc":  # the ramps done and saved, a creep run's file replaced
+            with pytest.raises(AssertionError, match="no creep run"):
+                run_ensemble(cfg, client=SerialClient(), runs_dir=runs, shear_fn=ramps, creep_fn=no_creep,
+                             progress=lambda m: None)
+        runs.mkdir(exist_ok=True)
+        (runs / name).write_bytes(data)
+        with pytest.raises(InputError, match=f"cannot read {runs / name} as a netCDF Dataset"):
+            run_ensemble(cfg, client=SerialClient(), runs_dir=runs, shear_fn=ramps, creep_fn=no_creep,
+                         progress=lambda m: None)
+        assert not marker.exists()
+    assert _unpickle_creates(data, marker)
+
+
+def test_a_sweep_runs_a_task_again_whose_result_is_a_pickle_and_never_unpickles_it(tmp_path):
+    from mesofoam.core.parallel import SerialClient
+    from mesofoam.scene import load
+    from mesofoam.sweep import run_sweep, tasks
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(textwrap.dedent(LATTICE).replace("L = 16", "L = 8").replace("n_events = 3000", "n_events = 500")
+                     + '[sweep]\nseeds = 1\n[sweep.grid]\n"lattice.sigma" = [0.02, 0.05]\n')
+    sc = load(scene)
+    out, marker = tmp_path / "out", tmp_path / "MARKER"
+    first = out / "tasks" / f"{tasks(sc)[0].key}.nc"
+    first.parent.mkdir(parents=True)
+    data = pickle.dumps(Hostile(marker))
+    first.write_bytes(data)
+    ds, failures = run_sweep(sc, out, client=SerialClient(), progress=False, quiet=True)
+    assert not failures and bool(ds.done.all())
+    assert not marker.exists() and first.read_bytes()[:4] == b"\x89HDF"  # run again, written as netCDF
+    assert _unpickle_creates(data, marker)
