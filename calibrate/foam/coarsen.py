@@ -179,8 +179,9 @@ class RunState:
 class Linearisation:
     """The cache of a run at its present topology: the equilibrium problem, the linear response of the
     present equilibrium, and the anchor — the last fresh factorisation at this topology, the
-    preconditioner of later solves. Only the anchor is kept in a pickle (as its matrix, factorised again
-    on loading: the same factors), so a resumed run repeats the uninterrupted one exactly."""
+    preconditioner of later solves. Only the anchor is kept in a checkpoint (``__getstate__``: as its
+    matrix, factorised again on loading: the same factors), so a resumed run repeats the uninterrupted
+    one exactly."""
 
     def __init__(self):
         self.prob: EquilibriumProblem | None = None
