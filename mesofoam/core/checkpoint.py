@@ -8,7 +8,7 @@ must stop (Ctrl-C was pressed: see :func:`interrupts`).
 
 Checkpoint files hold data only (``mesofoam.core.statefile``: a zip of a JSON header, the state as
 JSON and its arrays as ``.npy``, read with ``allow_pickle=False``; nothing in a file is executed or
-imported), written atomically (``mesofoam.core.io.write_bytes``: a temporary file in the same folder,
+imported), written atomically (``mesofoam.core.io.atomic_path``: a temporary file in the same folder,
 fsync, ``os.replace``), so a SIGKILL at any moment leaves either the previous checkpoint or the new one,
 never half of one. The state holds the RNG streams (``Generator.bit_generator.state``), the physical
 state and every record so far, so a run resumed from it continues with exactly the numbers the
@@ -28,7 +28,6 @@ from pathlib import Path
 
 from . import statefile
 from .errors import InputError
-from .io import write_bytes
 from .lock import lock
 
 
@@ -80,7 +79,7 @@ class RunControl:
 
     def save(self, count: int, state) -> None:
         header = {"kind": self.kind, "fingerprint": self.fingerprint, "count": int(count)}
-        write_bytes(self.path, statefile.dumps(header, state, self.types))
+        statefile.write(self.path, header, state, self.types)
         self.saved += 1
         self._last_count, self._last_time = count, time.monotonic()
 

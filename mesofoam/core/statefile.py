@@ -3,13 +3,13 @@
 A checkpoint (format ``mesofoam-checkpoint``, version 2) is a zip archive of uncompressed members, which
 ``numpy.load(FILE, allow_pickle=False)`` also opens:
 
-    header.json    {"format", "version", "kind", "fingerprint", "count", "mesofoam_version",
-                    "members": [the other members, in order], "sha256": the payload's checksum}
-    state.json     {"types": [class names], "tree": the state}
     arrays/N.npy   the state's arrays, numpy's .npy format (object arrays are neither written nor read)
+    state.json     {"types": [class names], "tree": the state}
+    header.json    {"format", "version", "kind", "fingerprint", "count", "mesofoam_version",
+                    "sha256": {member: the SHA-256 of its bytes, for every other member}}
 
-``sha256`` is the SHA-256 of the payload: for each member in ``members``, its UTF-8 name, a NUL byte, its
-size (8 bytes, little-endian) and its bytes. The zip's CRC-32 guards the header.
+The header comes last: it holds the checksums of the payload, computed as the payload is streamed into
+the file (no copy of a state in memory); the zip's CRC-32 guards every member, the header included.
 
 The tree is JSON (big integers included, e.g. RNG states). What JSON lacks is a tagged object, whose
 keys are exactly those shown (a tag's keys start with ``$``):
@@ -58,33 +58,53 @@ def class_name(cls) -> str:
 
 
 # ---------------------------------------------------------------------------------------- writing
-def dumps(header: dict, state, types=()) -> bytes:
-    """The checkpoint file of ``state`` (bytes); ``header``: kind, fingerprint, count (and more)."""
-    from .. import __version__
+def write(path, header: dict, state, types=()) -> None:
+    """Write the checkpoint of ``state`` to ``path`` atomically (``core.io.atomic_path``); ``header``:
+    kind, fingerprint, count; ``types``: the classes whose objects ``state`` may hold."""
+    from .io import atomic_path
 
     enc = _Encoder(types)
     tree = enc(state)
-    members = [(STATE, json.dumps({"types": enc.types, "tree": tree}, allow_nan=False,
-                                  separators=(",", ":")).encode())]
-    for n, a in enumerate(enc.arrays):
-        buf = io.BytesIO()
-        np.lib.format.write_array(buf, a, allow_pickle=False)
-        members.append((f"arrays/{n}.npy", buf.getvalue()))
-    head = {"format": FORMAT, "version": VERSION, **header, "mesofoam_version": __version__,
-            "members": [m for m, _ in members], "sha256": _checksum(members)}
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as zf:
+        _members(zf, header, enc, tree)
+
+
+def dumps(header: dict, state, types=()) -> bytes:
+    """The bytes :func:`write` would write (the same archive, in memory)."""
+    enc = _Encoder(types)
+    tree = enc(state)
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as zf:
-        for name, data in [(HEADER, json.dumps(head, allow_nan=False).encode())] + members:
-            zf.writestr(zipfile.ZipInfo(name, _STAMP), data)
+        _members(zf, header, enc, tree)
     return out.getvalue()
 
 
-def _checksum(members) -> str:
-    h = hashlib.sha256()
-    for name, data in members:
-        h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little"))
-        h.update(data)
-    return h.hexdigest()
+def _members(zf: zipfile.ZipFile, header: dict, enc, tree) -> None:
+    from .. import __version__
+
+    sums = {}
+    for n, a in enumerate(enc.arrays):
+        name = f"arrays/{n}.npy"
+        with zf.open(zipfile.ZipInfo(name, _STAMP), "w", force_zip64=a.nbytes > 2 ** 30) as fh:
+            out = _Hashed(fh)
+            np.lib.format.write_array(out, a, allow_pickle=False)
+        sums[name] = out.sha.hexdigest()
+    doc = json.dumps({"types": enc.types, "tree": tree}, allow_nan=False, separators=(",", ":")).encode()
+    zf.writestr(zipfile.ZipInfo(STATE, _STAMP), doc)
+    sums[STATE] = hashlib.sha256(doc).hexdigest()
+    head = {"format": FORMAT, "version": VERSION, **header, "mesofoam_version": __version__, "sha256": sums}
+    zf.writestr(zipfile.ZipInfo(HEADER, _STAMP), json.dumps(head, allow_nan=False, indent=1).encode())
+
+
+class _Hashed:
+    """A file's ``write`` that hashes what goes through it."""
+
+    def __init__(self, fh):
+        self.fh, self.sha = fh, hashlib.sha256()
+
+    def write(self, data) -> int:
+        self.sha.update(data)
+        return self.fh.write(data)
 
 
 class _Encoder:
@@ -166,18 +186,18 @@ def read(path, types=(), check=None):
         header = _header(zf, size, what)
         if check is not None:
             check(header)
-        try:
-            members = [(name, zf.read(name)) for name in header["members"]]
-        except Exception as exc:
-            raise Refused(f"{what}: damaged ({_why(exc)}); delete it to start the run afresh") from None
-    if _checksum(members) != header["sha256"]:
-        raise Refused(f"{what}: damaged (its payload does not match its SHA-256 checksum); delete it to "
-                      "start the run afresh")
-    data = dict(members)
+        data = {}
+        for name, digest in header["sha256"].items():
+            try:
+                data[name] = zf.read(name)
+            except Exception as exc:
+                raise Refused(f"{what}: damaged ({_why(exc)}); delete it to start the run afresh") from None
+            if hashlib.sha256(data[name]).hexdigest() != digest:
+                raise Refused(f"{what}: damaged ({name} does not match its SHA-256 checksum); delete it to "
+                              "start the run afresh")
     try:
         doc = json.loads(data[STATE], parse_constant=_no_constant)
-        dec = _Decoder(doc["types"], types, data, len(header["members"]))
-        state = dec(doc["tree"])
+        state = _Decoder(doc["types"], types, data)(doc["tree"])
     except _NotAllowed as exc:
         raise Refused(f"{what}: {exc}") from None
     except Exception as exc:
@@ -226,10 +246,10 @@ def _header(zf: zipfile.ZipFile, size: int, what: str) -> dict:
         raise Refused(f"{what}: it is of checkpoint format version {h.get('version')!r} (mesofoam {by}); this "
                       f"mesofoam reads version {VERSION}: resume with mesofoam {by}, or delete it to start the "
                       "run afresh")
+    sums = h.get("sha256")
     ok = (isinstance(h.get("kind"), str) and isinstance(h.get("fingerprint"), str)
-          and type(h.get("count")) is int and h["count"] >= 0 and isinstance(h.get("sha256"), str)
-          and isinstance(h.get("members"), list) and all(isinstance(m, str) for m in h["members"])
-          and sorted(names) == sorted([HEADER] + h["members"]) and STATE in h["members"])
+          and type(h.get("count")) is int and h["count"] >= 0 and isinstance(sums, dict) and STATE in sums
+          and all(isinstance(v, str) for v in sums.values()) and sorted(names) == sorted([HEADER, *sums]))
     if not ok:
         raise Refused(f"{what}: damaged (its header does not describe its members); delete it to start the "
                       "run afresh")
@@ -241,7 +261,7 @@ class _NotAllowed(Exception):
 
 
 class _Decoder:
-    def __init__(self, names, types, data: dict, n_members: int):
+    def __init__(self, names, types, data: dict):
         allowed = {class_name(cls): cls for cls in types}
         if not isinstance(names, list):
             raise ValueError("no list of types")

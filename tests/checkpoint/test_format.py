@@ -78,18 +78,15 @@ def _one_line(capsys) -> str:
 
 
 def _zip(members: dict, header_changes=None) -> bytes:
-    """A checkpoint made by hand from the documented layout (header, checksum, members)."""
-    names = list(members)
-    h = hashlib.sha256()
-    for n in names:
-        h.update(n.encode() + b"\0" + len(members[n]).to_bytes(8, "little") + members[n])
+    """A checkpoint made by hand from the documented layout (members, then the header with their SHA-256)."""
+    sums = {n: hashlib.sha256(b).hexdigest() for n, b in members.items()}
     head = {"format": "mesofoam-checkpoint", "version": 2, "kind": "lattice", "fingerprint": "f", "count": 1,
-            "mesofoam_version": "0", "members": names, "sha256": h.hexdigest(), **(header_changes or {})}
+            "mesofoam_version": "0", "sha256": sums, **(header_changes or {})}
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w") as zf:
+        for n, b in members.items():
+            zf.writestr(n, b)
         zf.writestr("header.json", json.dumps(head))
-        for n in names:
-            zf.writestr(n, members[n])
     return out.getvalue()
 
 
@@ -249,7 +246,7 @@ def test_a_payload_that_does_not_match_its_checksum_is_refused(lattice_ck, tmp_p
     ck, args = _lattice_args(scene, tmp_path)
     ck.write_bytes(out.getvalue())
     assert main(args) == 2
-    assert "damaged (its payload does not match its SHA-256 checksum); delete it" in _one_line(capsys)
+    assert "damaged (state.json does not match its SHA-256 checksum); delete it" in _one_line(capsys)
 
 
 def test_a_checkpoint_of_another_kind_or_a_foreign_zip_is_refused(lattice_ck, tmp_path, capsys):
@@ -320,16 +317,16 @@ def _same(a, b, path="state", seen=None):
 
 
 def _round_trip(state, types=()):
-    return statefile.read(_write(state, types), types)[1]
-
-
-def _write(state, types):
+    """The state read back from its checkpoint file (written by ``statefile.write``, as ``dumps`` makes it)."""
     import tempfile
 
-    f = tempfile.NamedTemporaryFile(suffix=".ck", delete=False)
-    f.write(statefile.dumps({"kind": "k", "fingerprint": "f", "count": 3}, state, types))
-    f.close()
-    return f.name
+    header = {"kind": "k", "fingerprint": "f", "count": 3}
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/run.ck"
+        statefile.write(path, header, state, types)
+        with open(path, "rb") as fh:
+            assert fh.read() == statefile.dumps(header, state, types)
+        return statefile.read(path, types)[1]
 
 
 def test_every_kind_of_value_round_trips_exactly():
@@ -409,7 +406,7 @@ def test_a_checkpoint_opens_with_numpy_without_pickle(lattice_ck, tmp_path):
         head = json.loads(z["header.json"])
         assert head["format"] == "mesofoam-checkpoint" and head["version"] == 2 and head["kind"] == "lattice"
         arrays = [z[n] for n in z.files if n.startswith("arrays/")]
-    assert len(arrays) == len(head["members"]) - 1 and any(a.shape == (2, 16, 16) for a in arrays)
+    assert len(arrays) == len(head["sha256"]) - 1 and any(a.shape == (2, 16, 16) for a in arrays)
 
 
 # ------------------------------------------------------------- what ensembles and sweeps resume from
