@@ -107,6 +107,21 @@ def checkpoint_types() -> tuple:
             *effects.EFFECTS.values(), FrameRecorder)
 
 
+def check_state(state) -> None:
+    """A creep checkpoint's state is ``{"run": Coarsening, "sigma_y", "frames"}`` with the parts of a run
+    (else TypeError: ``RunControl(expect=...)``)."""
+    from mesofoam.calibrate.frames import FrameRecorder
+    from mesofoam.calibrate.foam import coarsen, network, records
+
+    run = state.get("run") if type(state) is dict else None
+    parts = {"foam": network.Foam, "params": coarsen.CoarseningParams, "state": coarsen.RunState,
+             "records": records.Records, "lin": coarsen.Linearisation, "observers": tuple}
+    if not (isinstance(run, Coarsening) and all(isinstance(getattr(run, k, None), c) for k, c in parts.items())
+            and isinstance(state.get("frames"), (FrameRecorder, type(None)))
+            and isinstance(state.get("sigma_y"), (float, type(None)))):
+        raise TypeError("not the state of a creep run")
+
+
 def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
     """The run as a Dataset: a time series over ``step``, the T1 table over ``t1``, the T2s over ``t2``."""
     s = run.series

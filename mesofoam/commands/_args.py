@@ -59,8 +59,9 @@ def add_workers_options(p, what: str):
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)")
 
 
-def make_control(args, kind: str, fingerprint: str, types=()):
-    """The RunControl of a command's checkpoint options (``types``: the classes its state may hold)."""
+def make_control(args, kind: str, fingerprint: str, types=(), expect=None):
+    """The RunControl of a command's checkpoint options (``types``: the classes its state may hold;
+    ``expect``: its check of a loaded state)."""
     from ..core.checkpoint import RunControl
 
     if args.checkpoint is None and (args.checkpoint_every or args.checkpoint_seconds):
@@ -68,7 +69,7 @@ def make_control(args, kind: str, fingerprint: str, types=()):
     if args.checkpoint is not None and os.path.abspath(args.checkpoint) == os.path.abspath(args.out):
         raise InputError("--checkpoint must be another file than --out")
     return RunControl(args.checkpoint, args.checkpoint_every, args.checkpoint_seconds, kind=kind,
-                      fingerprint=fingerprint, types=types)
+                      fingerprint=fingerprint, types=types, expect=expect)
 
 
 def interrupted_message(what: str, out: str, control) -> None:

@@ -148,14 +148,14 @@ def _creep(args) -> int:
     from ..core.resources import check_memory
 
     check_memory(run_bytes(foam.n_bubbles), f"a creep run of {foam.n_bubbles} bubbles")
-    from ..calibrate.creep import checkpoint_types, creep, creep_dataset, t1_statistics
+    from ..calibrate.creep import check_state, checkpoint_types, creep, creep_dataset, t1_statistics
     from ..core.io import provenance, write_dataset
     from ..core import progress as P
     from ..core.checkpoint import fingerprint, interrupts
 
     control = make_control(args, "foam creep", fingerprint(
         Path(args.file).read_bytes(), args.stress, args.stress_fraction, args.yield_stress,
-        args.until_bubbles, args.lc, args.t2_area), types=checkpoint_types())
+        args.until_bubbles, args.lc, args.t2_area), types=checkpoint_types(), expect=check_state)
     saved = control.load()
     frames = frame_recorder(args, saved)
     sigma_y = args.yield_stress

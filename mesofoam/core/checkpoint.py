@@ -42,11 +42,12 @@ class RunControl:
     ``path``: checkpoint file (None: no checkpoints); ``every``: counts (events or steps) between
     checkpoints (0: none by count); ``every_seconds``: wall seconds between checkpoints (0: none by
     time); ``kind`` and ``fingerprint`` identify the run (checked on resume); ``types``: the classes
-    whose objects its state may hold (none: plain data, arrays and numbers only).
+    whose objects its state may hold (none: plain data, arrays and numbers only); ``expect(state)``
+    raises (KeyError, TypeError, ValueError) for a state that does not fit the run.
     """
 
     def __init__(self, path=None, every: int = 0, every_seconds: float = 0.0, kind: str = "",
-                 fingerprint: str = "", types=()):
+                 fingerprint: str = "", types=(), expect=None):
         if path is not None and not (every > 0 or every_seconds > 0):
             raise InputError("a checkpoint file needs a cadence: --checkpoint-every N (> 0) or "
                              "--checkpoint-seconds S (> 0)")
@@ -54,7 +55,7 @@ class RunControl:
             raise InputError(f"checkpoint cadence must be >= 0, got {every} counts, {every_seconds} s")
         self.path = None if path is None else Path(path)
         self.every, self.every_seconds = int(every), float(every_seconds)
-        self.kind, self.fingerprint, self.types = kind, fingerprint, tuple(types)
+        self.kind, self.fingerprint, self.types, self.expect = kind, fingerprint, tuple(types), expect
         self.stop_requested = False
         self.saved = 0              # checkpoints written by this process
         self.resumed_from = None    # count of the checkpoint this run resumed from
@@ -66,6 +67,12 @@ class RunControl:
         if self.path is None or not self.path.exists():
             return None
         header, state = statefile.read(self.path, self.types, check=self._check)
+        if self.expect is not None:
+            try:
+                self.expect(state)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise InputError(f"cannot read checkpoint {self.path}: its state does not fit this {self.kind} "
+                                 f"run ({' '.join(str(exc).split())[:100]}); delete it to start afresh") from None
         self.resumed_from = self._last_count = header["count"]
         return state
 

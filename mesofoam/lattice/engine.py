@@ -26,6 +26,7 @@ import xarray as xr
 
 from ..core.checkpoint import fingerprint
 from ..core.contract import law_code
+from ..core.errors import InputError
 from ..core.resources import check_memory
 from .config import RunConfig, check_creep_stress
 from .events import ConstantRate, streams
@@ -252,19 +253,40 @@ class Engine:
                 "recorder": r, "effects": [e.state() for e in self.effects]}
 
     def _restore(self, st, rec) -> None:
-        self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
+        """Continue from a checkpoint's state (``_state``'s layout; one that does not fit: InputError)."""
         from .ageing import State
 
-        self.plastic, self.state = st["plastic"], State(**st["state"])
-        self.chi = self._chi()
-        self.smean[:] = st["smean"]
-        for k, g in self.rng.items():
-            g.bit_generator.state = st["rng"][k]
-        if self.model.field is not None:
-            self.model.field[...] = st["field"]
-        rec.__dict__.update(st["recorder"])
-        for e, es in zip(self.effects, st["effects"]):
-            e.restore(es)
+        try:
+            self._check_state(st, rec)
+            self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
+            self.plastic, self.state = st["plastic"], State(**st["state"])
+            self.chi = self._chi()
+            self.smean[:] = st["smean"]
+            for k, g in self.rng.items():
+                g.bit_generator.state = st["rng"][k]
+            if self.model.field is not None:
+                self.model.field[...] = st["field"]
+            rec.__dict__.update(st["recorder"])
+            for e, es in zip(self.effects, st["effects"], strict=True):
+                e.restore(es)
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise InputError(f"the checkpoint's state does not fit this lattice run ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:100]}); delete it to start afresh") from None
+
+    def _check_state(self, st, rec) -> None:
+        """The layout of ``_state``: its keys, the field's shape and type, the recorder's lists of arrays."""
+        want = self._state(rec)
+        if set(st) != set(want) or set(st["recorder"]) != set(want["recorder"]):
+            raise ValueError("other keys")
+        f, g = st["field"], want["field"]
+        if (f is None) != (g is None) or (g is not None and not (type(f) is np.ndarray and f.shape == g.shape
+                                                                   and f.dtype == g.dtype)):
+            raise ValueError("its stress field does not fit this lattice")
+        for part in ("series", "table"):
+            if set(st["recorder"][part]) != set(want["recorder"][part]) or not all(
+                    type(v) is list and all(type(a) is np.ndarray and a.ndim == 1 for a in v)
+                    for v in st["recorder"][part].values()):
+                raise ValueError(f"its recorder's {part} is not lists of arrays")
 
     # -- the run
     def run(self, control=None, progress=None) -> xr.Dataset:

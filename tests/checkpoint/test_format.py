@@ -249,6 +249,53 @@ def test_a_payload_that_does_not_match_its_checksum_is_refused(lattice_ck, tmp_p
     assert "damaged (state.json does not match its SHA-256 checksum); delete it" in _one_line(capsys)
 
 
+def _restate(data: bytes, change) -> bytes:
+    """The checkpoint ``data`` with its state.json changed by ``change(doc)`` and its checksum made right:
+    a well-formed checkpoint crafted by hand."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w") as dst:
+        doc = json.loads(src.read("state.json"))
+        change(doc)
+        blob = json.dumps(doc).encode()
+        head = json.loads(src.read("header.json"))
+        head["sha256"]["state.json"] = hashlib.sha256(blob).hexdigest()
+        for i in src.infolist():
+            dst.writestr(i.filename, {"state.json": blob, "header.json": json.dumps(head).encode()}.get(
+                i.filename, src.read(i)))
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("change", [
+    lambda d: d["tree"].pop("field"),
+    lambda d: d["tree"].update(field=0.0),  # would broadcast over the field
+    lambda d: d["tree"]["recorder"]["series"].update(time=[1.0]),
+    lambda d: d["tree"]["effects"].pop(),
+    lambda d: d.update(tree=[1, 2]),
+], ids=["no-field", "scalar-field", "series-not-arrays", "an-effect-short", "not-a-dict"])
+def test_a_crafted_lattice_state_that_does_not_fit_is_one_line(lattice_ck, tmp_path, capsys, change):
+    scene, data = lattice_ck
+    ck, args = _lattice_args(scene, tmp_path)
+    ck.write_bytes(_restate(data, change))
+    assert main(args) == 2
+    assert "state does not fit this lattice run" in _one_line(capsys) and not (tmp_path / "o.nc").exists()
+
+
+def test_a_crafted_creep_state_that_does_not_fit_is_one_line(tmp_path, capsys):
+    fe, out, ck = tmp_path / "f.fe", tmp_path / "o.nc", tmp_path / "run.ck"
+    assert main(["foam", "generate", "--bubbles", "20", "--seed", "3", "--out", str(fe)]) == 0
+    args = ["foam", "creep", str(fe), "--stress", "0.02", "--until-bubbles", "17", "--out", str(out),
+            "--checkpoint", str(ck), "--checkpoint-every", "2"]
+    assert main(args) == 0
+    good = ck.read_bytes()
+    capsys.readouterr()
+    for change in (lambda d: d["tree"].update(run=1), lambda d: d["tree"].update(frames="x"),
+                   lambda d: d["tree"]["run"]["state"].update(records=None)):
+        ck.write_bytes(_restate(good, change))
+        assert main(args) == 2
+        line = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("mesofoam:")]
+        assert len(line) == 1 and "its state does not fit this foam creep run" in line[0], line
+
+
 def test_a_checkpoint_of_another_kind_or_a_foreign_zip_is_refused(lattice_ck, tmp_path, capsys):
     scene, data = lattice_ck
     ck, args = _lattice_args(scene, tmp_path)
