@@ -66,8 +66,7 @@ def main(argv=None) -> int:
         p.send_signal(signal.SIGKILL)
         p.wait()
         elapsed = when
-        print(f"soak: kill {k + 1} at {when:.0f} s of work (checkpoint {'present' if ck.exists() else 'absent'})",
-              flush=True)
+        print(f"soak: kill {k + 1} at {when:.0f} s of work ({_saved(ck)})", flush=True)
     subprocess.run(run, check=True, capture_output=True)
     a = xr.open_dataset(d / "plain.nc").load().drop_attrs()
     b = xr.open_dataset(out).load().drop_attrs()
@@ -75,6 +74,17 @@ def main(argv=None) -> int:
     print(f"soak: killed {args.kills} times and resumed, total {time.perf_counter() - t0:.0f} s: "
           f"{'IDENTICAL to the uninterrupted run' if same else 'DIFFERENT from the uninterrupted run'}")
     return 0 if same else 1
+
+
+def _saved(ck: Path) -> str:
+    """What the checkpoint holds, from its header (JSON in the zip: data, no pickle)."""
+    import json
+    import zipfile
+
+    if not ck.exists():
+        return "no checkpoint yet"
+    with zipfile.ZipFile(ck) as zf:
+        return f"checkpoint at {json.loads(zf.read('header.json'))['count']:,} events"
 
 
 if __name__ == "__main__":
