@@ -53,6 +53,17 @@ def add_checkpoint_options(p, unit: str):
                    help="checkpoint every S seconds of wall time")
 
 
+def scene_command(sub, name: str, help: str, doc: str, scene_help: str, func, **parser):
+    """A subcommand that reads a scene: its parser with the positional ``scene``, ``--no-progress`` and
+    ``func`` (the caller adds the rest); ``doc`` is the command module's docstring (its first line
+    becomes the description)."""
+    p = sub.add_parser(name, help=help, description=doc.splitlines()[0], **parser)
+    p.add_argument("scene", help=scene_help)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=func)
+    return p
+
+
 def add_workers_options(p, what: str):
     p.add_argument("--workers", type=whole(1, 1024, "--workers"), default=None,
                    help=f"LocalCluster processes (default: {what})")
@@ -76,6 +87,17 @@ def interrupted_message(what: str, out: str, control) -> None:
     tail = f"; resume with --checkpoint {control.path}" if control.path is not None else ""
     sys.stderr.write(f"mesofoam: interrupted after {what}: partial result (complete = 0) written to "
                      f"{out}{tail}\n")
+
+
+def scene_with(path, table: str, hint: str):
+    """The scene of ``path`` (``mesofoam.scene.load``), which must have the table ``table``."""
+    from ..core.errors import SceneError
+    from ..scene import load
+
+    scene = load(path)
+    if getattr(scene, table) is None:
+        raise SceneError(f"{path}: no [{table}] table; {hint}")
+    return scene
 
 
 def out_folder(path) -> "os.PathLike":

@@ -9,27 +9,20 @@ from __future__ import annotations
 
 import dataclasses
 
-from ._args import add_workers_options, out_folder
+from ._args import add_workers_options, out_folder, scene_command, scene_with
 
 
 def register(sub):
-    p = sub.add_parser("calibrate", help="calibrate the lattice from bubble-scale creep runs (writes calibration.nc)",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("scene", help="scene file (TOML) with a [calibrate] table")
+    p = scene_command(sub, "calibrate", "calibrate the lattice from bubble-scale creep runs (writes calibration.nc)",
+                      __doc__, "scene file (TOML) with a [calibrate] table", _calibrate)
     p.add_argument("--out", required=True, help="output folder: calibration.nc, figures/, calibrate_runs/")
     add_workers_options(p, "calibrate.workers")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.set_defaults(func=_calibrate)
 
 
 def _calibrate(args) -> int:
-    from ..core.errors import SceneError
     from ..pipeline import run_calibration
-    from ..scene import load
 
-    scene = load(args.scene)
-    if scene.calibrate is None:
-        raise SceneError(f"{args.scene}: no [calibrate] table; add one (docs/scenes.md) to calibrate")
+    scene = scene_with(args.scene, "calibrate", "add one (docs/scenes.md) to calibrate")
     cfg = scene.calibrate
     if args.workers is not None:
         cfg = dataclasses.replace(cfg, workers=args.workers)

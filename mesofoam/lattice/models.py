@@ -5,10 +5,11 @@
   the events pending since, through the real-space kernel table; every ``flush_every`` events their
   eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
   every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
-  round-off. Cost per event ≈ F/k + c k/2 (F the flush, c ≈ 7 ns per pair), smallest at k ≈ 2L.
+  round-off. Cost per event ≈ F/k + c k/2 (F the flush, c the cost of a pending pair: 2–6 ns through
+  the quadrant table, read band by band at large L); k, sub-blocks and bands from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
 
-Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, law, chi,
+Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, rule,
 smean, decay, out_e, out_s, out_sign)`` (local stress, orientation and eigenstrain of each event of a
 block, in order); ``local(ix, iy, smean)`` (stress as of the last flush, for fixed time steps);
 ``flush(ix, iy, e)`` (the block's eigenstrains into the field); ``apply_now(ix, iy, e)`` (events put
@@ -22,7 +23,7 @@ import numpy as np
 
 from . import fft as fftmod
 from . import kernels as K
-from .greens import footprint_variance, fourier_kernel, real_space_table
+from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table
 from .params import LatticeParams
 
 COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
@@ -49,8 +50,8 @@ class MeanFieldModel:
     def __init__(self, block: int):
         self.block_size = block
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.mean_field_block(ev.a0, ev.u, ev.amp, law, chi, smean, decay, out_e, out_s, out_sign)
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.mean_field_block(ev.a0, ev.u, ev.amp, rule, smean, decay, out_e, out_s, out_sign)
 
     def flush(self, ix, iy, e):
         pass
@@ -66,13 +67,16 @@ class ElasticModel:
                  fft_threads=0, fft_effort="measure", flush_every=0, footprint="bubble"):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
-        self.block_size = flush_every or 2 * L
+        # flush interval, and the pending sums' sub-blocks and table bands (kernels.blocking)
+        default_flush, self.sub_block, self.band = K.blocking(L)
+        self.block_size = flush_every or default_flush
         # the event footprint (greens module docstring): one bubble's area, or a point on one site
         self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                  deviatoric_only=True, footprint=self.footprint)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
+        self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":
@@ -81,9 +85,9 @@ class ElasticModel:
         self.field = np.zeros((2, L, L), dtype=dtype)
         COUNTERS["field_allocations"] += 1
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.table, law, chi,
-                            smean, decay, out_e, out_s, out_sign)
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
+                            smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
 
     def local(self, ix, iy, smean):
         """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""
@@ -111,23 +115,24 @@ class TruncatedModel(ElasticModel):
 
     def __init__(self, L, params: LatticeParams, cutoff: int, **options):
         super().__init__(L, params, **options)
+        self.block_size = options.get("flush_every") or 2 * L  # its accuracy was studied at 2L
         self.ctable = K.compact_table(self.table, min(cutoff, L // 2))
 
-    def process(self, ev: Block, law, chi, smean, decay, out_e, out_s, out_sign):
-        K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, law, chi,
+    def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        K.truncated_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.ctable, self.L, rule,
                           smean, decay, out_e, out_s, out_sign)
 
 
 class PerEventFFTModel(ElasticModel):
     """Slow reference: the whole field is updated by one FFT after every event."""
 
-    def process(self, ev, law, chi, smean, decay, out_e, out_s, out_sign):
+    def process(self, ev, rule, smean, decay, out_e, out_s, out_sign):
         loc = np.empty(2)
         for i in range(ev.a0.size):
             loc[0] = self.field[0, ev.iy[i], ev.ix[i]] + smean[0]
             loc[1] = self.field[1, ev.iy[i], ev.ix[i]] + smean[1]
             out_s[i] = loc
-            K.mean_field_block(ev.a0[i:i + 1], ev.u[i:i + 1], ev.amp[i:i + 1], law, chi, loc.copy(),
+            K.mean_field_block(ev.a0[i:i + 1], ev.u[i:i + 1], ev.amp[i:i + 1], rule, loc.copy(),
                                0.0, out_e[i:i + 1], out_s[i:i + 1].copy(), out_sign[i:i + 1])
             smean -= decay * out_e[i]
             self._apply(ev.ix[i:i + 1], ev.iy[i:i + 1], out_e[i:i + 1])
