@@ -61,7 +61,8 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
     is a run loaded from such a checkpoint (``foam`` is then not used). A stop request (Ctrl-C) ends the
     run after the current step with a final checkpoint; the run is then short of ``until_bubbles``.
-    A resumed run gives the same numbers as the uninterrupted one (the state is pickled whole).
+    The state is written whole, as data (``mesofoam.core.statefile``, the classes of
+    :func:`checkpoint_types`), so a resumed run gives the same numbers as the uninterrupted one.
     """
     from mesofoam.calibrate.effects import DEFAULT, build_effects
 
@@ -92,6 +93,34 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     except _Stop:
         pass
     return run
+
+
+def checkpoint_types() -> tuple:
+    """The classes a creep checkpoint may hold (``{"run": Coarsening, **extra}``), and no other: a
+    checkpoint's objects are rebuilt from this list only (``mesofoam.core.statefile``)."""
+    from mesofoam.calibrate import effects
+    from mesofoam.calibrate.foam import coarsen, linsolve, network, records
+    from mesofoam.calibrate.frames import FrameRecorder
+
+    return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation,
+            linsolve.Factor, network.Foam, network.Box, records.Records, records.T1Record, records.T2Record,
+            records.SeriesPoint, records.T1Recorder, effects.NoOptions, effects.ImposedStressOptions,
+            *effects.EFFECTS.values(), FrameRecorder)
+
+
+def check_state(state) -> None:
+    """A creep checkpoint's state is ``{"run": Coarsening, "sigma_y", "frames"}`` with the parts of a run
+    (else TypeError: ``RunControl(expect=...)``)."""
+    from mesofoam.calibrate.frames import FrameRecorder
+    from mesofoam.calibrate.foam import coarsen, network, records
+
+    run = state.get("run") if type(state) is dict else None
+    parts = {"foam": network.Foam, "params": coarsen.CoarseningParams, "state": coarsen.RunState,
+             "records": records.Records, "lin": coarsen.Linearisation, "observers": tuple}
+    if not (isinstance(run, Coarsening) and all(isinstance(getattr(run, k, None), c) for k, c in parts.items())
+            and isinstance(state.get("frames"), (FrameRecorder, type(None)))
+            and isinstance(state.get("sigma_y"), (float, type(None)))):
+        raise TypeError("not the state of a creep run")
 
 
 def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:

@@ -18,6 +18,7 @@ lattice spacings; the box area is L² · site_area ⟨A⟩.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -25,6 +26,7 @@ import xarray as xr
 
 from ..core.checkpoint import fingerprint
 from ..core.contract import law_code
+from ..core.errors import InputError
 from ..core.resources import check_memory
 from .ageing import State
 from .config import RunConfig, check_creep_stress
@@ -242,29 +244,53 @@ class Engine:
         return run_fingerprint(self.cfg, self.p, self.effects)
 
     def _state(self, rec) -> dict:
-        """The full state at a block boundary (pending list empty: everything is in the field)."""
+        """The full state at a block boundary (pending list empty: everything is in the field), as plain
+        data (numbers, strings, arrays, lists, tuples, dicts: ``core.statefile``)."""
         r = {k: v for k, v in rec.__dict__.items() if k not in ("rng", "series", "table")}
-        # the record lists compacted to one array each (pickling thousands of small arrays is slow)
+        # the record lists compacted to one array each (not thousands of small members in the file)
         r["series"] = {k: [np.concatenate(v)] for k, v in rec.series.items()}
         r["table"] = {k: ([np.concatenate(v)] if v else []) for k, v in rec.table.items()}
         return {"done": self.done, "t": self.t, "lam": self.lam, "smean": self.smean.copy(),
-                "gamma": self.gamma, "plastic": self.plastic, "state": self.state,
+                "gamma": self.gamma, "plastic": self.plastic, "state": dataclasses.asdict(self.state),
                 "rng": {k: g.bit_generator.state for k, g in self.rng.items()},
                 "field": None if self.model.field is None else self.model.field.copy(),
                 "recorder": r, "effects": [e.state() for e in self.effects]}
 
     def _restore(self, st, rec) -> None:
-        self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
-        self.plastic, self.state = st["plastic"], st["state"]
-        self.rule = self._rule()
-        self.smean[:] = st["smean"]
-        for k, g in self.rng.items():
-            g.bit_generator.state = st["rng"][k]
-        if self.model.field is not None:
-            self.model.field[...] = st["field"]
-        rec.__dict__.update(st["recorder"])
-        for e, es in zip(self.effects, st["effects"]):
-            e.restore(es)
+        """Continue from a checkpoint's state (``_state``'s layout; one that does not fit: InputError)."""
+        from .ageing import State
+
+        try:
+            self._check_state(st, rec)
+            self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
+            self.plastic, self.state = st["plastic"], State(**st["state"])
+            self.rule = self._rule()
+            self.smean[:] = st["smean"]
+            for k, g in self.rng.items():
+                g.bit_generator.state = st["rng"][k]
+            if self.model.field is not None:
+                self.model.field[...] = st["field"]
+            rec.__dict__.update(st["recorder"])
+            for e, es in zip(self.effects, st["effects"], strict=True):
+                e.restore(es)
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise InputError(f"the checkpoint's state does not fit this lattice run ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:100]}); delete it to start afresh") from None
+
+    def _check_state(self, st, rec) -> None:
+        """The layout of ``_state``: its keys, the field's shape and type, the recorder's lists of arrays."""
+        want = self._state(rec)
+        if set(st) != set(want) or set(st["recorder"]) != set(want["recorder"]):
+            raise ValueError("other keys")
+        f, g = st["field"], want["field"]
+        if (f is None) != (g is None) or (g is not None and not (type(f) is np.ndarray and f.shape == g.shape
+                                                                   and f.dtype == g.dtype)):
+            raise ValueError("its stress field does not fit this lattice")
+        for part in ("series", "table"):
+            if set(st["recorder"][part]) != set(want["recorder"][part]) or not all(
+                    type(v) is list and all(type(a) is np.ndarray and a.ndim == 1 for a in v)
+                    for v in st["recorder"][part].values()):
+                raise ValueError(f"its recorder's {part} is not lists of arrays")
 
     # -- the run
     def run(self, control=None, progress=None) -> xr.Dataset:
