@@ -8,6 +8,10 @@ they build (the task the calibration ensemble runs for one sample at one stress)
     t1_records       the T1 table (λ, α, δγ, α_B, side counts, G, …) of every T1; without it T1s are
                      only counted: the per-T1 geometry (arcs, neighbour sets, the small bubble's
                      stress tensor) and the tangent modulus are never computed and no record is built
+    film_followup    observer (needs t1_records, named after it): follows each T1's new film by the pair
+                     of bubbles it separates and reads its length again later — at the next event
+                     within ``radius`` mean bubble diameters, and at the first event ``delays`` after
+                     the T1; never built unless named (it costs one arc geometry per event)
 
 An effect is an object with typed options (``Options``, a frozen dataclass of
 ``mesofoam.core.schema.param`` fields: ``imposed_stress.increments``; empty for the others) and hooks; :func:`mesofoam.calibrate.creep.creep` (the engine's
@@ -23,6 +27,7 @@ effect they were given, in order, and do nothing else effect-specific. The hooks
     before_event(run, kind)   just before a T1 or T2 event (t1_records: the tangent modulus G)
     after_event(run, event)   just after it (t1_records: the T1 records; ``records.Event``)
     attrs(run) -> dict        attributes of the run's Dataset (t1_records: ``t1_count``, the recorded T1s)
+    data_vars(run) -> dict    variables of the run's Dataset (film_followup: the later lengths, over ``t1``)
 
 The calibration fits creep runs T1 by T1, so it needs all of ``coarsening``, ``imposed_stress`` and
 ``t1_records`` (the default); :func:`check_for_calibration` says so when one is missing.
@@ -33,9 +38,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from ..core.errors import SceneError
-from ..core.schema import Int, param
+import numpy as np
 
+from ..core.errors import SceneError
+from ..core.schema import Int, Num, Seq, param
+
+from .foam.geometry import foam_arcs
 from .foam.records import T1Recorder
 
 
@@ -73,6 +81,9 @@ class BubbleEffect:
         pass
 
     def attrs(self, run) -> dict:
+        return {}
+
+    def data_vars(self, run) -> dict:
         return {}
 
 
@@ -128,7 +139,113 @@ class T1Records(T1Recorder, BubbleEffect):
         return {"t1_count": len(run.t1s)}
 
 
-EFFECTS = {c.name: c for c in (Coarsening, ImposedStress, ImposedStrain, T1Records)}
+@dataclass(frozen=True)
+class FilmFollowupOptions:
+    radius: float = param(1.0, Num(0, lo_open=True), "mean bubble diameters",
+                          "an event is nearby when within this many current mean bubble diameters "
+                          "2 sqrt(<A>(t)/pi) of the film's midpoint (minimum image)")
+    delays: tuple = param((0.02, 0.05, 0.1, 0.2), Seq(Num(0, lo_open=True), 1, True), "1/(kappa T)",
+                          "coarsening times after the T1 at which the film is read again (at the first "
+                          "event at or after T1 time + delay)")
+
+
+class FilmFollowup(BubbleEffect):
+    """When is λ read? Each T1 record's new film (the film between its two gaining bubbles, followed by
+    that pair of bubble ids) is read again, in the equilibrium just before a later event (``Event.pre``):
+
+    * ``next``: the first later event within ``options.radius`` current mean bubble diameters of the
+      film's midpoint (minimum image; the event's place: its T1 records' new films, or the T2's bubble);
+    * ``delay j``: the first event at or after the T1's time + ``options.delays[j]``.
+
+    A reading is NaN when the pair no longer shares a film then (lost: a T1 of the film itself, or a
+    T2 of one of its bubbles; ``*_lost`` = 1) or the run ended first. Lengths are arc lengths
+    (√⟨A⟩_0), times 1/(κT). Needs ``t1_records`` before it in the list (it reads the records the event
+    just made). Only reads the foam: the run is the same with it or without it.
+    """
+
+    name = "film_followup"
+    Options = FilmFollowupOptions
+
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.pending: dict = {}  # record index -> (pair, x, y, time, open readings)
+        self.seen = 0  # T1 records already followed
+        self.table: dict = {}  # record index -> {reading: (length, time, lost)}
+
+    def after_event(self, run, event):
+        recs = run.records.t1s
+        nd = len(self.options.delays)
+        if self.pending:
+            self._read(run, event, recs[self.seen:])
+        for i in range(self.seen, len(recs)):
+            r = recs[i]
+            self.pending[i] = (frozenset(r.bubble_ids[2:]), r.x, r.y, r.time, ["next"] + list(range(nd)))
+            self.table[i] = {}
+        self.seen = len(recs)
+
+    def _read(self, run, event, new_recs) -> None:
+        pre = event.pre
+        if new_recs:
+            places = np.array([[r.x, r.y] for r in new_recs])
+        elif event.kind == "t2" and run.records.t2s:
+            places = np.array([[run.records.t2s[-1].x, run.records.t2s[-1].y]])
+        else:
+            places = np.empty((0, 2))
+        length = foam_arcs(pre).length
+        eb = pre.bubble_id[pre.edge_bubbles()]
+        film_of = {frozenset(p): e for e, p in enumerate(eb.tolist())}
+        mid = pre.pos[pre.edges[:, 0]] + 0.5 * pre.chords()
+        H = pre.box.H
+        diameter = 2.0 * np.sqrt(pre.box.area / pre.n_bubbles / np.pi)
+        now = run.time
+        delays = self.options.delays
+        for i in list(self.pending):
+            pair, x, y, t0, open_ = self.pending[i]
+            e = film_of.get(pair)
+            due = [j for j in open_ if j != "next" and now >= t0 + delays[j] - 1e-12]
+            if "next" in open_ and len(places):
+                ref = mid[e] if e is not None else np.array([x, y])
+                d = places - ref
+                f = np.linalg.solve(H, d.T).T
+                d = (f - np.round(f)) @ H.T
+                if np.min(np.hypot(d[:, 0], d[:, 1])) <= self.options.radius * diameter:
+                    due.append("next")
+            for j in due:
+                self.table[i][j] = (float(length[e]) if e is not None else np.nan, now, int(e is None))
+                open_.remove(j)
+            if not open_:
+                del self.pending[i]
+
+    def data_vars(self, run):
+        n = len(run.records.t1s)
+        nd = len(self.options.delays)
+
+        def col(key, k):
+            return np.array([self.table.get(i, {}).get(key, (np.nan, np.nan, 0))[k] for i in range(n)], float)
+
+        out = {
+            "lambda_next": ("t1", col("next", 0), {"units": "sqrt(<A>_0)", "long_name": "length of the new film "
+                            f"at the next event within {self.options.radius:g} mean bubble diameters (NaN: lost "
+                            "or never)"}),
+            "lambda_next_time": ("t1", col("next", 1), {"units": "1/(kappa T)", "long_name": "time of that reading"}),
+            "lambda_next_lost": ("t1", col("next", 2).astype(np.int8),
+                                 {"units": "1", "long_name": "1 if the film was gone at that event"}),
+            "lambda_delayed": (("t1", "followup_delay"), np.array([col(j, 0) for j in range(nd)]).T.reshape(n, nd),
+                               {"units": "sqrt(<A>_0)", "long_name": "length of the new film at the first event "
+                                "at or after the T1 time + delay (NaN: lost or run ended)"}),
+            "lambda_delayed_time": (("t1", "followup_delay"),
+                                    np.array([col(j, 1) for j in range(nd)]).T.reshape(n, nd),
+                                    {"units": "1/(kappa T)", "long_name": "time of that reading"}),
+            "lambda_delayed_lost": (("t1", "followup_delay"),
+                                    np.array([col(j, 2) for j in range(nd)]).T.reshape(n, nd).astype(np.int8),
+                                    {"units": "1", "long_name": "1 if the film was gone then"}),
+        }
+        coords = {"followup_delay": ("followup_delay", np.array(self.options.delays, float),
+                                     {"units": "1/(kappa T)", "long_name": "delay after the T1 of the later reading"})}
+        return {**out, **coords}
+
+
+EFFECTS = {c.name: c for c in (Coarsening, ImposedStress, ImposedStrain, T1Records, FilmFollowup)}
 DEFAULT = ("coarsening", "imposed_stress", "t1_records")
 
 
@@ -143,6 +260,10 @@ def build_effects(names, where: str = "[calibrate] effects") -> list[BubbleEffec
         if n in [e.name for e in out]:
             raise SceneError(f"{where}: effect {n!r} named twice")
         out.append(EFFECTS[n]())
+    names_ = [e.name for e in out]
+    if "film_followup" in names_ and ("t1_records" not in names_
+                                      or names_.index("t1_records") > names_.index("film_followup")):
+        raise SceneError(f"{where}: film_followup reads the T1 records: name t1_records before it")
     controls = [e.name for e in out if e.control(0.0) is not None]
     if len(controls) != 1:
         raise SceneError(f"{where}: name exactly one of imposed_stress, imposed_strain; got "
@@ -172,14 +293,22 @@ class CreepTask:
         self.effects = build_effects(list(self.names))
 
     def __call__(self, spec: dict):
-        from mesofoam.calibrate.creep import creep, creep_dataset
         from mesofoam.calibrate.ensemble import make_foam
 
+        return self.on(make_foam(spec), spec)
+
+    def on(self, foam, spec: dict):
+        """The run of ``spec`` from the relaxed ``foam`` (edited in place): its creep Dataset."""
+        from mesofoam.calibrate.creep import creep, creep_dataset
+
         t0 = time.perf_counter()
-        run = creep(make_foam(spec), float(spec["sigma"]), spec["until_bubbles"], lc=spec["lc"],
+        run = creep(foam, float(spec["sigma"]), spec["until_bubbles"], lc=spec["lc"],
                     a_min=spec["t2_area"], effects=self.effects)
         attrs = {"t1_count": run.state.t1_count}
+        extra = {}
         for e in self.effects:
             attrs.update(e.attrs(run))
-        return creep_dataset(run, sample=spec.get("sample", 0), stress_fraction=spec.get("fraction", 0.0),
-                             wall_time=time.perf_counter() - t0, effects=", ".join(self.names), **attrs)
+            extra.update(e.data_vars(run))
+        ds = creep_dataset(run, sample=spec.get("sample", 0), stress_fraction=spec.get("fraction", 0.0),
+                           wall_time=time.perf_counter() - t0, effects=", ".join(self.names), **attrs)
+        return ds.assign(extra) if extra else ds

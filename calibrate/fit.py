@@ -93,7 +93,9 @@ def binned_slope(lam, alpha, delta_gamma, sample, *, bins: int = 8, min_sin: flo
 
     T1s with |sin 2α| < ``min_sin`` are left out (dividing by a small sine amplifies noise). λ is binned
     in equal-count bins (edges fixed from all the data); the line is fitted to the bin means weighted by
-    their counts. Returns the slope (1/sqrt(A)) and the bins (centres, means, standard errors, counts).
+    their counts. Returns the slope (1/sqrt(A)) and the bins (centres, means, standard errors, counts);
+    ``extra``: ``k_R0``, ``intercept`` (1) and ``lambda0`` = −intercept/slope, the λ where the line crosses
+    zero (the unit of λ).
     """
     lam, alpha, dg = _arrays(lam, alpha, delta_gamma)
     s2a = np.sin(2 * alpha)
@@ -115,16 +117,19 @@ def binned_slope(lam, alpha, delta_gamma, sample, *, bins: int = 8, min_sin: flo
         xm, ym, cnt = means(idx)
         ok = cnt > 0
         if ok.sum() < 2:
-            return np.nan
-        return line(xm[ok], ym[ok], cnt[ok])[0]
+            return np.full(3, np.nan)
+        a, b = line(xm[ok], ym[ok], cnt[ok])
+        return np.array([a, b, -b / a if a else np.nan])
 
     all_idx = np.arange(len(lam))
     xm, ym, cnt = means(all_idx)
     ysq = np.bincount(which, y**2, bins) / cnt
     sem = np.sqrt(np.maximum(ysq - ym**2, 0) / np.maximum(cnt - 1, 1))
-    a = stat(all_idx)
+    a, b, l0 = stat(all_idx)
     err, m = bootstrap(stat, sample, n_boot, seed)
-    est = Estimate(float(a), float(err), len(lam), m, {"k_R0": (a / LAMBDA_TO_R0, float(err) / LAMBDA_TO_R0)})
+    est = Estimate(float(a), float(err[0]), len(lam), m,
+                   {"k_R0": (a / LAMBDA_TO_R0, float(err[0]) / LAMBDA_TO_R0), "intercept": (float(b), float(err[1])),
+                    "lambda0": (float(l0), float(err[2]))})
     return est, {"lambda": xm, "mean": ym, "sem": sem, "count": cnt}
 
 

@@ -14,6 +14,7 @@
     "lattice.L" = [32, 64]
     [accuracy]                    # the accuracy study (mesofoam study accuracy)   (mesofoam.study.settings)
     [multiscale]                  # the multiscale validation (mesofoam study multiscale)
+    [paper]                       # the seed paper's numbers, two protocols and the scans (mesofoam study paper)
 
 Every table is checked before any work starts, with one parameter type (``mesofoam.core.schema``):
 an unknown key, a wrong type, a value out of range, an unknown effect, an unreadable calibration file
@@ -41,7 +42,7 @@ from .core.schema import Bool, Choice, Int, Num, Text, param
 from .lattice.config import RunConfig, check_creep_stress, events_for
 from .lattice.effects import EFFECTS, build_effects, with_stress_model
 from .lattice.params import Calibration, LatticeParams
-from .study.settings import AccuracyConfig, MultiscaleConfig
+from .study.settings import AccuracyConfig, MultiscaleConfig, PaperConfig
 
 DEFAULT_CALIBRATION = "calibration.nc"
 
@@ -209,6 +210,7 @@ class Scene:
     sweep: SweepConfig | None = None
     accuracy: AccuracyConfig | None = None
     multiscale: MultiscaleConfig | None = None
+    paper: PaperConfig | None = None
 
     @property
     def stages(self) -> list[str]:
@@ -294,7 +296,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
     """Validate a scene given as a dict (the parsed TOML)."""
     where = _where(path)
     base = Path(base) if base is not None else (Path(path).parent if path else Path("."))
-    tables = ("calibrate", "lattice", "analysis", "sweep", "accuracy", "multiscale")
+    tables = ("calibrate", "lattice", "analysis", "sweep", "accuracy", "multiscale", "paper")
     S.check_keys(doc, S.keys(Top) + list(tables), where.rstrip(": "))
     for t in tables:
         if t in doc and not isinstance(doc[t], dict):
@@ -303,7 +305,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
                   name=Path(path).stem if path else "scene")
     scene = Scene(name=top.name, output=Path(top.output or f"out/{top.name}"), seed=top.seed, path=str(path),
                   text=text, base=base)
-    cal = lat = sweep = acc = ms = None
+    cal = lat = sweep = acc = ms = paper = None
     analysis = AnalysisConfig()
     if "calibrate" in doc:
         cal = S.parse(CalibrateConfig, doc["calibrate"], f"{where}[calibrate]", seed=top.seed)
@@ -317,7 +319,10 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
         acc = S.parse(AccuracyConfig, doc["accuracy"], f"{where}[accuracy]")
     if "multiscale" in doc:
         ms = S.parse(MultiscaleConfig, doc["multiscale"], f"{where}[multiscale]", seed=top.seed)
-    scene = dataclasses.replace(scene, calibrate=cal, lattice=lat, analysis=analysis, accuracy=acc, multiscale=ms)
+    if "paper" in doc:
+        paper = S.parse(PaperConfig, doc["paper"], f"{where}[paper]", seed=top.seed)
+    scene = dataclasses.replace(scene, calibrate=cal, lattice=lat, analysis=analysis, accuracy=acc, multiscale=ms,
+                                paper=paper)
     if "sweep" in doc:
         if lat is None:
             raise SceneError(f"{where}[sweep] needs a [lattice] table to sweep over")
@@ -332,7 +337,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
                 _check_material(p.lattice, label, known=cal is None)
             except MesofoamError as exc:
                 raise SceneError(_one_line(str(exc) if str(exc).startswith(label) else f"{label} {exc}")) from None
-    if cal is None and lat is None and acc is None and ms is None:
+    if cal is None and lat is None and acc is None and ms is None and paper is None:
         raise SceneError(f"{where}nothing to run: give a [calibrate] or a [lattice] table")
     return scene
 
@@ -383,6 +388,7 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
                  "(shared and reused), read by its lattice tasks; dimension calibrate_KEY"))
     rows += S.rows(AccuracyConfig, "accuracy.")
     rows += S.rows(MultiscaleConfig, "multiscale.")
+    rows += S.rows(PaperConfig, "paper.")
     return rows
 
 

@@ -1,6 +1,7 @@
 """``mesofoam study accuracy [SCENE] --out DIR``: error against wall time for every accuracy knob;
 ``mesofoam study interactions``: what elastic interactions change against mean field;
-``mesofoam study evolver-t1 --out DIR``: the T1 stress jumps of a creep run against Surface Evolver."""
+``mesofoam study evolver-t1 --out DIR``: the T1 stress jumps of a creep run against Surface Evolver;
+``mesofoam study paper SCENE --out DIR``: the seed paper's numbers under two protocols, and the scans."""
 from __future__ import annotations
 
 import sys
@@ -23,6 +24,12 @@ def register(subparsers):
     m.add_argument("scene", help="TOML file with a [multiscale] table (runs/multiscale.toml)")
     m.add_argument("--out", required=True, help="output folder (resumed from what is there)")
     m.set_defaults(func=_multiscale)
+    pp = ss.add_parser("paper", help="the seed paper's numbers: default and paper protocol, l_c, interval, units, "
+                                     "counting and lambda-reading scans (docs/calibration.md)")
+    pp.add_argument("scene", help="TOML file with a [paper] table (runs/paper-protocol.toml)")
+    pp.add_argument("--out", required=True, help="output folder (resumed from what is there): paper.nc, paper.md, "
+                                                  "figures/, runs/")
+    pp.set_defaults(func=_paper)
     e = ss.add_parser("evolver-t1", help="T1 stress jumps of a creep run against Surface Evolver (docs/calibration.md)")
     e.add_argument("--bubbles", type=whole(20, 2000, "--bubbles"), default=150, metavar="N",
                    help="bubbles of the Voronoi foam (default 150)")
@@ -88,6 +95,22 @@ def _multiscale(args) -> int:
 
     ds = run_study(scene.multiscale, args.out, log=log, scene_text=scene.text)
     print(table(ds))
+    return 0
+
+
+def _paper(args) -> int:
+    from ..core.errors import SceneError
+    from ..scene import load
+
+    scene = load(args.scene)
+    if scene.paper is None:
+        raise SceneError(f"{args.scene}: no [paper] table (see runs/paper-protocol.toml)")
+    out = out_folder(args.out)
+    log(f"paper study ({args.scene}) -> {out}")
+    from ..study.paper import markdown, run_study
+
+    a = run_study(scene.paper, out, log=log, scene_text=scene.text)
+    print(markdown(scene.paper, a).split("\n## ")[0])
     return 0
 
 

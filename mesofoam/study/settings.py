@@ -1,4 +1,5 @@
-"""Settings of the studies (``[accuracy]`` of a scene), as typed configurations (``mesofoam.core.schema``).
+"""Settings of the studies (``[accuracy]``, ``[multiscale]``, ``[paper]`` of a scene), as typed configurations
+(``mesofoam.core.schema``).
 
 The accuracy study (``mesofoam study accuracy``, ``mesofoam.study.accuracy``) runs every accuracy knob
 of both scales at several settings, everything else at the base setting; its defaults are the study
@@ -111,3 +112,73 @@ class MultiscaleConfig:
     def __post_init__(self):
         if len(self.direct_samples) != len(self.sizes):
             raise SceneError(f"direct_samples gives {len(self.direct_samples)} numbers for {len(self.sizes)} sizes")
+
+
+@dataclass(frozen=True)
+class PaperProtocol:
+    """How the seed paper's numbers are measured: the foams and their T1 threshold (which runs), and
+    the choices of the analysis (which T1s, which unit, which λ, which count). The defaults are the
+    calibration's own protocol (docs/calibration.md); ``runs/paper-protocol.toml`` states the paper's."""
+
+    lc: float = param(0.05, Num(0, 1, lo_open=True, hi_open=True), "sqrt(A)", "T1 length threshold of the runs")
+    areas: str = param("voronoi", Choice("voronoi", "equal", "polydisperse"), "", "target bubble areas of the foams")
+    polydispersity: float = param(0.0, Num(0, 2), "1", "std(A)/<A> of the lognormal areas (areas = polydisperse)")
+    first_bubbles: int = param(0, Int(0), "bubbles",
+                               "only T1s while at least this many bubbles remain (0: every T1 of the run)")
+    radius: str = param("sqrt_mean_area", Choice("sqrt_mean_area", "mean_radius"), "",
+                        "the unit R0 of lambda: sqrt(<A>_0/pi) or the mean radius <sqrt(A/pi)>_0 of the start")
+    reading: str = param("relaxed", Choice("relaxed", "next", "delayed"), "",
+                         "when lambda is read: just after the T1's relaxation, at the next event within a bubble "
+                         "diameter, or a fixed coarsening time later (delay)")
+    delay: float = param(0.05, Num(0, lo_open=True), "1/(kappa T)",
+                         "the delay of reading = delayed (one of the film_followup delays)")
+    count: str = param("small", Choice("small", "either", "single_small", "single_either"), "",
+                       "4 -> 3 counted on the smaller losing bubble, on either losing bubble (any of the four: "
+                       "the gaining two gain sides), or the same among single coarsening-driven T1s only")
+
+    def __post_init__(self):
+        if self.areas != "polydisperse" and self.polydispersity != 0:
+            raise SceneError("polydispersity is only allowed with areas = \"polydisperse\"")
+
+
+@dataclass(frozen=True)
+class PaperConfig:
+    """The ``[paper]`` table: the seed paper's numbers measured under the default protocol and under
+    ``[paper.protocol]``, with the scans that explain the differences (``mesofoam study paper``,
+    docs/calibration.md "The seed paper's numbers")."""
+
+    bubbles: int = param(400, Int(10), "bubbles", "bubbles per foam (the paper's 400)")
+    samples: int = param(5, Int(2), "foams", "independent foams per scan point (bootstrap over them)")
+    until_bubbles: int = param(200, Int(3, extra=", below bubbles"), "bubbles", "every run coarsens to this many")
+    stress_fractions: tuple = param((-0.25, 0.0, 0.25), Seq(Num(-1, 1, lo_open=True, hi_open=True), 2, True),
+                                    "sigma_y", "imposed stresses of the two protocol points (must include 0)")
+    lc: tuple = param((0.1, 0.05, 0.025, 0.0125), Seq(Num(0, 1, lo_open=True, hi_open=True), 2, True), "sqrt(A)",
+                      "T1 thresholds of the l_c scan (at sigma = 0), extrapolated to l_c -> 0")
+    areas: tuple = param(("voronoi", "equal", "polydisperse"), Seq(Choice("voronoi", "equal", "polydisperse"), 1, True),
+                         "", "area laws scanned at sigma = 0 (at the default l_c)")
+    polydispersity: float = param(0.5, Num(0, 2, lo_open=True), "1",
+                                  "std(A)/<A> of the lognormal areas of the area-law scan")
+    small_bubbles: int = param(100, Int(0), "bubbles",
+                               "a point of foams this small (coarsened to half, sigma = 0) for the N dependence (0: none)")
+    intervals: tuple = param((350, 300), Seq(Int(3), 1, True), "bubbles",
+                             "k and the 4 -> 3 share from the T1s while at least this many bubbles remain")
+    protocol: PaperProtocol = table(PaperProtocol, "the protocol of the third column (the paper's)")
+    seed: int = param(2006, Int(0), "", "entropy of the foams: point p's foams spawned from SeedSequence([seed, crc32(p)])",
+                      shown_default="the top-level seed")
+    workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes for the runs")
+    n_boot: int = param(400, Int(50), "draws", "bootstrap draws over foams")
+
+    def __post_init__(self):
+        if not self.until_bubbles < self.bubbles:
+            raise SceneError(f"until_bubbles = {self.until_bubbles} must be below bubbles = {self.bubbles}")
+        if 0.0 not in self.stress_fractions:
+            raise SceneError("stress_fractions must include 0 (P+ = P- at sigma = 0 is one of the paper's numbers)")
+        if self.protocol.first_bubbles and not self.until_bubbles < self.protocol.first_bubbles <= self.bubbles:
+            raise SceneError(f"protocol.first_bubbles = {self.protocol.first_bubbles} must be between until_bubbles "
+                             f"and bubbles ({self.until_bubbles}, {self.bubbles}], or 0")
+        from ..calibrate.effects import FilmFollowupOptions
+
+        delays = FilmFollowupOptions().delays
+        if self.protocol.reading == "delayed" and self.protocol.delay not in delays:
+            raise SceneError(f"protocol.delay = {self.protocol.delay:g} must be one of the film_followup delays "
+                             f"{', '.join(f'{d:g}' for d in delays)}")
