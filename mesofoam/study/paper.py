@@ -154,26 +154,27 @@ def _found(path: Path, spec: dict):
     return None
 
 
-def _ramps(cfg, p: Point, out: Path, cl, log):
-    """σ_y of point ``p`` (mean over its foams' strain ramps; resumed from ``ramps.nc``)."""
-    specs = ramp_specs(cfg, p)
-    path = out / "runs" / p.key / "ramps.nc"
-    keys = "\n".join(spec_key(s) for s in specs)
-    if path.is_file():
-        ds = read_dataset(path)
-        if ds.attrs.get("task_specs") == keys:
-            return ds
-    return cl.map(shear_task, specs, pure=False), path, keys
+def _first_done(pending: dict, client):
+    """A finished future of ``pending`` (waits for one; the first for a SerialClient, whose are all done)."""
+    if isinstance(client, parallel.SerialClient):
+        return next(iter(pending))
+    from dask.distributed import wait
+
+    done, _ = wait(list(pending), return_when="FIRST_COMPLETED")
+    return next(iter(done))
 
 
 def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
     """Every run of every point (resumed from ``out``): {point key: {"runs": [Dataset], "ramps": Dataset
-    or None}}. σ = 0 runs are submitted at once; a point's stressed runs when its strain ramps are in."""
+    or None}}. The strain ramps and the σ = 0 runs are submitted at once, a point's stressed runs as soon
+    as its ramps are in; every result is written the moment it arrives."""
     out = Path(out)
     pts = _unique(points(cfg))
     t0 = time.perf_counter()
     results = {k: {"runs": {}, "ramps": None} for k in pts}
-    futures = {}
+    pending = {}  # future -> ("run", spec) or ("ramp", (point key, index))
+    ramp_rows = {}
+    counts = {"todo": 0, "done": 0}
 
     def submit(specs):
         todo = []
@@ -185,39 +186,61 @@ def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
                 todo.append(sp)
         todo.sort(key=lambda sp: (-sp["bubbles"], sp["lc"]))  # the longest first
         for sp in todo:
-            futures[client.submit(paper_task, sp, pure=False)] = sp
-        return len(todo)
+            pending[client.submit(paper_task, sp, pure=False)] = ("run", sp)
+        counts["todo"] += len(todo)
 
-    pending_ramps = {}
-    for k, p in pts.items():
-        if any(f != 0 for f in p.fractions):
-            r = _ramps(cfg, p, out, client, log)
-            if isinstance(r, xr.Dataset):
-                results[k]["ramps"] = r
-            else:
-                pending_ramps[k] = r
-    n = sum(submit(run_specs(cfg, p, float(results[k]["ramps"].sigma_y.mean())
-                             if results[k]["ramps"] is not None else None)) for k, p in pts.items())
-    for k, (futs, path, keys) in pending_ramps.items():
-        rows = client.gather(futs)
-        ds = xr.Dataset({v: ("foam", np.array([r[v] for r in rows], float), {"units": "T/sqrt(A)"})
-                         for v in ("G", "sigma_y", "sigma_y_err")}, attrs={"task_specs": keys})
-        write_dataset(ds, path)
-        results[k]["ramps"] = ds
-        log(f"paper: {k}: sigma_y = {float(ds.sigma_y.mean()):.4g} T/sqrt(A) over {ds.sizes['foam']} ramps "
+    def ramps_path(k):
+        return out / "runs" / k / "ramps.nc"
+
+    def ramps_key(p):
+        return "\n".join(spec_key(s) for s in ramp_specs(cfg, p))
+
+    def stressed(k, ramps):
+        results[k]["ramps"] = ramps
+        sy = float(ramps.sigma_y.mean())
+        log(f"paper: {k}: sigma_y = {sy:.4g} T/sqrt(A) over {ramps.sizes['foam']} strain ramps "
             f"[{time.perf_counter() - t0:.0f} s]")
-        p = pts[k]
-        n += submit([sp for sp in run_specs(cfg, p, float(ds.sigma_y.mean())) if sp["fraction"] != 0.0])
+        submit([sp for sp in run_specs(cfg, pts[k], sy) if sp["fraction"] != 0.0])
+
+    for k, p in pts.items():
+        submit([sp for sp in run_specs(cfg, p, None)])  # the sigma = 0 runs
+    for k, p in pts.items():
+        if not any(f != 0 for f in p.fractions):
+            continue
+        path = ramps_path(k)
+        if path.is_file() and read_dataset(path).attrs.get("task_specs") == ramps_key(p):
+            stressed(k, read_dataset(path))
+            continue
+        ramp_rows[k] = [None] * cfg.samples
+        for i, sp in enumerate(ramp_specs(cfg, p)):
+            pending[client.submit(shear_task, sp, pure=False)] = ("ramp", (k, i))
     total = sum(len(run_specs(cfg, p, 1.0)) for p in pts.values())
-    log(f"paper: {n} of {total} runs to do ({total - n} found in {out / 'runs'})")
-    for i, fut in enumerate(parallel.as_completed(futures, client), 1):
-        sp = futures[fut]
+    found = sum(len(v["runs"]) for v in results.values())
+    log(f"paper: {total} runs: {found} found in {out / 'runs'}, {counts['todo']} to do now, "
+        f"{total - found - counts['todo']} after their strain ramps")
+    while pending:
+        fut = _first_done(pending, client)
+        kind, what = pending.pop(fut)
+        if kind == "ramp":
+            k, i = what
+            ramp_rows[k][i] = fut.result()
+            if all(r is not None for r in ramp_rows[k]):
+                rows = ramp_rows.pop(k)
+                ds = xr.Dataset({v: ("foam", np.array([r[v] for r in rows], float), {"units": "T/sqrt(A)"})
+                                 for v in ("G", "sigma_y", "sigma_y_err")}, attrs={"task_specs": ramps_key(pts[k])})
+                write_dataset(ds, ramps_path(k))
+                stressed(k, ds)
+            continue
+        sp = what
         ds = fut.result()
         ds.attrs["task_spec"] = spec_key(sp)
         write_dataset(ds, run_file(out, sp))
         results[sp["point"]]["runs"][run_file(out, sp).name] = ds
-        log(f"  run {i}/{n}: {sp['point']} sample {sp['sample']} sigma {sp['fraction']:+.3f} sigma_y: "
-            f"{ds.sizes.get('t1', 0)} T1s, {ds.attrs['wall_time']:.0f} s [{time.perf_counter() - t0:.0f} s]")
+        counts["done"] += 1
+        log(f"  run {counts['done']}/{counts['todo']}: {sp['point']} sample {sp['sample']} sigma "
+            f"{sp['fraction']:+.3f} sigma_y: {ds.sizes.get('t1', 0)} T1s, {ds.attrs['wall_time']:.0f} s "
+            f"[{time.perf_counter() - t0:.0f} s]")
+    log(f"paper: {counts['done']} runs done, {total} in all [{time.perf_counter() - t0:.0f} s]")
     return {k: {"runs": [v["runs"][name] for name in sorted(v["runs"])], "ramps": v["ramps"]}
             for k, v in results.items()}
 
@@ -317,6 +340,9 @@ def slopes(t: dict, n_boot: int, *, radius: str = "sqrt_mean_area", reading: str
         return out
     l0 = kb.extra["lambda0"]
     r0 = float(np.mean(R0[keep]))
+    xs = x * np.sin(2 * s["alpha"])
+    res = s["dg"] - k.value * xs
+    out["k_ls_err"] = float(np.sqrt(np.sum(res**2) / (len(xs) - 1) / np.sum(xs**2)))  # per-T1 least squares
     out.update(k_R0=(k.value, k.err), k_binned_R0=(kb.value, kb.err), lambda0=(l0[0] * r0, l0[1] * r0),
                lambda_mean_R0=_boot_mean(x, s["sample"], n_boot, seed), bins=bins)
     G, A = float(np.mean(s["G0"])), t["cell_area"]
@@ -428,6 +454,7 @@ def analyse(cfg: PaperConfig, results: dict) -> dict:
         v = _sub(td, td["N"] >= first) if first else td
         sl, sh = slopes(v, nb), shares(v, nb)
         intervals.append({"first_bubbles": first or cfg.until_bubbles, "t1s": len(v["lam"]), "k_R0": sl["k_R0"],
+                          "single": sl["n"], "k_ls_err": sl.get("k_ls_err", math.nan),
                           "k_binned_R0": sl["k_binned_R0"], "c": sl["c"], "c_tangent": sl["c_tangent"],
                           "G_t1": sl["G_t1"][0], "small": sh["small"], "either": sh["either"],
                           "lambda_mean_R0": sl["lambda_mean_R0"]})
@@ -519,12 +546,14 @@ def markdown(cfg: PaperConfig, a: dict) -> str:
         L.append(f"| {q} | {_pm((v['a'], v['a_err']), '{:.5g}')} | {_pm((v['b'], v['b_err']), '{:.4g}')} | "
                  f"{v['chi2_dof']:.2f} |")
     L += ["", "## Coarsening interval (default point, every stress)", "",
-          "| T1s while N ≥ | T1s | k per R0 | binned per R0 | c | c_tangent | ⟨G⟩ at the T1s | 4 → 3 small | 4 → 3 either | ⟨λ⟩/R0 |",
-          "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+          "| T1s while N ≥ | T1s | k per R0 | binned per R0 | c | c_tangent | ⟨G⟩ at the T1s | 4 → 3 small | 4 → 3 either | "
+          "⟨λ⟩/R0 | per-T1 least-squares error of k | single T1s for the paper's ± 2e-5 |",
+          "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in a["intervals"]:
         L.append(f"| {r['first_bubbles']} | {r['t1s']} | {_pm(r['k_R0'], '{:.5f}')} | {_pm(r['k_binned_R0'], '{:.5f}')} | "
                  f"{_pm(r['c'], '{:.3f}')} | {_pm(r['c_tangent'], '{:.3f}')} | {r['G_t1']:.4f} | "
-                 f"{_pm(r['small'], '{:.3f}')} | {_pm(r['either'], '{:.3f}')} | {_pm(r['lambda_mean_R0'], '{:.4f}')} |")
+                 f"{_pm(r['small'], '{:.3f}')} | {_pm(r['either'], '{:.3f}')} | {_pm(r['lambda_mean_R0'], '{:.4f}')} | "
+                 f"{r['k_ls_err']:.2g} | {r['single'] * (r['k_ls_err'] / PAPER['k_R0'][1]) ** 2:.0f} |")
     L += ["", "Start-up transient (default point): T1s by the bubbles N remaining just before them", "",
           "| N in | T1s | 4 → 3 small | 4 → 3 either | k per R0 |", "| --- | ---: | ---: | ---: | ---: |"]
     for r in a["transient"]:

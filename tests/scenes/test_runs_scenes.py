@@ -16,7 +16,8 @@ def test_there_are_scenes():
 @pytest.mark.parametrize("path", RUNS, ids=[p.stem for p in RUNS])
 def test_scene_validates(path):
     scene = load(path)
-    assert scene.stages or scene.accuracy is not None or scene.multiscale is not None, path
+    assert (scene.stages or scene.accuracy is not None or scene.multiscale is not None
+            or scene.paper is not None), path
     if scene.lattice is not None:
         assert scene.lattice.run.n_events > 0
     if scene.sweep is not None:

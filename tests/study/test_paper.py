@@ -135,7 +135,7 @@ def test_a_rerun_only_reads(study, capsys):
     before = {f: f.stat().st_mtime_ns for f in files}
     capsys.readouterr()
     assert main(["study", "paper", str(scene), "--out", str(d / "out")]) == 0
-    assert "paper: 0 of 10 runs to do" in capsys.readouterr().err
+    assert "paper: 10 runs: 10 found" in capsys.readouterr().err
     assert {f: f.stat().st_mtime_ns for f in files} == before
 
 
