@@ -154,14 +154,19 @@ def _found(path: Path, spec: dict):
     return None
 
 
-def _first_done(pending: dict, client):
-    """A finished future of ``pending`` (waits for one; the first for a SerialClient, whose are all done)."""
-    if isinstance(client, parallel.SerialClient):
-        return next(iter(pending))
-    from dask.distributed import wait
+class _Done:
+    """The futures of a SerialClient (all finished when submitted) in submission order, with ``add``
+    (the interface of dask's ``as_completed`` that :func:`run_points` uses)."""
 
-    done, _ = wait(list(pending), return_when="FIRST_COMPLETED")
-    return next(iter(done))
+    def __init__(self, futures):
+        self.queue = list(futures)
+
+    def add(self, fut):
+        self.queue.append(fut)
+
+    def __iter__(self):
+        while self.queue:
+            yield self.queue.pop(0)
 
 
 def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
@@ -173,6 +178,7 @@ def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
     t0 = time.perf_counter()
     results = {k: {"runs": {}, "ramps": None} for k in pts}
     pending = {}  # future -> ("run", spec) or ("ramp", (point key, index))
+    queue = []  # the as_completed iterator, once made
     ramp_rows = {}
     counts = {"todo": 0, "done": 0}
 
@@ -186,8 +192,13 @@ def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
                 todo.append(sp)
         todo.sort(key=lambda sp: (-sp["bubbles"], sp["lc"]))  # the longest first
         for sp in todo:
-            pending[client.submit(paper_task, sp, pure=False)] = ("run", sp)
+            add(client.submit(paper_task, sp, pure=False), ("run", sp))
         counts["todo"] += len(todo)
+
+    def add(fut, what):
+        pending[fut] = what
+        if queue:
+            queue[0].add(fut)
 
     def ramps_path(k):
         return out / "runs" / k / "ramps.nc"
@@ -213,13 +224,14 @@ def run_points(cfg: PaperConfig, out, client, log=print) -> dict:
             continue
         ramp_rows[k] = [None] * cfg.samples
         for i, sp in enumerate(ramp_specs(cfg, p)):
-            pending[client.submit(shear_task, sp, pure=False)] = ("ramp", (k, i))
+            add(client.submit(shear_task, sp, pure=False), ("ramp", (k, i)))
     total = sum(len(run_specs(cfg, p, 1.0)) for p in pts.values())
     found = sum(len(v["runs"]) for v in results.values())
     log(f"paper: {total} runs: {found} found in {out / 'runs'}, {counts['todo']} to do now, "
         f"{total - found - counts['todo']} after their strain ramps")
-    while pending:
-        fut = _first_done(pending, client)
+    queue.append(_Done(pending) if isinstance(client, parallel.SerialClient)
+                 else parallel.as_completed(list(pending), client))
+    for fut in queue[0]:
         kind, what = pending.pop(fut)
         if kind == "ramp":
             k, i = what
