@@ -16,30 +16,19 @@ from dataclasses import asdict
 import numpy as np
 import xarray as xr
 
+from mesofoam.calibrate import effects as effects_
+from mesofoam.calibrate.foam import coarsen, linsolve, network, records
 from mesofoam.calibrate.foam.coarsen import Coarsening
 from mesofoam.calibrate.foam.equilibrium import shear_modulus
 from mesofoam.calibrate.foam.network import Foam
 from mesofoam.calibrate.foam.relax import relax
+from mesofoam.calibrate.frames import FrameRecorder
 from mesofoam.core.errors import YieldError
 from mesofoam.core.stats import fold_angle, linfit
 
 #: the four bubbles of a T1 in the ``sides_before`` / ``sides_after`` tables
 T1_BUBBLES = ("small", "other", "gain_a", "gain_b")
 _KINDS = ("start", "step", "t1", "t2")
-
-
-def load(foam: Foam, sigma: float, increments: int = 8, lc: float = 0.05, tol: float = 1e-11,
-         max_strain_change: float = 0.5) -> None:
-    """Bring ``foam`` (in place) to equilibrium at σ12 = ``sigma`` through ``increments`` stress steps.
-
-    Raises YieldError when a step makes the strain run away (no quasistatic state: σ ≥ σ_y).
-    """
-    for s in np.linspace(0.0, sigma, increments + 1)[1:] if sigma else [0.0]:
-        try:
-            relax(foam, "stress", float(s), lc=lc, tol=tol, max_strain_change=max_strain_change)
-        except YieldError as exc:
-            raise YieldError(f"imposed shear stress {sigma:g} T/sqrt<A> is above the yield stress: loading "
-                             f"stopped at {s:.4g} ({exc})") from None
 
 
 class _Stop(Exception):
@@ -64,12 +53,10 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     The state is written whole, as data (``mesofoam.core.statefile``, the classes of
     :func:`checkpoint_types`), so a resumed run gives the same numbers as the uninterrupted one.
     """
-    from mesofoam.calibrate.effects import DEFAULT, build_effects
-
     if resume is not None:
         run = resume
     else:
-        effects = build_effects(list(DEFAULT)) if effects is None else list(effects)
+        effects = effects_.build_effects(list(effects_.DEFAULT)) if effects is None else list(effects)
         mode, sigma = next(c for c in (e.control(sigma) for e in effects) if c is not None)
         relax(foam, "strain", lc=lc, tol=tol)
         G = shear_modulus(foam)
@@ -98,22 +85,15 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
 def checkpoint_types() -> tuple:
     """The classes a creep checkpoint may hold (``{"run": Coarsening, **extra}``), and no other: a
     checkpoint's objects are rebuilt from this list only (``mesofoam.core.statefile``)."""
-    from mesofoam.calibrate import effects
-    from mesofoam.calibrate.foam import coarsen, linsolve, network, records
-    from mesofoam.calibrate.frames import FrameRecorder
-
     return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation,
             linsolve.Factor, network.Foam, network.Box, records.Records, records.T1Record, records.T2Record,
-            records.SeriesPoint, records.T1Recorder, effects.NoOptions, effects.ImposedStressOptions,
-            *effects.EFFECTS.values(), FrameRecorder)
+            records.SeriesPoint, records.T1Recorder, effects_.NoOptions, effects_.ImposedStressOptions,
+            *effects_.EFFECTS.values(), FrameRecorder)
 
 
 def check_state(state) -> None:
     """A creep checkpoint's state is ``{"run": Coarsening, "sigma_y", "frames"}`` with the parts of a run
     (else TypeError: ``RunControl(expect=...)``)."""
-    from mesofoam.calibrate.frames import FrameRecorder
-    from mesofoam.calibrate.foam import coarsen, network, records
-
     run = state.get("run") if type(state) is dict else None
     parts = {"foam": network.Foam, "params": coarsen.CoarseningParams, "state": coarsen.RunState,
              "records": records.Records, "lin": coarsen.Linearisation, "observers": tuple}

@@ -14,6 +14,7 @@ tested with stand-ins.
 """
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -23,6 +24,11 @@ from ..core import parallel
 from ..core.io import read_dataset, write_dataset
 from .calibration import pool_runs
 from .config import CalibrateConfig
+from .creep import creep, creep_dataset
+from .effects import DEFAULT, build_effects
+from .foam.generate import voronoi_foam
+from .foam.relax import relax
+from .shear import strain_ramp
 
 
 def sample_seeds(cfg: CalibrateConfig):
@@ -32,9 +38,6 @@ def sample_seeds(cfg: CalibrateConfig):
 
 def make_foam(spec: dict):
     """The relaxed starting foam of a sample (deterministic in ``spec['seed']``, a SeedSequence)."""
-    from .foam.generate import voronoi_foam
-    from .foam.relax import relax
-
     foam = voronoi_foam(spec["bubbles"], spec["seed"], areas=spec["areas"], polydispersity=spec["polydispersity"])
     relax(foam, "strain", lc=spec["lc"], tol=1e-11)
     return foam
@@ -42,20 +45,38 @@ def make_foam(spec: dict):
 
 def shear_task(spec: dict) -> dict:
     """Strain ramp of the sample's foam: G and σ_y (T/sqrt(A))."""
-    from .shear import strain_ramp
-
     res = strain_ramp(make_foam(spec), spec["ramp_strain"], spec["ramp_step"], lc=spec["lc"])
     return {"G": res.G, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err}
 
 
-def creep_task(spec: dict):
-    """Creep of the sample's foam at ``spec['sigma']`` until ``spec['until_bubbles']``: the creep Dataset."""
-    from .creep import creep, creep_dataset
+class CreepTask:
+    """``CreepTask(names)(spec) -> creep Dataset``: one run with the named effects (picklable for Dask).
 
-    t0 = time.perf_counter()
-    run = creep(make_foam(spec), spec["sigma"], spec["until_bubbles"], lc=spec["lc"], a_min=spec["t2_area"])
-    return creep_dataset(run, sample=spec["sample"], stress_fraction=spec["fraction"],
-                         wall_time=time.perf_counter() - t0)
+    ``spec`` is a sample spec (bubbles, seed, areas, polydispersity, lc, t2_area, until_bubbles, sigma,
+    sample, fraction); the foam is :func:`make_foam`'s. Each effect adds its attrs and data variables
+    (``attrs(run)``, ``data_vars(run)``) to ``mesofoam.calibrate.creep.creep_dataset``'s Dataset.
+    """
+
+    def __init__(self, names=DEFAULT):
+        self.names = tuple(names)
+        self.effects = build_effects(list(self.names))
+
+    def __call__(self, spec: dict):
+        return self.on(make_foam(spec), spec)
+
+    def on(self, foam, spec: dict):
+        """The run of ``spec`` from the relaxed ``foam`` (edited in place): its creep Dataset."""
+        t0 = time.perf_counter()
+        run = creep(foam, float(spec["sigma"]), spec["until_bubbles"], lc=spec["lc"],
+                    a_min=spec["t2_area"], effects=self.effects)
+        attrs = {"t1_count": run.state.t1_count}
+        extra = {}
+        for e in self.effects:
+            attrs.update(e.attrs(run))
+            extra.update(e.data_vars(run))
+        ds = creep_dataset(run, sample=spec.get("sample", 0), stress_fraction=spec.get("fraction", 0.0),
+                           wall_time=time.perf_counter() - t0, effects=", ".join(self.names), **attrs)
+        return ds.assign(extra) if extra else ds
 
 
 def _specs(cfg: CalibrateConfig):
@@ -66,8 +87,6 @@ def _specs(cfg: CalibrateConfig):
 
 def spec_key(spec) -> str:
     """A stable text of everything that determines a task's result (seeds as their entropy and key)."""
-    import json
-
     def plain(v):
         if isinstance(v, np.random.SeedSequence):
             return {"entropy": str(v.entropy), "spawn_key": list(v.spawn_key)}
@@ -97,11 +116,13 @@ def _load_ramps(runs_dir, cfg, specs):
 
 
 def run_ensemble(cfg: CalibrateConfig, *, client=None, address: str | None = None, shear_fn=shear_task,
-                 creep_fn=creep_task, runs_dir=None, progress=print):
+                 creep_fn=None, runs_dir=None, progress=print):
     """Run the ensemble; returns (pooled Dataset for ``build_calibration``, info dict for provenance).
 
-    ``client``: a Dask client, or a ``mesofoam.core.parallel.SerialClient`` to run everything here."""
+    ``client``: a Dask client, or a ``mesofoam.core.parallel.SerialClient`` to run everything here;
+    ``creep_fn``: the creep task (default ``CreepTask()``, the default effects)."""
     t0 = time.perf_counter()
+    creep_fn = CreepTask() if creep_fn is None else creep_fn
     with parallel.client(cfg.workers, address or cfg.scheduler, given=client) as cl:
         specs = _specs(cfg)
         runs_dir = Path(runs_dir) if runs_dir else None

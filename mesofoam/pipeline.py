@@ -22,8 +22,7 @@ import numpy as np
 
 from . import analysis
 from .calibrate.calibration import build_calibration, summary, write_calibration
-from .calibrate.effects import CreepTask
-from .calibrate.ensemble import run_ensemble
+from .calibrate.ensemble import CreepTask, run_ensemble
 from .calibrate.figures import write_figures
 from .calibrate.gallery import calibration_foam_picture
 from .core import progress as P

@@ -134,14 +134,7 @@ def test_no_import_cycles():
     for n in sorted(graph):
         if not state.get(n):
             visit(n, [n])
-    known = [c for c in found if set(c.split(" -> ")) <= KNOWN_CYCLE]
-    assert len(known) == len(found), "import cycles:\n" + "\n".join(c for c in found if c not in known)
-
-
-#: the one cycle left, broken when CreepTask moves beside the ensemble (effects then no longer import the
-#: driver that imports them); nothing may join it
-KNOWN_CYCLE = {"mesofoam.calibrate.creep", "mesofoam.calibrate.ensemble", "mesofoam.calibrate.effects",
-               "mesofoam.calibrate.config"}
+    assert not found, "import cycles:\n" + "\n".join(found)
 
 #: (importing module prefix, imported module prefix): why that import waits for the function that needs it
 DEFERRED = {
@@ -150,10 +143,8 @@ DEFERRED = {
     ("mesofoam.scene", "mesofoam.lattice.engine"): "numba loads when a run is built, not when a scene is read",
     ("mesofoam.lattice.effects", "mesofoam.lattice"): "numba kernels and FFT plans load when a run is built",
     ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",
-    # the known cycle above, until it is broken
-    ("mesofoam.calibrate.ensemble", "mesofoam.calibrate"): "known cycle",
-    ("mesofoam.calibrate.effects", "mesofoam.calibrate"): "known cycle",
-    ("mesofoam.calibrate.creep", "mesofoam.calibrate.effects"): "known cycle",
+    ("mesofoam.calibrate.effects", "mesofoam.calibrate.foam.relax"): "scipy loads when a run starts, not when a "
+                                                                     "scene naming effects is read",
 }
 
 

@@ -39,7 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from .errors import InputError
+from .io import atomic_path
 
 FORMAT = "mesofoam-checkpoint"
 VERSION = 2
@@ -61,8 +63,6 @@ def class_name(cls) -> str:
 def write(path, header: dict, state, types=()) -> None:
     """Write the checkpoint of ``state`` to ``path`` atomically (``core.io.atomic_path``); ``header``:
     kind, fingerprint, count; ``types``: the classes whose objects ``state`` may hold."""
-    from .io import atomic_path
-
     enc = _Encoder(types)
     tree = enc(state)
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as zf:
@@ -80,8 +80,6 @@ def dumps(header: dict, state, types=()) -> bytes:
 
 
 def _members(zf: zipfile.ZipFile, header: dict, enc, tree) -> None:
-    from .. import __version__
-
     sums = {}
     for n, a in enumerate(enc.arrays):
         name = f"arrays/{n}.npy"

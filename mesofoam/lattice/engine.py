@@ -258,8 +258,6 @@ class Engine:
 
     def _restore(self, st, rec) -> None:
         """Continue from a checkpoint's state (``_state``'s layout; one that does not fit: InputError)."""
-        from .ageing import State
-
         try:
             self._check_state(st, rec)
             self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])

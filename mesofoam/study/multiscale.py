@@ -29,7 +29,7 @@ import xarray as xr
 from .. import estimators as est
 from ..calibrate.budget import PARTS, budget_table
 from ..calibrate.config import CalibrateConfig
-from ..calibrate.effects import CreepTask
+from ..calibrate.ensemble import CreepTask
 from ..calibrate.ensemble import spec_key
 from ..core import parallel
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text

@@ -75,7 +75,7 @@ def test_mean_field_run_command_reproduces_eq7(calibration_file, scene_file, tmp
 def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, scene_file, tmp_path, monkeypatch):
     """run_calibration: the ensemble gets creep runs built from the scene's bubble-scale effects; the
     fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
-    from mesofoam.calibrate.effects import CreepTask
+    from mesofoam.calibrate.ensemble import CreepTask
 
     cal = xr.open_dataset(calibration_file)
     pooled = cal[[v for v in cal.data_vars if set(cal[v].dims) & {"t1", "run", "step", "foam", "t1_bubble"}]]

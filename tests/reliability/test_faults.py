@@ -183,7 +183,7 @@ class KillOnce:
         self.marker, self.victim = str(marker), victim
 
     def __call__(self, spec):
-        from mesofoam.calibrate.effects import CreepTask
+        from mesofoam.calibrate.ensemble import CreepTask
 
         if (spec["sample"], spec["fraction"]) == self.victim and not os.path.exists(self.marker):
             open(self.marker, "w").close()
@@ -198,7 +198,7 @@ def test_a_worker_killed_during_a_calibration_changes_nothing(tmp_path):
     from dask.distributed import Client, LocalCluster
 
     from mesofoam.calibrate.config import CalibrateConfig
-    from mesofoam.calibrate.effects import CreepTask
+    from mesofoam.calibrate.ensemble import CreepTask
     from mesofoam.calibrate.ensemble import run_ensemble
     from mesofoam.core.parallel import SerialClient
 

@@ -4,10 +4,11 @@ import pytest
 
 pytest.importorskip("mesofoam.calibrate.ensemble")
 
-import mesofoam.calibrate.creep as creep_mod  # noqa: E402
+import mesofoam.calibrate.foam.relax as relax_mod  # noqa: E402
 import mesofoam.calibrate.foam.coarsen as coarsen  # noqa: E402
 import mesofoam.calibrate.foam.records as records  # noqa: E402
-from mesofoam.calibrate.effects import CreepTask, build_effects  # noqa: E402
+from mesofoam.calibrate.effects import build_effects  # noqa: E402
+from mesofoam.calibrate.ensemble import CreepTask  # noqa: E402
 from mesofoam.core.errors import SceneError  # noqa: E402
 
 SPEC = dict(bubbles=24, seed=np.random.SeedSequence(3), areas="voronoi", polydispersity=0.0, lc=0.05,
@@ -34,9 +35,11 @@ def test_with_t1_records_is_the_calibration_creep_run(monkeypatch):
     monkeypatch.setattr(records, "T1Record", lambda **k: built.append(1) or real(**k))
     ds = CreepTask()(SPEC)
     assert len(built) == ds.sizes["t1"] == ds.attrs["t1_count"] > 0
-    from mesofoam.calibrate.ensemble import creep_task
+    from mesofoam.calibrate.creep import creep, creep_dataset
+    from mesofoam.calibrate.ensemble import make_foam
 
-    ref = creep_task(SPEC)
+    run = creep(make_foam(SPEC), SPEC["sigma"], SPEC["until_bubbles"], lc=SPEC["lc"], a_min=SPEC["t2_area"])
+    ref = creep_dataset(run)
     np.testing.assert_array_equal(ds.strain.values, ref.strain.values)
     np.testing.assert_array_equal(ds["lambda"].values, ref["lambda"].values)
 
@@ -48,7 +51,7 @@ def test_without_coarsening_no_step_is_taken(monkeypatch):
 
 
 def test_imposed_strain_does_not_load_to_a_stress(monkeypatch):
-    monkeypatch.setattr(creep_mod, "load", _boom)
+    monkeypatch.setattr(relax_mod, "load_to_stress", _boom)
     ds = CreepTask(["imposed_strain", "t1_records"])(SPEC)
     assert float(ds.imposed_stress) == 0.0 and ds.sizes["step"] == 1
 
@@ -75,7 +78,7 @@ def test_effect_options_are_typed_scene_parameters(monkeypatch):
     with pytest.raises(SceneError, match="increments = 0 is not allowed"):
         schema.parse(ImposedStress.Options, {"increments": 0}, "[calibrate.imposed_stress]")
     seen = []
-    monkeypatch.setattr(creep_mod, "load", lambda foam, sigma, increments, **k: seen.append(increments))
+    monkeypatch.setattr(relax_mod, "load_to_stress", lambda foam, sigma, increments, **k: seen.append(increments))
     ImposedStress(opts).prepare(None, 0.02, 0.05, 1e-11)
     ImposedStress().prepare(None, 0.02, 0.05, 1e-11)
     assert seen == [3, 8]
