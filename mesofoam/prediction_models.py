@@ -9,6 +9,10 @@ ageing_material). Light on purpose: the CLI and the scene schema read it before 
 """
 from __future__ import annotations
 
+#: revision of the models' physics, in the keys of cached predictions (a change makes them again). 2: the
+#: box's elastic strain stays σ/G(0) (the calibrated steps carry the compliance growth)
+REVISION = 2
+
 MODELS = {
     "mean_field": ("mean_field", "film_length_stress"),
     "mean_field_constant_length": ("mean_field",),

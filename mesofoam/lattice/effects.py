@@ -199,7 +199,8 @@ class Ageing(Effect):
 @dataclass(kw_only=True)
 class AgeingMaterial(Effect):
     """The calibrated laws of the coarsening foam (``lattice.ageing``): the event rate r(t)/⟨A⟩(t), the
-    modulus G(t) (in the elastic strain σ/G(t), the strain of each event and the stress of the field), the
+    modulus G(t) (in the strain of each event and the stress of the field; the elastic strain stays σ/G(0),
+    since the calibrated steps carry the compliance growth: docs/multiscale.md), the
     film length ⟨λ⟩(t), the plastic dipole strength and χ(t). Needs a calibration with those laws, and
     creep (control = "stress"). The material is updated ``updates`` times over the run (between blocks)."""
 

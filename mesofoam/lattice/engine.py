@@ -165,8 +165,13 @@ class Engine:
         self.source = next(e for e in self.effects if e.role == "source")
         self.decay = 2 * params.G / self.N if config.control == "strain" else 0.0
         self.smean = np.array([0.0, float(config.sigma)])
-        self.plastic = 0.0  # the box strain the events made (Eq. 3); gamma = sigma / G(t) + plastic
-        self.gamma = config.sigma / self.state.G
+        # the box strain: gamma = sigma / G(0) + plastic, plastic = the strains the events made (Eq. 3, each
+        # with the current G(t)). No sigma (1/G(t) - 1/G(0)) on top: the calibrated dipole strength is the
+        # strain step a T1 makes under load, and those steps already carry the foam's compliance growth
+        # (docs/multiscale.md, "Softening is in the steps")
+        self.elastic = config.sigma / self.state.G
+        self.plastic = 0.0
+        self.gamma = self.elastic
         self.rng = streams(config.seed)
         self._lambda_samples = np.asarray(params.lambda_samples, dtype=float)
         self.t = 0.0
@@ -230,7 +235,7 @@ class Engine:
         """Box strain and mean stress after each event of a block, from its eigenstrains (q = 0 mode)."""
         if self.cfg.control == "stress":
             plastic = self.plastic + np.cumsum(e[:, 1]) * ((2.0 / self.N) * (self.p.G / self.state.G))
-            gamma = self.cfg.sigma / self.state.G + plastic
+            gamma = self.elastic + plastic
             sbar2 = np.full(e.shape[0], s2_start)
             self.plastic, self.gamma = float(plastic[-1]), float(gamma[-1])
         else:

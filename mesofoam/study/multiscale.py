@@ -37,7 +37,7 @@ from ..core.lock import lock
 from ..lattice.params import Calibration
 from ..pipeline import run_calibration
 from ..predict import predict
-from ..prediction_models import effect_names
+from ..prediction_models import REVISION, effect_names
 
 MEMORY_RADIUS = 0.5  # √⟨A⟩₀: "the same place" (half a bubble's size; on the lattice, the same site)
 STEP_EDGES = np.linspace(-0.02, 0.02, 41)  # strain steps of events, per unit strain, in N_cal boxes
@@ -104,6 +104,7 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
     name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
     key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "effects": effect_names(model),
+                      "revision": REVISION,
                       "samples": cfg.lattice_samples,
                       "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble})
     if path.is_file():

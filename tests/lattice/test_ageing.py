@@ -1,6 +1,7 @@
 """The ageing material on the lattice (lattice.ageing, effect ageing_material): in mean field the creep
-follows the calibrated laws exactly — events at the rate r(t)/<A>(t) per area, the elastic strain
-sigma/G(t), each event's plastic strain c T lambda(t) <sin 2alpha>(t) / (2 G(t) A_box); the field of
+follows the calibrated laws exactly — events at the rate r(t)/<A>(t) per area, each event's strain
+c T lambda(t) <sin 2alpha>(t) / (2 G(t) A_box), the elastic strain sigma/G(0) (the steps carry the
+foam's compliance growth: no sigma (1/G(t) - 1/G(0)) on top, docs/multiscale.md); the field of
 interacting events follows G(t); a calibration without the laws is refused in one line."""
 import math
 
@@ -32,14 +33,13 @@ def _run(effects, L=64, n=3000, seed=3, **kw):
 
 
 def _expected_strain(t):
-    """sigma (1/G(t) - 1/G(0)) + the integral of the mean plastic strain rate, for the box of L^2 sites."""
+    """The integral of the mean strain rate of the events, for the box of L^2 sites."""
     def rate(s):  # events per unit time in the box times the mean plastic strain per event
         st = LAW.state(s)
         per_event = st.c * st.lambda_mean * mean_sin2alpha("two_state", chi_coefficient("two_state", st.chi), 0.0,
                                                            SIGMA) / (2 * st.G)
         return float(LAW.rate_per_area(s)) * per_event  # the box area cancels
-    plastic = integrate.quad(rate, 0, t, limit=200)[0]
-    return SIGMA * (1 / LAW.state(t).G - 1 / LAW.state(0).G) + plastic
+    return integrate.quad(rate, 0, t, limit=200)[0]
 
 
 def test_mean_field_creep_follows_the_laws():
@@ -62,13 +62,16 @@ def test_mean_field_creep_follows_the_laws():
     assert ds.modulus.values[-1] < ds.modulus.values[0]
 
 
-def test_elastic_strain_alone_without_events_bias():
-    """Without stress_bias the plastic strain averages to zero: the mean creep is the softening alone."""
+def test_no_creep_without_events_bias_while_the_modulus_falls():
+    """Without stress_bias the events' strains average to zero and nothing else moves the box, though G
+    falls: the mean creep is zero within its standard error, far from the softening sigma Delta(1/G)."""
     out = [_run(["coarsening_events", "mean_field", "ageing_material"], seed=s) for s in range(8)]
     g = np.array([ds.strain.values[-1] - ds.strain.values[0] for ds in out])
     t_end = np.array([ds.time.values[-1] for ds in out])
     soft = SIGMA * (1 / LAW.state(t_end.mean()).G - 1 / LAW.state(0).G)
-    assert abs(g.mean() - soft) < 4 * g.std(ddof=1) / math.sqrt(len(g)) + 1e-3 * soft
+    err = g.std(ddof=1) / math.sqrt(len(g))
+    assert abs(g.mean()) < 4 * err and soft > 8 * err, (g.mean(), err, soft)
+    assert out[0].modulus.values[-1] < 0.8 * out[0].modulus.values[0]
 
 
 def test_interacting_field_follows_the_modulus():
