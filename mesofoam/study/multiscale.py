@@ -21,13 +21,14 @@ import dataclasses
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from .. import estimators as est
-from ..calibrate.budget import PARTS, budget_table
+from ..calibrate.budget import DIPOLE_PARTS, PARTS, budget_table
 from ..calibrate.config import CalibrateConfig
 from ..calibrate.ensemble import CreepTask
 from ..calibrate.ensemble import spec_key
@@ -127,7 +128,9 @@ def _event_statistics(tables, dim) -> dict:
     mem = np.array([est.memory(ev, MEMORY_RADIUS)[0] for ev in tables])
     q = [est.quadrupole(ev, window=50) for ev in tables]
     r = q[0][0]
-    Q = np.nanmean(np.array([x[1] for x in q]), axis=0)
+    with warnings.catch_warnings():  # a bin no sample has a pair in stays NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        Q = np.nanmean(np.array([x[1] for x in q]), axis=0)
     steps = est.Events(*(np.concatenate([getattr(ev, a) for ev in tables]) for a in ("time", "x", "y", "alpha", "step")),
                        tables[0].box)
     return {"p_plus_minus": (dim, pm, {"units": "1", "long_name": "P+ - P- of the sample's events"}),
@@ -335,13 +338,15 @@ def events_table(ds: xr.Dataset) -> str:
                       "step mean lattice", "step sd direct", "step sd lattice"], cells)
 
 
-def budget_markdown(runs, samples) -> str:
-    tab = budget_table(runs, samples)
-    lines = ["| σ (T/√A) | runs | T1s per run | " + " | ".join(PARTS) + " |",
-             "| ---: | ---: | ---: | " + " | ".join("---:" for _ in PARTS) + " |"]
+def budget_markdown(runs, samples, c: float) -> str:
+    """The strain budget per stress (``calibrate.budget``, with the calibration's dipole strength ``c``)."""
+    tab = budget_table(runs, samples, c)
+    parts = PARTS + DIPOLE_PARTS
+    lines = ["| σ (T/√A) | runs | T1s per run | " + " | ".join(parts) + " |",
+             "| ---: | ---: | ---: | " + " | ".join("---:" for _ in parts) + " |"]
     for s, e in tab.items():
         lines.append(f"| {s:+.4f} | {e['runs']} | {e['t1s']:.0f} | "
-                     + " | ".join(f"{e[p]:+.4f} ± {e[p + '_err']:.4f}" for p in PARTS) + " |")
+                     + " | ".join(f"{e[p]:+.4f} ± {e[p + '_err']:.4f}" for p in parts) + " |")
     return "\n".join(lines)
 
 
@@ -362,8 +367,9 @@ def _run_study(cfg, out, client, log, scene_text):
                             command="study multiscale")
         cal = Calibration.read(cal_path)
         sigma_y = cal.values["sigma_y"]
+        c_plastic = float(read_dataset(cal_path).c_plastic)
         log(f"multiscale: calibration on {cfg.samples} x {cfg.bubbles} bubbles: sigma_y = {sigma_y:.4g}, "
-            f"c_plastic = {read_dataset(cal_path).c_plastic.item():.4g} [{time.perf_counter() - t0:.0f} s]")
+            f"c_plastic = {c_plastic:.4g} [{time.perf_counter() - t0:.0f} s]")
         direct = run_direct(direct_specs(cfg, sigma_y), out / "direct", cl, log)
     ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log)
     ds.attrs.update(provenance(scene=scene_text, calibration_file=str(cal_path), calibration_sha256=cal.sha256,
@@ -377,6 +383,6 @@ def _run_study(cfg, out, client, log, scene_text):
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
         text += (f"\n{size * cfg.bubbles} bubbles:\n\n"
-                 + budget_markdown(runs, [int(r.attrs.get("sample", 0)) for r in runs]) + "\n")
+                 + budget_markdown(runs, [int(r.attrs.get("sample", 0)) for r in runs], c_plastic) + "\n")
     write_text(out / "multiscale.md", text)
     return ds

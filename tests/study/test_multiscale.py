@@ -45,6 +45,7 @@ def test_files_and_the_comparison(study):
     runs = sorted((out / "direct").glob("N40_*.nc"))
     assert len(runs) == 2
     t_c = float(ds.t_c.sel(size=40, stress=0.25, model="mean_field"))
+    c_plastic = float(xr.open_dataset(out / "calibration" / "calibration.nc").c_plastic)
     strains = []
     for f in runs:
         r = xr.open_dataset(f)
@@ -53,6 +54,8 @@ def test_files_and_the_comparison(study):
         parts = b["single_t1"] + b["cascade"] + b["t2"] + b["smooth"]
         assert parts == pytest.approx(b["total"], abs=1e-12)
         assert b["plastic"] + b["softening"] == pytest.approx(b["total"], abs=1e-12)
+        d = budget(r, c_plastic)  # the dipole law's strain of the T1s, forward under forward stress
+        assert d["dipoles"] + d["rest"] == pytest.approx(d["total"], abs=1e-12) and d["dipoles"] > 0
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(np.mean(strains), rel=1e-12)
     # the lattice number is the prediction file's, at the same time
     p = xr.open_dataset(next((out / "predict").glob("N40_*mean_field.nc")))
