@@ -8,16 +8,19 @@
     until_bubbles = 200           # each creep run coarsens until this many bubbles remain
     seed = 0                      # entropy of the SeedSequence spawned once per sample (the top-level seed)
     ...
+    [calibrate.frames]            # options of a named effect (mesofoam.calibrate.effects)
+    every = 0.5
 
 Every key is optional (defaults below, units in their docs); an unknown key or a bad value is a
-SceneError that names the key and says what is allowed.
+SceneError that names the key and says what is allowed. ``options`` holds the ``[calibrate.EFFECT]``
+tables, typed (``effects.parse_options``); the options that differ from their defaults enter the key.
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..core.errors import SceneError
 from ..core.schema import Bool, Choice, Int, Num, Seq, Text, param
@@ -58,9 +61,10 @@ class CalibrateConfig:
     scheduler: str = param("", Text(allowed="a Dask scheduler address such as 'tcp://host:8786', or ''"), "",
                            "a Dask scheduler address ('' = a LocalCluster)")
     figures: bool = param(True, Bool(), "", "write the calibration's PNG figures")
+    options: tuple = field(default=(), metadata={})  # ((effect name, its Options), ...): [calibrate.EFFECT]
 
     def __post_init__(self):
-        effects = bubble.build_effects(list(self.effects), "effects")
+        effects = bubble.build_effects(list(self.effects), self.options, "effects")
         bubble.check_for_calibration(effects, "effects")
         if not self.until_bubbles < self.bubbles:
             raise SceneError(f"until_bubbles = {self.until_bubbles} must be below bubbles = {self.bubbles}")
@@ -73,6 +77,10 @@ class CalibrateConfig:
     def key(self) -> str:
         """The calibration's identity: a hash of every setting that changes its numbers (not workers,
         scheduler or figures). Runs and calibrations are resumed only under the same key."""
-        table = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_IN_KEY}
+        table = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_IN_KEY + ("options",)}
+        changed = {n: {k: v for k, v in dataclasses.asdict(o).items() if v != getattr(type(o)(), k)}
+                   for n, o in self.options}
+        if any(changed.values()):
+            table["effect_options"] = {n: c for n, c in changed.items() if c}
         blob = json.dumps(table, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -87,24 +87,29 @@ def checkpoint_types() -> tuple:
     checkpoint's objects are rebuilt from this list only (``mesofoam.core.statefile``)."""
     return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation,
             linsolve.Factor, network.Foam, network.Box, records.Records, records.T1Record, records.T2Record,
-            records.SeriesPoint, records.T1Recorder, effects_.NoOptions, effects_.ImposedStressOptions,
+            records.SeriesPoint, records.T1Recorder, *dict.fromkeys(c.Options for c in effects_.EFFECTS.values()),
             *effects_.EFFECTS.values(), FrameRecorder)
 
 
 def check_state(state) -> None:
-    """A creep checkpoint's state is ``{"run": Coarsening, "sigma_y", "frames"}`` with the parts of a run
-    (else TypeError: ``RunControl(expect=...)``)."""
+    """A creep checkpoint's state is ``{"run": Coarsening, "sigma_y": float or None}`` with the parts of a
+    run, its effects among them (``run.observers``; the frames effect holds its frames) (else TypeError:
+    ``RunControl(expect=...)``)."""
     run = state.get("run") if type(state) is dict else None
     parts = {"foam": network.Foam, "params": coarsen.CoarseningParams, "state": coarsen.RunState,
              "records": records.Records, "lin": coarsen.Linearisation, "observers": tuple}
     if not (isinstance(run, Coarsening) and all(isinstance(getattr(run, k, None), c) for k, c in parts.items())
-            and isinstance(state.get("frames"), (FrameRecorder, type(None)))
-            and isinstance(state.get("sigma_y"), (float, type(None)))):
+            and set(state) == {"run", "sigma_y"} and isinstance(state["sigma_y"], (float, type(None)))
+            and all(isinstance(e, effects_.BubbleEffect) for e in run.observers)
+            and all(isinstance(e.recorder, (FrameRecorder, type(None))) for e in run.observers
+                    if isinstance(e, effects_.Frames))):
         raise TypeError("not the state of a creep run")
 
 
 def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
-    """The run as a Dataset: a time series over ``step``, the T1 table over ``t1``, the T2s over ``t2``."""
+    """The run as a Dataset: a time series over ``step``, the T1 table over ``t1``, the T2s over ``t2``,
+    attribute ``t1_count`` (T1s done), and each of the run's effects' ``attrs(run)`` and
+    ``data_vars(run)`` (``mesofoam.calibrate.effects``); ``attrs`` are added last."""
     s = run.series
     t1 = run.t1s
     t2 = run.t2s
@@ -159,9 +164,15 @@ def creep_dataset(run: Coarsening, **attrs) -> xr.Dataset:
     coords = {"t1_bubble": ("t1_bubble", list(T1_BUBBLES),
                             {"long_name": "the two bubbles that lose the film (smaller first), then the two that gain it"})}
     p = run.params
-    return xr.Dataset(data, coords=coords, attrs={"lc": p.lc, "a_min": p.a_min, "kappa": p.kappa,
-                                                  "steps": run.steps, "reverted_t1s": run.records.reverted,
-                                                  **attrs})
+    of_effects, extra = {"t1_count": run.state.t1_count}, {}
+    for e in run.observers:
+        if isinstance(e, effects_.BubbleEffect):  # a bare Coarsening's observer is a records.T1Recorder
+            of_effects.update(e.attrs(run))
+            extra.update(e.data_vars(run))
+    ds = xr.Dataset(data, coords=coords, attrs={"lc": p.lc, "a_min": p.a_min, "kappa": p.kappa,
+                                                "steps": run.steps, "reverted_t1s": run.records.reverted,
+                                                **of_effects, **attrs})
+    return ds.assign(extra) if extra else ds
 
 
 def t1_table(datasets) -> xr.Dataset:

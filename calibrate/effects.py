@@ -12,9 +12,15 @@ they build (the task the calibration ensemble runs for one sample at one stress)
                      of bubbles it separates and reads its length again later — at the next event
                      within ``radius`` mean bubble diameters, and at the first event ``delays`` after
                      the T1; never built unless named (it costs one arc geometry per event)
+    frames           observer: the whole foam (``mesofoam.calibrate.foam.state``'s layout) after the
+                     run's first step or event, then at the first step or event at or after each
+                     multiple of ``every`` (1/(κT); inf: the first only), and the final state
+                     (:class:`~mesofoam.calibrate.frames.FrameRecorder`'s rule), for ``foam animate``
 
 An effect is an object with typed options (``Options``, a frozen dataclass of
-``mesofoam.core.schema.param`` fields: ``imposed_stress.increments``; empty for the others) and hooks; :func:`mesofoam.calibrate.creep.creep` (the engine's
+``mesofoam.core.schema.param`` fields: ``imposed_stress.increments``, ``film_followup.radius`` and
+``delays``, ``frames.every``; empty for the others; a scene sets them in ``[calibrate.EFFECT]`` tables,
+:func:`parse_options`) and hooks; :func:`mesofoam.calibrate.creep.creep` (the engine's
 driver) and :class:`~mesofoam.calibrate.foam.coarsen.Coarsening` (the engine) call every hook of every
 effect they were given, in order, and do nothing else effect-specific. The hooks, all no-ops on
 :class:`BubbleEffect`:
@@ -26,8 +32,12 @@ effect they were given, in order, and do nothing else effect-specific. The hooks
     evolve(run, until_bubbles, progress)   advance the run in time (coarsening: until that many bubbles)
     before_event(run, kind)   just before a T1 or T2 event (t1_records: the tangent modulus G)
     after_event(run, event)   just after it (t1_records: the T1 records; ``records.Event``)
+    after_step(run)           after every coarsening step or event (frames: a frame when one is due)
     attrs(run) -> dict        attributes of the run's Dataset (t1_records: ``t1_count``, the recorded T1s)
-    data_vars(run) -> dict    variables of the run's Dataset (film_followup: the later lengths, over ``t1``)
+    data_vars(run) -> dict    variables of the run's Dataset (film_followup: the later lengths, over
+                              ``t1``; frames: the frames, over ``frame`` and the ragged state dimensions)
+
+``mesofoam.calibrate.creep.creep_dataset`` adds every effect's attrs and variables to the run's Dataset.
 
 The calibration fits creep runs T1 by T1, so it needs all of ``coarsening``, ``imposed_stress`` and
 ``t1_records`` (the default); :func:`check_for_calibration` says so when one is missing.
@@ -41,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import SceneError
-from ..core.schema import Int, Num, Seq, param, pick
+from ..core.schema import Int, Num, Seq, param, parse, pick
 
 from .foam.geometry import foam_arcs
 from .foam.records import T1Recorder
@@ -78,6 +88,9 @@ class BubbleEffect:
         pass
 
     def after_event(self, run, event) -> None:
+        pass
+
+    def after_step(self, run) -> None:
         pass
 
     def attrs(self, run) -> dict:
@@ -245,13 +258,77 @@ class FilmFollowup(BubbleEffect):
         return {**out, **coords}
 
 
-EFFECTS = {c.name: c for c in (Coarsening, ImposedStress, ImposedStrain, T1Records, FilmFollowup)}
+@dataclass(frozen=True)
+class FramesOptions:
+    every: float = param(0.1, Num(0, lo_open=True, inf=True), "1/(kappa T)",
+                         "a frame after the first step or event, then at the first one at or after each "
+                         "multiple of every (inf: the first only), and the final state")
+
+
+class Frames(BubbleEffect):
+    """The foam along the run, for pictures and movies (``mesofoam foam animate``): a
+    :class:`~mesofoam.calibrate.frames.FrameRecorder` of ``options.every`` called after every step or
+    event, the final state added by :meth:`data_vars`. Variables (``FrameRecorder.dataset``): the state
+    layout of ``mesofoam.calibrate.foam.state`` ragged over ``frame`` (``vertex_position``, ``film_*``,
+    ``loop_film``, ``sides``, ``pressure``, ``target_area``, ``bubble_id``, ``box_H0``, ``box_gamma`` and
+    the counts ``frame_vertices``, ``frame_films``, ``frame_bubbles``, ``frame_loop_entries``) and
+    ``frame_time`` (1/(κT)), ``frame_strain``, ``frame_step`` (index along ``step``), ``frame_t1``,
+    ``frame_t2`` (records before the frame); attribute ``frames_every``. Only reads the foam."""
+
+    name = "frames"
+    Options = FramesOptions
+
+    def __init__(self, options=None):
+        super().__init__(options)
+        self.recorder = None  # built at the first step: xarray loads with a run, not with a scene
+
+    def _recorder(self):
+        if self.recorder is None:
+            from .frames import FrameRecorder
+
+            self.recorder = FrameRecorder(self.options.every)
+        return self.recorder
+
+    def after_step(self, run):
+        self._recorder()(run)
+
+    def attrs(self, run):
+        return {"frames_every": self.options.every}
+
+    def data_vars(self, run):
+        rec = self._recorder()
+        rec.finish(run)
+        ds = rec.dataset()
+        return {k: ds[k] for k in ds.data_vars}  # with their coordinates (i, j)
+
+
+EFFECTS = {c.name: c for c in (Coarsening, ImposedStress, ImposedStrain, T1Records, FilmFollowup, Frames)}
 DEFAULT = ("coarsening", "imposed_stress", "t1_records")
 
 
-def build_effects(names, where: str = "[calibrate] effects") -> list[BubbleEffect]:
-    """Effect objects for ``names``: unknown, repeated or conflicting names are SceneErrors."""
-    out = [EFFECTS[n]() for n in pick(names, EFFECTS, where, "bubble-scale effect")]
+def parse_options(tables: dict, names, where: str = "[calibrate]") -> tuple:
+    """The ``[calibrate.EFFECT]`` option tables {name: {key: value}} of the effects ``names`` as typed
+    ``Options``: ((name, options), ...) in the order of ``names``; a table of an effect not named, an
+    unknown key or a bad value is a SceneError of one line."""
+    head = where.rstrip("]")
+    for n, t in tables.items():
+        if n not in names:
+            raise SceneError(f"{head}.{n}] configures an effect that is not in effects ({', '.join(names)})")
+        if not isinstance(t, dict):
+            raise SceneError(f"{where} {n} must be a table {head}.{n}] of its options")
+    return tuple((n, parse(EFFECTS[n].Options, tables[n], f"{head}.{n}]")) for n in names if n in tables)
+
+
+def build_effects(names, options=(), where: str = "[calibrate] effects") -> list[BubbleEffect]:
+    """Effect objects for ``names``, with ``options`` ((name, Options), ...) from :func:`parse_options`
+    (default options for the others): unknown, repeated or conflicting names are SceneErrors."""
+    given = dict(options)
+    out = [EFFECTS[n](given.get(n)) for n in pick(names, EFFECTS, where, "bubble-scale effect")]
+    for n, o in given.items():
+        if n not in names:
+            raise SceneError(f"{where}: options given for {n}, which is not in effects ({', '.join(names)})")
+        if type(o) is not EFFECTS[n].Options:
+            raise TypeError(f"the options of {n} are a {EFFECTS[n].Options.__name__}, not {type(o).__name__}")
     names_ = [e.name for e in out]
     if "film_followup" in names_ and ("t1_records" not in names_
                                       or names_.index("t1_records") > names_.index("film_followup")):

@@ -50,16 +50,18 @@ def shear_task(spec: dict) -> dict:
 
 
 class CreepTask:
-    """``CreepTask(names)(spec) -> creep Dataset``: one run with the named effects (picklable for Dask).
+    """``CreepTask(names, options)(spec) -> creep Dataset``: one run with the named effects and their
+    options (``effects.parse_options``: ((name, Options), ...); picklable for Dask).
 
     ``spec`` is a sample spec (bubbles, seed, areas, polydispersity, lc, t2_area, until_bubbles, sigma,
-    sample, fraction); the foam is :func:`make_foam`'s. Each effect adds its attrs and data variables
-    (``attrs(run)``, ``data_vars(run)``) to ``mesofoam.calibrate.creep.creep_dataset``'s Dataset.
+    sample, fraction); the foam is :func:`make_foam`'s. Every run gets new effects (they hold its
+    state); their attrs and data variables are in the Dataset (``mesofoam.calibrate.creep.creep_dataset``).
     """
 
-    def __init__(self, names=DEFAULT):
+    def __init__(self, names=DEFAULT, options=()):
         self.names = tuple(names)
-        self.effects = build_effects(list(self.names))
+        self.options = tuple(options)
+        build_effects(list(self.names), self.options)  # checked now, not in a worker
 
     def __call__(self, spec: dict):
         return self.on(make_foam(spec), spec)
@@ -68,15 +70,9 @@ class CreepTask:
         """The run of ``spec`` from the relaxed ``foam`` (edited in place): its creep Dataset."""
         t0 = time.perf_counter()
         run = creep(foam, float(spec["sigma"]), spec["until_bubbles"], lc=spec["lc"],
-                    a_min=spec["t2_area"], effects=self.effects)
-        attrs = {"t1_count": run.state.t1_count}
-        extra = {}
-        for e in self.effects:
-            attrs.update(e.attrs(run))
-            extra.update(e.data_vars(run))
-        ds = creep_dataset(run, sample=spec.get("sample", 0), stress_fraction=spec.get("fraction", 0.0),
-                           wall_time=time.perf_counter() - t0, effects=", ".join(self.names), **attrs)
-        return ds.assign(extra) if extra else ds
+                    a_min=spec["t2_area"], effects=build_effects(list(self.names), self.options))
+        return creep_dataset(run, sample=spec.get("sample", 0), stress_fraction=spec.get("fraction", 0.0),
+                             wall_time=time.perf_counter() - t0, effects=", ".join(self.names))
 
 
 def _specs(cfg: CalibrateConfig):

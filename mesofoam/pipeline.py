@@ -67,8 +67,8 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
                 bar.update(int(msg.split()[1]))
             P.say(f"  {msg}", enabled=progress)
 
-        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir, creep_fn=CreepTask(cfg.effects),
-                                    progress=report)
+        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir,
+                                    creep_fn=CreepTask(cfg.effects, cfg.options), progress=report)
     attrs = provenance(scene=scene.text if scene is not None else "",
                        scene_file=scene.path if scene is not None else "", command=command, stage="calibrate",
                        calibration_key=cfg.key(), **info, **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)

@@ -5,6 +5,7 @@
     seed = 1                      # THE seed: every stage that does not set its own uses it
 
     [calibrate]                   # bubble-scale creep ensemble → calibration.nc   (mesofoam.calibrate.config)
+    [calibrate.EFFECT]            #   options of a named bubble-scale effect (mesofoam.calibrate.effects)
     [lattice]                     # the mesoscale lattice: run keys, effects, material (mesofoam.lattice)
     [lattice.material]            #   material values (override the calibration's)
     [lattice.EFFECT]              #   options of a named effect
@@ -35,6 +36,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .calibrate import effects as bubble
 from .calibrate.config import CalibrateConfig
 from .core import schema as S
 from .core.errors import InputError, MesofoamError, SceneError
@@ -108,6 +110,20 @@ def dim_name(key: str) -> str:
     """Dimension of a dotted sweep key: size, stress, model, else the key without ``lattice.`` with dots
     as underscores (``lattice.material.chi``: material_chi, ``calibrate.bubbles``: calibrate_bubbles)."""
     return DIMS.get(key, key.removeprefix("lattice.").replace(".", "_"))
+
+
+# ----------------------------------------------------------------------------------- calibrate
+def _parse_calibrate(table: dict, where: str, seed: int) -> CalibrateConfig:
+    """The ``[calibrate]`` table and its ``[calibrate.EFFECT]`` option tables."""
+    S.check_keys(table, S.keys(CalibrateConfig) + list(bubble.EFFECTS), f"{where}[calibrate]")
+    tables = {k: v for k, v in table.items() if k in bubble.EFFECTS}
+    cfg = S.parse(CalibrateConfig, {k: v for k, v in table.items() if k not in tables}, f"{where}[calibrate]",
+                  seed=seed)
+    if not tables:
+        return cfg
+    return S.build(CalibrateConfig, {**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)},
+                                     "options": bubble.parse_options(tables, cfg.effects, f"{where}[calibrate]")},
+                   f"{where}[calibrate]")
 
 
 # ------------------------------------------------------------------------------------- lattice
@@ -309,7 +325,7 @@ def parse(doc: dict, path: str | Path = "", text: str = "", base: Path | None = 
     cal = lat = sweep = acc = ms = paper = None
     analysis = AnalysisConfig()
     if "calibrate" in doc:
-        cal = S.parse(CalibrateConfig, doc["calibrate"], f"{where}[calibrate]", seed=top.seed)
+        cal = _parse_calibrate(doc["calibrate"], where, top.seed)
     if "lattice" in doc:
         lat = _parse_lattice(doc["lattice"], where, base, top.seed, with_calibrate=cal is not None)
     if "analysis" in doc:
@@ -364,6 +380,9 @@ def reference_rows() -> list[tuple[str, str, str, str, str]]:
     """(key, unit, default, allowed, meaning) of every scene key, from the schemas themselves."""
     rows = S.rows(Top, "")
     rows += S.rows(CalibrateConfig, "calibrate.")
+    for name, cls in bubble.EFFECTS.items():
+        rows += [(k, u, d, a, m or f"option of the {name} effect") for k, u, d, a, m in
+                 S.rows(cls.Options, f"calibrate.{name}.")]
     rows += S.rows(RunConfig, "lattice.")
     rows.append(("lattice.effects", "", "(required)", ", ".join(EFFECTS),
                  "one source (coarsening_events or its fixed-step variant) and one stress model (mean_field or an "

@@ -145,6 +145,8 @@ DEFERRED = {
     ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.foam.relax"): "scipy loads when a run starts, not when a "
                                                                      "scene naming effects is read",
+    ("mesofoam.calibrate.effects", "mesofoam.calibrate.frames"): "xarray loads when a run records frames, not "
+                                                                 "when a scene naming effects is read",
 }
 
 

@@ -211,8 +211,9 @@ class Coarsening:
     step, the strain follows. ``params`` (:class:`CoarseningParams`, or its fields as keywords);
     ``shear_modulus``: G of the starting foam if known (T/sqrt<A>_0, for the records). ``observers``:
     objects with ``before_event(run, kind)`` and ``after_event(run, event)`` (:class:`records.Event`),
-    called around every T1 and T2 event; default a :class:`records.T1Recorder` (the T1 table), ``()``
-    records no T1.
+    called around every T1 and T2 event, and ``after_step(run)``, called by :meth:`run` after every
+    step or event (before its ``progress``); default a :class:`records.T1Recorder` (the T1 table),
+    ``()`` records no T1.
     """
 
     def __init__(self, foam: Foam, mode: str = "stress", sigma: float = 0.0, params: CoarseningParams | None = None,
@@ -269,6 +270,8 @@ class Coarsening:
             self.start()
         while self.foam.n_bubbles > until_bubbles and self.time < max_time:
             self.advance()
+            for obs in self.observers:
+                obs.after_step(self)
             if progress is not None:
                 progress(self)
         return self

@@ -4,7 +4,7 @@ Units: time <A>_0/(κT), lengths sqrt<A>_0, angles rad in (−π/2, π/2], stres
 T/sqrt<A>_0.
 
 :class:`T1Recorder` is an event observer of :class:`~mesofoam.calibrate.foam.coarsen.Coarsening` (the hooks
-``before_event(run, kind)`` and ``after_event(run, event)``, see that module): before an event it takes
+``before_event(run, kind)``, ``after_event(run, event)`` and ``after_step(run)``, see that module): before an event it takes
 the tangent shear modulus and nothing else; after it, it builds one :class:`T1Record` per T1 whose net
 effect survived the relaxation. A run without it computes no per-T1 geometry and no modulus.
 """
@@ -114,6 +114,9 @@ class T1Recorder:
             g = self._modulus if self._modulus is not None else run.modulus_of(event.pre)
             run.records.t1s.extend(t1_records(run, event, g))
         self._modulus = None
+
+    def after_step(self, run) -> None:
+        pass
 
 
 def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:

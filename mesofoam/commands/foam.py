@@ -157,7 +157,7 @@ def _creep(args) -> int:
         Path(args.file).read_bytes(), args.stress, args.stress_fraction, args.yield_stress,
         args.until_bubbles, args.lc, args.t2_area), types=checkpoint_types(), expect=check_state)
     saved = control.load()
-    frames = frame_recorder(args, saved)
+    effects = creep_effects(args, saved)
     sigma_y = args.yield_stress
     if saved is not None:
         sigma_y = saved["sigma_y"]
@@ -179,23 +179,20 @@ def _creep(args) -> int:
     start = saved["run"].series[0].bubbles if saved is not None else foam.n_bubbles
     with P.bar(f"creep at sigma = {sigma:.4g}", start - args.until_bubbles, "bubbles lost") as bar:
         def progress(run):
-            if frames is not None:
-                frames(run)
             bar.update(start - run.foam.n_bubbles - bar.n)
             bar.set_postfix_str(f"t = {run.time:.4g}, strain = {run.strain:+.4f}, {len(run.t1s)} T1s, "
                                 f"{len(run.t2s)} T2s", refresh=False)
 
         with interrupts(control):
             run = creep(foam, sigma, args.until_bubbles, lc=args.lc, a_min=args.t2_area, progress=progress,
-                        control=control, resume=None if saved is None else saved["run"],
-                        extra={"sigma_y": sigma_y, "frames": frames})
+                        control=control, resume=None if saved is None else saved["run"], effects=effects,
+                        extra={"sigma_y": sigma_y})
     complete = int(run.foam.n_bubbles <= args.until_bubbles)
     ds = creep_dataset(run, **provenance(source=str(args.file), imposed_stress=sigma,
                                          yield_stress=float("nan") if sigma_y is None else sigma_y,
                                          command="foam creep"), complete=complete)
     if control.resumed_from is not None:
         ds.attrs["resumed_from_steps"] = control.resumed_from
-    ds = add_frames(ds, frames, run)
     write_dataset(ds, args.out)
     if not complete:
         interrupted_message(f"{len(run.series) - 1} steps and events ({run.foam.n_bubbles} bubbles, "
@@ -239,28 +236,23 @@ def add_frame_options(c):
                         "'mesofoam foam animate' (docs/gallery.md)")
 
 
-def frame_recorder(args, saved):
-    """The run's FrameRecorder (None without --frames-every); a resumed run goes on with the checkpoint's."""
-    from ..calibrate.frames import FrameRecorder
+def creep_effects(args, saved):
+    """The run's effects: the default ones, and ``frames`` with ``--frames-every``; a resumed run has its
+    checkpoint's (which must have the same ``--frames-every``)."""
+    from ..calibrate.effects import DEFAULT, FramesOptions, build_effects
 
-    old = None if saved is None else saved.get("frames")
-    if saved is not None and (None if old is None else old.every) != args.frames_every:
-        was = "without --frames-every" if old is None else f"with --frames-every {old.every:g}"
-        raise InputError(f"the checkpoint {args.checkpoint} was made {was}: resume with the same "
-                         "--frames-every, or start again without the checkpoint")
-    if old is not None:
-        return old
-    return None if args.frames_every is None else FrameRecorder(args.frames_every)
-
-
-def add_frames(ds, frames, run):
-    """The creep Dataset with the recorded frames (and the final state) merged in."""
-    if frames is None:
-        return ds
-    from ..calibrate.frames import with_frames
-
-    frames.finish(run)
-    return with_frames(ds, frames)
+    if saved is not None:
+        old = [e.options.every for e in saved["run"].observers if e.name == "frames"]
+        if (old[0] if old else None) != args.frames_every:
+            was = f"with --frames-every {old[0]:g}" if old else "without --frames-every"
+            raise InputError(f"the checkpoint {args.checkpoint} was made {was}: resume with the same "
+                             "--frames-every, or start again without the checkpoint")
+        return None
+    if args.frames_every is None:
+        return build_effects(list(DEFAULT))
+    if not args.frames_every > 0:
+        raise InputError(f"--frames-every must be a time > 0 (units 1/(kappa T)), got {args.frames_every:g}")
+    return build_effects([*DEFAULT, "frames"], (("frames", FramesOptions(args.frames_every)),))
 
 
 def register_drawing(fs):
