@@ -428,16 +428,19 @@ def test_the_lattice_state_round_trips_exactly(tmp_path):
 def test_the_creep_run_round_trips_exactly(tmp_path):
     """The whole Coarsening: foam and box, frozen parameters, RunState with its ping-pong dict keyed by
     frozensets, Records (T1s, T2s, series), the anchor factorisation's matrix, the effects; and frames."""
-    from mesofoam.calibrate.creep import checkpoint_types, creep
+    from mesofoam.calibrate.creep import check_state, checkpoint_types, creep
+    from mesofoam.calibrate.effects import DEFAULT, FramesOptions, build_effects
     from mesofoam.calibrate.foam.generate import voronoi_foam
-    from mesofoam.calibrate.frames import FrameRecorder
 
-    frames = FrameRecorder(0.2)
-    run = creep(voronoi_foam(20, 1, areas="voronoi"), 0.02, 12, progress=frames)
+    effects = build_effects([*DEFAULT, "frames"], (("frames", FramesOptions(0.2)),))
+    run = creep(voronoi_foam(20, 1, areas="voronoi"), 0.02, 12, effects=effects)
     assert run.t1s and run.t2s and run.state.flips and run.lin.anchor is not None
-    state = {"run": run, "sigma_y": None, "frames": frames}
+    assert len(effects[-1].recorder) > 2  # the frames effect, inside the run, with its frames
+    state = {"run": run, "sigma_y": None}
     got = _round_trip(state, checkpoint_types())
     _same(state, got)
+    check_state(got)
+    assert got["run"].observers[-1].recorder.info == effects[-1].recorder.info
     assert all(type(k) is frozenset for k in got["run"].state.flips)
     assert got["run"].lin.anchor.solve(np.ones(run.lin.anchor.A.shape[0])) is not None  # factorised again
     with pytest.raises(TypeError, match="may not hold a .*Coarsening"):  # no types: no objects

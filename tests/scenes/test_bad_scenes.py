@@ -49,6 +49,14 @@ BAD = {
                                        "needs coarsening, imposed_stress, t1_records; missing: t1_records"),
     "both bubble controls": (CAL + 'effects = ["coarsening", "imposed_stress", "imposed_strain", "t1_records"]\n',
                              "name exactly one of imposed_stress, imposed_strain"),
+    "bubble effect option out of range": (CAL + 'effects = ["coarsening", "imposed_stress", "t1_records", "frames"]\n'
+                                          "[calibrate.frames]\nevery = -1\n",
+                                          "[calibrate.frames] every = -1 is not allowed; expected a number > 0"),
+    "bubble effect option unknown": (CAL + 'effects = ["coarsening", "imposed_stress", "t1_records", "frames"]\n'
+                                     "[calibrate.frames]\nevry = 0.1\n",
+                                     "[calibrate.frames] unknown key 'evry'; allowed: every"),
+    "bubble effect options of an effect not named": (CAL + "[calibrate.frames]\nevery = 0.1\n",
+                                                     "[calibrate.frames] configures an effect that is not in effects"),
     "analysis out of range": (LATTICE + "[analysis]\nstart = 1.5\n", "[analysis] start = 1.5 is not allowed; expected a number in [0, 1)"),
     "analysis unknown key": (LATTICE + "[analysis]\nfit = 1\n", "[analysis] unknown key 'fit'"),
     "analysis without lattice": (CAL + "[analysis]\nstart = 0.5\n", "[analysis] needs a [lattice] table"),
