@@ -123,3 +123,30 @@ def test_options_of_an_effect_not_named_are_refused():
     with pytest.raises(scene.SceneError, match=r"\[calibrate.frames\] configures an effect that is not in "
                                                r"effects \(coarsening, imposed_stress, t1_records\)"):
         _cfg(table)
+
+
+def test_the_calibration_foam_picture_uses_the_run_s_own_frames(ensemble, tmp_path, monkeypatch):
+    from mesofoam.calibrate import gallery
+
+    _, _, files = ensemble
+    monkeypatch.setattr(gallery, "creep", lambda *a, **k: pytest.fail("a run with frames was made again"))
+    path = gallery.calibration_foam_picture(files[0].parent, tmp_path / "foam.png", dpi=40)
+    assert path is not None and path.stat().st_size > 0
+
+
+def test_a_run_without_frames_is_made_again_with_them(ensemble):
+    from mesofoam.calibrate import gallery
+
+    cfg, _, files = ensemble
+    ds = read_dataset(files[0])
+    plain = CreepTask()(_spec_of(ds))
+    plain.attrs["task_spec"] = ds.attrs["task_spec"]
+    stored, again = gallery.rerun(_write(plain, files[0].parent.parent / "plain.nc"))
+    assert n_frames(again) == 2 and again.frame_step.values.tolist() == [1, again.sizes["step"] - 1]
+    np.testing.assert_array_equal(again.strain.values, stored.strain.values)
+
+
+def _write(ds, path):
+    from mesofoam.core.io import write_dataset
+
+    return write_dataset(ds, path)
