@@ -88,27 +88,26 @@ def bench_picture(foam, folder: Path) -> list[tuple[str, Clock]]:
 def bench_movie(n: int, frames: int, folder: Path) -> list[tuple[str, float]]:
     from mesofoam.calibrate.animate import animate_creep
     from mesofoam.calibrate.creep import creep, creep_dataset
-    from mesofoam.calibrate.frames import FrameRecorder, with_frames
+    from mesofoam.calibrate.effects import DEFAULT, FramesOptions, build_effects
 
-    rec = FrameRecorder(1e-12)  # a frame at every step and event
+    effects = build_effects([*DEFAULT, "frames"], (("frames", FramesOptions(1e-12)),))  # every step and event
     state = {}
 
     class Enough(Exception):
         pass
 
     def progress(run):
-        rec(run)
         state["run"] = run
-        if len(rec) >= frames:
+        if len(effects[-1].recorder) >= frames:
             raise Enough
 
     with Clock() as made:
         try:
-            creep(voronoi_foam(n, 2, areas="voronoi"), 0.05, n // 4, progress=progress)
+            creep(voronoi_foam(n, 2, areas="voronoi"), 0.05, n // 4, progress=progress, effects=effects)
         except Enough:
             pass
-    ds = with_frames(creep_dataset(state["run"]), rec)
-    rows = [(f"(the creep run {n} → {int(ds.frame_bubbles[-1])} bubbles, {len(rec)} frames)", made)]
+    ds = creep_dataset(state["run"])
+    rows = [(f"(the creep run {n} → {int(ds.frame_bubbles[-1])} bubbles, {ds.sizes['frame']} frames)", made)]
     for suffix in ("gif", "mp4"):
         with Clock() as c:  # ffmpeg's own CPU time is a child's: counted when it has been waited for
             path, writer, k = animate_creep(ds, folder / f"run.{suffix}")

@@ -1,6 +1,7 @@
-"""Foam states along a coarsening run: :class:`FrameRecorder`, a ``progress(run)`` callable for
-``mesofoam.calibrate.creep.creep`` (or ``Coarsening.run``), and the frames as a trajectory Dataset
-(``mesofoam.calibrate.foam.state``'s layout, ragged over the frames since the topology changes).
+"""Foam states along a coarsening run: :class:`FrameRecorder`, the recorder of the ``frames`` effect
+(``mesofoam.calibrate.effects.Frames``, which calls it after every step or event and puts its frames in
+the run's Dataset), and the frames as a trajectory Dataset (``mesofoam.calibrate.foam.state``'s layout,
+ragged over the frames since the topology changes).
 
 Frames: the first call (after the run's first step or event), then the first call at or after each
 multiple of ``every`` (time unit 1/(κT)), and the final state (:meth:`FrameRecorder.finish`). At most one
@@ -37,7 +38,7 @@ class FrameRecorder:
 
     def __init__(self, every: float):
         if not (isinstance(every, (int, float)) and every > 0):  # inf: the first and the final state only
-            raise InputError(f"--frames-every must be a time > 0 (units 1/(kappa T)), got {every}")
+            raise InputError(f"frames: every must be a time > 0 (units 1/(kappa T)), got {every}")
         self.every = float(every)
         self.states: list[dict] = []
         self.info: list[tuple] = []
@@ -71,10 +72,3 @@ class FrameRecorder:
         ds.attrs["frames_every"] = self.every
         return ds
 
-
-def with_frames(ds: xr.Dataset, recorder: FrameRecorder) -> xr.Dataset:
-    """The creep Dataset ``ds`` with the recorder's frames added (its attributes kept)."""
-    frames = recorder.dataset()
-    out = xr.merge([ds, frames], combine_attrs="override")
-    out.attrs["frames_every"] = recorder.every
-    return out

@@ -3,9 +3,9 @@ a small lattice run with stress-field snapshots (each made once per session, a f
 import pytest
 
 from mesofoam.calibrate.creep import creep, creep_dataset
+from mesofoam.calibrate.effects import DEFAULT, FramesOptions, build_effects
 from mesofoam.calibrate.foam.generate import voronoi_foam
 from mesofoam.calibrate.foam.relax import relax
-from mesofoam.calibrate.frames import FrameRecorder, with_frames
 from mesofoam.core.io import write_dataset
 
 
@@ -22,14 +22,14 @@ def sheared_foam():
 
 @pytest.fixture(scope="session")
 def creep_frames(tmp_path_factory):
-    """A creep run 40 -> 28 bubbles at sigma = 0.03 with frames every 0.1: (path, run, recorder)."""
+    """A creep run 40 -> 28 bubbles at sigma = 0.03 with the frames effect every 0.1: (path, run, its
+    FrameRecorder)."""
     foam = voronoi_foam(40, 2, areas="voronoi")
-    rec = FrameRecorder(0.1)
-    run = creep(foam, 0.03, 28, progress=rec)
-    rec.finish(run)
+    effects = build_effects([*DEFAULT, "frames"], (("frames", FramesOptions(0.1)),))
+    run = creep(foam, 0.03, 28, effects=effects)
     path = tmp_path_factory.mktemp("creep") / "creep.nc"
-    write_dataset(with_frames(creep_dataset(run), rec), path)
-    return path, run, rec
+    write_dataset(creep_dataset(run), path)  # the final state is added to the frames here
+    return path, run, effects[-1].recorder
 
 
 @pytest.fixture(scope="session")

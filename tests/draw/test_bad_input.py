@@ -5,7 +5,6 @@ import sys
 
 import pytest
 
-from mesofoam.calibrate.creep import creep_dataset
 from mesofoam.calibrate.foam.dataset import foam_dataset
 from mesofoam.calibrate.foam.state import RAGGED, select_frames
 from mesofoam.cli import main
@@ -19,8 +18,8 @@ def inputs(tmp_path_factory, creep_frames, sheared_foam, lattice_run):
     (d / "notes.txt").write_text("these are notes, not a foam\n")
     (d / "noise.bin").write_bytes(bytes(range(256)) * 4)
     write_dataset(foam_dataset(sheared_foam), d / "relaxed.nc")
-    write_dataset(creep_dataset(creep_frames[1]), d / "noframes.nc")
     ds = read_dataset(creep_frames[0])
+    write_dataset(ds.drop_dims(["frame", *RAGGED]), d / "noframes.nc")  # the run without its frames
     # netCDF stores empty dimensions only as unlimited ones
     select_frames(ds, 0, 0).to_netcdf(d / "empty.nc", unlimited_dims=["frame", *RAGGED])
     return {"dir": d, "creep": str(creep_frames[0]), "lattice": str(lattice_run),
