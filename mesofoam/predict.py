@@ -8,7 +8,7 @@ law takes the box from N to M bubbles: ⟨A⟩(t_end) = N/M. The lattice has abo
 (docs/multiscale.md measures the others).
 
 The result is a Dataset over ``time`` (1/(κT)): ``bubbles`` (the expected count N/⟨A⟩(t)), ``strain``
-(mean over samples of the box shear strain γ(t), the elastic σ/G(t) included), ``creep_strain``
+(mean over samples of the box shear strain γ(t), the elastic σ/G(0) included), ``creep_strain``
 (γ(t) − γ(0)), ``strain_sd`` (sample-to-sample standard deviation), ``strain_err`` (standard error of
 the mean), ``compliance`` J(t) = γ(t)/σ; attributes: the model, the effects, the calibration file and its
 SHA-256, the seed. Samples are seeded from ``SeedSequence(seed).spawn(K)``.
@@ -27,7 +27,7 @@ from .lattice.config import RunConfig, check_creep_stress
 from .lattice.effects import build_effects
 from .lattice.engine import Engine
 from .lattice.params import Calibration, LatticeParams
-from .prediction_models import MODELS, effect_names
+from .prediction_models import DEFAULT_MODEL, MODELS, effect_names
 
 POINTS = 200  # rows of the time axis
 
@@ -45,7 +45,7 @@ def duration(law, bubbles: int, until_bubbles: int) -> float:
 
 
 def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, samples: int = 24,
-            model: str = "mean_field", seed: int = 0, progress=None, events: bool = False,
+            model: str = DEFAULT_MODEL, seed: int = 0, progress=None, events: bool = False,
             sites_per_bubble: float = 1.0):
     """K lattice samples of the creep of an N-bubble foam (module docstring); ``calibration``: a path or a
     :class:`~mesofoam.lattice.params.Calibration`. With ``events``: also the events of each sample up to
@@ -65,7 +65,7 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
         raise InputError(f"--sites-per-bubble must be a number in (0, 10000], got {sites_per_bubble!r}")
     L = max(2, int(round(math.sqrt(bubbles * sites_per_bubble))))
     params = LatticeParams.resolve({"site_area": bubbles / L**2}, cal)
-    check_creep_stress(stress, params.sigma_y, where="predict")
+    check_creep_stress(stress, params.sigma_y, where="predict", key="--stress")
     law = params.ageing
     t_end = duration(law, bubbles, until_bubbles)
     area = float(bubbles)
@@ -99,7 +99,7 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
 
     out = xr.Dataset({
         "bubbles": v(area / law.mean_area_at(times), "1", "expected number of bubbles, N <A>_0/<A>(t)"),
-        "strain": v(mean, "1", "box shear strain gamma(t), mean over samples (elastic sigma/G(t) included)"),
+        "strain": v(mean, "1", "box shear strain gamma(t), mean over samples (elastic sigma/G(0) included)"),
         "creep_strain": v(mean - mean[0], "1", "creep strain gamma(t) - gamma(0), mean over samples"),
         "strain_sd": v(sd, "1", "sample-to-sample standard deviation of the strain"),
         "strain_err": v(sd / math.sqrt(samples), "1", "standard error of the mean strain"),

@@ -10,8 +10,13 @@ ageing_material). Light on purpose: the CLI and the scene schema read it before 
 from __future__ import annotations
 
 #: revision of the models' physics, in the keys of cached predictions (a change makes them again). 2: the
-#: box's elastic strain stays σ/G(0) (the calibrated steps carry the compliance growth)
-REVISION = 2
+#: box's elastic strain stays σ/G(0) (the calibrated steps carry the compliance growth); 3: ⟨A⟩(t) through
+#: ⟨A⟩(0) = ⟨A⟩₀
+REVISION = 3
+
+#: the model the multiscale validation supports (docs/multiscale.md): the only one within 10 % or 2 s.e.
+#: of the direct creep response at 100 and 400 bubbles
+DEFAULT_MODEL = "elastic_interactions"
 
 MODELS = {
     "mean_field": ("mean_field", "film_length_stress"),

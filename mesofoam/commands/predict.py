@@ -3,7 +3,7 @@ prediction of the creep of an N-bubble foam at imposed shear stress S (T/sqrt<A>
 remain, over K lattice samples (``mesofoam.predict``)."""
 from __future__ import annotations
 
-from ..prediction_models import MODELS
+from ..prediction_models import DEFAULT_MODEL, MODELS
 from ._args import finite, whole
 
 
@@ -16,8 +16,9 @@ def register(sub):
     p.add_argument("--until-bubbles", type=whole(1, name="--until-bubbles"), required=True,
                    help="predict until this many bubbles remain")
     p.add_argument("--samples", type=whole(2, 100_000, "--samples"), default=24, help="lattice samples (default 24)")
-    p.add_argument("--model", choices=list(MODELS), default="mean_field",
-                   help="lattice model (mesofoam.prediction_models; default: mean_field, docs/multiscale.md)")
+    p.add_argument("--model", choices=list(MODELS), default=DEFAULT_MODEL,
+                   help=f"lattice model (mesofoam.prediction_models; default: {DEFAULT_MODEL}, the one the "
+                        "validation of docs/multiscale.md supports)")
     p.add_argument("--seed", type=whole(0, name="--seed"), default=0, help="SeedSequence entropy of the samples")
     p.add_argument("--sites-per-bubble", type=finite, default=1.0,
                    help="lattice resolution (default 1: the model's definition, docs/multiscale.md)")

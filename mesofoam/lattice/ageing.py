@@ -82,9 +82,11 @@ class AgeingLaw:
         return float((a[-1] - a[-2]) / (t[-1] - t[-2]))
 
     def mean_area_at(self, t):
-        """⟨A⟩(t) (A)."""
+        """⟨A⟩(t) (A): through ⟨A⟩(0) = ⟨A⟩₀ = 1 (the unit) and the bins' values, linear beyond the last."""
         t = np.asarray(t, float)
         tt, a = np.asarray(self.time), np.asarray(self.mean_area)
+        if tt[0] > 0:
+            tt, a = np.concatenate([[0.0], tt]), np.concatenate([[1.0], a])
         inside = np.interp(t, tt, a)
         return np.where(t > tt[-1], a[-1] + self._area_slope() * (t - tt[-1]), inside)
 

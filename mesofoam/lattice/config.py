@@ -25,10 +25,11 @@ class RunConfig:
     event_table_every: int = param(1, Int(0), "events", "record every n-th event in the event table (0: none)")
 
 
-def check_creep_stress(sigma: float, sigma_y: float, control: str = "stress", where: str = "") -> None:
-    """Creep needs |σ| < σ_y (no quasistatic state above it): a one-line YieldError otherwise."""
+def check_creep_stress(sigma: float, sigma_y: float, control: str = "stress", where: str = "",
+                       key: str = "lattice.sigma") -> None:
+    """Creep needs |σ| < σ_y (no quasistatic state above it): a one-line YieldError naming ``key``."""
     if control == "stress" and abs(sigma) >= sigma_y:
-        raise YieldError(f"{where + ': ' if where else ''}lattice.sigma = {sigma!r} is not allowed; creep needs "
+        raise YieldError(f"{where + ': ' if where else ''}{key} = {sigma!r} is not allowed; creep needs "
                          f"|sigma| < sigma_y = {sigma_y:g} T/sqrt(A) (no quasistatic state; lower sigma)")
 
 

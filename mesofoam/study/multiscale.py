@@ -248,6 +248,39 @@ def _dataset(cfg, rows) -> xr.Dataset:
     return xr.Dataset(data, coords=coords)
 
 
+def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
+    """The creep response, odd in σ: (γ(+σ) − γ(−σ)) / 2 per sample, at the earliest end of the direct
+    runs at ±σ. The direct runs use the same foams at every stress and the lattice the same seeds, so the
+    part of each sample's strain that does not change sign with σ (a foam's own drift at rest, the
+    lattice's unbiased noise) cancels; the standard errors are those of the paired differences. A
+    markdown table (size, |σ|, model)."""
+    lines = ["| bubbles | σ/σ_y | model | t | direct odd creep | lattice odd creep | lattice/direct | s.e. apart "
+             "| agrees |", "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for size in cfg.sizes:
+        N = size * cfg.bubbles
+        for f in sorted(x for x in cfg.stresses if x > 0 and -x in cfg.stresses):
+            pair = {sgn: {int(ds.attrs.get("sample", 0)): ds for name, ds in direct.items()
+                          if name.startswith(f"N{N}_f{sgn * f:+.3f}_")} for sgn in (1, -1)}
+            both = sorted(set(pair[1]) & set(pair[-1]))
+            t = min(float(ds.time.values[-1]) for sgn in (1, -1) for ds in pair[sgn].values())
+
+            def at(ds):
+                return np.interp(t, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
+
+            d = np.array([(at(pair[1][j]) - at(pair[-1][j])) / 2 for j in both])
+            dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+            for model in cfg.models:
+                pp, pm = (_prediction(cal, cfg, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
+                lat = np.array([(np.interp(t, pp.time.values, a) - a[0] - np.interp(t, pm.time.values, b) + b[0]) / 2
+                                for a, b in zip(pp.sample_strain.values, pm.sample_strain.values)])
+                lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                comb = math.hypot(dse, lse)
+                ok = abs(lm - dm) <= max(0.1 * abs(dm), 2 * comb)
+                lines.append(f"| {N} | ±{f:.3g} | {model} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | {lm:+.4f} ± {lse:.4f} | "
+                             f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} |")
+    return "\n".join(lines)
+
+
 def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     """The prediction against the lattice's resolution (sites per bubble) at the largest size and the
     largest stress within 0.25 σ_y, at the comparison time t_c, each model: a markdown table."""
@@ -377,7 +410,8 @@ def _run_study(cfg, out, client, log, scene_text):
                                wall_time_s=round(time.perf_counter() - t0, 1)))
     write_dataset(ds, out / "multiscale.nc")
     figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
-    text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## Events, one estimator for both scales\n\n"
+    text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## The creep response, odd in σ\n\n"
+            + odd_part(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:

@@ -84,3 +84,37 @@ def test_a_rerun_only_reads(study, capsys):
     after = {f: f.stat().st_mtime_ns for f in before}
     assert after == before
     xr.testing.assert_identical(ref, xr.open_dataset(d / "out" / "multiscale.nc").drop_attrs())
+
+
+def test_predict_command(study, tmp_path, capsys):
+    """mesofoam predict on the study's calibration: the variables the issue names, consistent with each
+    other (J = gamma/sigma, s.e. = sd/sqrt(K), N(t_end) = M from the coarsening law), the default model,
+    seeded (same seed same file); bad arguments one line, exit 2, nothing written."""
+    from mesofoam.prediction_models import DEFAULT_MODEL
+
+    d, _ = study
+    cal = str(d / "out" / "calibration" / "calibration.nc")
+    sy = float(xr.open_dataset(cal).sigma_y)
+    args = ["predict", cal, "--bubbles", "40", "--stress", f"{0.25 * sy}", "--until-bubbles", "20",
+            "--samples", "4", "--no-progress", "--out"]
+    assert main(args + [str(tmp_path / "a.nc")]) == 0
+    assert main(args + [str(tmp_path / "b.nc"), "--seed", "0"]) == 0
+    a, b = xr.open_dataset(tmp_path / "a.nc"), xr.open_dataset(tmp_path / "b.nc")
+    xr.testing.assert_identical(a.drop_attrs(), b.drop_attrs())
+    assert a.attrs["model"] == DEFAULT_MODEL and a.attrs["calibration_sha256"]
+    np.testing.assert_allclose(a.compliance.values, a.strain.values / (0.25 * sy), rtol=1e-12)
+    np.testing.assert_allclose(a.strain_err.values, a.strain_sd.values / 2.0, rtol=1e-12)
+    np.testing.assert_allclose(a.strain.values, a.sample_strain.mean("sample").values, rtol=1e-12)
+    assert a.bubbles.values[0] == pytest.approx(40) and a.bubbles.values[-1] == pytest.approx(20, rel=1e-6)
+    assert float(a.creep_strain[-1]) > 0
+    capsys.readouterr()
+    for bad, match in ((["--until-bubbles", "40"], "--until-bubbles"), (["--stress", f"{2 * sy}"], "--stress = "),
+                       (["--model", "nope"], "invalid choice")):
+        out = tmp_path / "bad.nc"
+        try:
+            code = main(args[:-1] + bad + ["--out", str(out)])
+        except SystemExit as e:  # argparse's own refusals
+            code = e.code
+        assert code == 2 and not out.exists()
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) <= 2 and match in err[-1], err
