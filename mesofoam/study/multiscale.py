@@ -248,6 +248,22 @@ def _dataset(cfg, rows) -> xr.Dataset:
     return xr.Dataset(data, coords=coords)
 
 
+def ageing_markdown(cal_ds: xr.Dataset) -> str:
+    """The calibration's ageing laws per age bin (``calibrate.ageing.age_table``) and the combinations a
+    self-similar coarsening keeps constant: G √⟨A⟩, ⟨λ⟩/√⟨A⟩, r ⟨A⟩ (r: T1s per bubble per unit time)."""
+    d = cal_ds
+    lines = ["| age (1/(κT)) | ⟨A⟩ | T1s per bubble per time r | G | ⟨λ⟩ | χ | G √⟨A⟩ | ⟨λ⟩/√⟨A⟩ | r ⟨A⟩ |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for i, t in enumerate(d.age.values):
+        a, r, g, lam, chi = (float(d[f"age_{n}"][i]) for n in ("mean_area", "t1_rate_per_bubble", "G", "lambda_mean",
+                                                             "chi"))
+        e = {n: float(d[f"age_{n}_err"][i]) for n in ("mean_area", "t1_rate_per_bubble", "G", "lambda_mean", "chi")}
+        lines.append(f"| {t:.3f} | {a:.4f} ± {e['mean_area']:.4f} | {r:.3f} ± {e['t1_rate_per_bubble']:.3f} | "
+                     f"{g:.4f} ± {e['G']:.4f} | {lam:.3f} ± {e['lambda_mean']:.3f} | {chi:.2f} ± {e['chi']:.2f} | "
+                     f"{g * math.sqrt(a):.4f} | {lam / math.sqrt(a):.3f} | {r * a:.3f} |")
+    return "\n".join(lines)
+
+
 def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     """The creep response, odd in σ: (γ(+σ) − γ(−σ)) / 2 per sample, at the earliest end of the direct
     runs at ±σ. The direct runs use the same foams at every stress and the lattice the same seeds, so the
@@ -413,7 +429,8 @@ def _run_study(cfg, out, client, log, scene_text):
     text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## The creep response, odd in σ\n\n"
             + odd_part(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
-            + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Where the direct runs' creep comes from\n")
+            + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The calibration's ageing laws\n\n"
+            + ageing_markdown(read_dataset(cal_path)) + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
         text += (f"\n{size * cfg.bubbles} bubbles:\n\n"
