@@ -13,7 +13,10 @@ lattice model, at the time t_c all direct runs of (N, σ) reach (the earliest of
 creep strain γ(t_c) − γ(0) (mean ± standard error over samples), its sample-to-sample spread, P+ − P−, the
 strain steps per event, the memory of successive events at one place and Q(r) — the last three through
 ``mesofoam.estimators`` for both scales alike, positions in √⟨A⟩₀. The verdict per row: the lattice
-agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors).
+agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors). Beside it: the creep
+response odd in σ (:func:`odd_part`, paired over the shared foams and seeds), the lattice's resolution,
+the calibration's ageing laws and each size's strain budget (``calibrate.budget``, with the dipole law's
+share of the T1 steps).
 """
 from __future__ import annotations
 
@@ -30,8 +33,7 @@ import xarray as xr
 from .. import estimators as est
 from ..calibrate.budget import DIPOLE_PARTS, PARTS, budget_table
 from ..calibrate.config import CalibrateConfig
-from ..calibrate.ensemble import CreepTask
-from ..calibrate.ensemble import spec_key
+from ..calibrate.ensemble import CreepTask, spec_key
 from ..core import parallel
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
 from ..core.lock import lock
