@@ -1,13 +1,14 @@
 """Faults a trusted simulation survives (docs/reliability.md): a full disk or a read-only folder during a
 write, two processes on one output, a lock left by a dead process, an impossible size (a lattice, a creep
 run, a calibration or a sweep whose workers would not fit together), a calibration file
-that is not one, a Dask worker killed during a calibration. Each: one line, exit status 2 (or the same
+that is not one, a Dask worker killed during a calibration or a sweep. Each: one line, exit status 2 (or the same
 result), nothing already written damaged."""
 import errno
 import os
 import subprocess
 import sys
 import textwrap
+import threading
 
 import numpy as np
 import pytest
@@ -212,6 +213,69 @@ def test_a_worker_killed_during_a_calibration_changes_nothing(tmp_path):
         got, _ = run_ensemble(cfg, client=client, creep_fn=KillOnce(marker), progress=lambda m: None)
     assert marker.exists()  # a worker did die
     xr.testing.assert_identical(ref.drop_attrs(), got.drop_attrs())
+
+
+class KillMidway:
+    """A sweep task (``fn``) that, the first time it runs the task of lattice seed ``seed``, kills its own
+    Dask worker process ``after`` seconds into the run if the run is still going (and only then leaves the
+    marker file saying so); otherwise it behaves as ``fn``."""
+
+    def __init__(self, fn, marker, seed, after=0.1):
+        self.fn, self.marker, self.seed, self.after = fn, str(marker), seed, after
+
+    def __call__(self, scene, point, seed, calibration=None):
+        first = seed == self.seed and not os.path.exists(self.marker + ".tried")
+        if not first:
+            return self.fn(scene, point, seed, calibration)
+        open(self.marker + ".tried", "w").close()
+        timer = threading.Timer(self.after, self._die)
+        timer.start()
+        try:
+            return self.fn(scene, point, seed, calibration)
+        finally:
+            timer.cancel()
+
+    def _die(self):
+        open(self.marker, "w").close()
+        os.kill(os.getpid(), 9)  # the worker dies in the middle of the task
+
+
+class KillingClient:
+    """A Dask client whose sweep tasks are :class:`KillMidway` (one of them kills its worker once)."""
+
+    def __init__(self, client, marker, seed):
+        self.client, self.marker, self.seed = client, marker, seed
+
+    def submit(self, fn, *args, **kw):
+        return self.client.submit(KillMidway(fn, self.marker, self.seed), *args, **kw)
+
+    def __getattr__(self, name):
+        return getattr(self.client, name)
+
+
+def test_a_worker_killed_during_a_sweep_changes_nothing(scene, tmp_path):
+    """A worker dies in the middle of a sweep task: Dask runs the task again on a live worker and the sweep
+    ends with every task done and the numbers of the sweep run one by one without Dask."""
+    import cloudpickle
+    from dask.distributed import Client, LocalCluster
+
+    from mesofoam.scene import load
+    from mesofoam.sweep import run_serial, run_sweep, tasks
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000")
+                     + '[sweep]\nseeds = 2\n[sweep.grid]\n"lattice.sigma" = [0.03, 0.05]\n')
+    sc = load(scene)
+    victim = tasks(sc)[1].seed
+    marker = tmp_path / "killed"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
+            Client(cl, set_as_default=False) as client:
+        got, failures = run_sweep(sc, tmp_path / "sw", client=KillingClient(client, marker, victim),
+                                  progress=False, quiet=True)
+    assert marker.exists() and not failures  # a worker died in the middle of a task, and no task was lost
+    assert int(got.done.sum()) == 4
+    ref = run_serial(sc)
+    xr.testing.assert_identical(got.drop_vars("wall_time").drop_attrs(), ref.drop_vars("wall_time").drop_attrs())
 
 
 def test_a_checkpointed_run_is_the_plain_run_bit_for_bit(tmp_path):
