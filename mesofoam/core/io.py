@@ -7,6 +7,7 @@ A crash, a Ctrl-C or a SIGKILL during the write leaves the earlier file untouche
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import platform
 import tempfile
@@ -89,6 +90,15 @@ def write_dataset(ds, path: str | os.PathLike) -> Path:
 
 
 def _to_netcdf4(ds, path) -> None:
+    """Write ``ds`` to ``path``; a write the netCDF library cannot make (a full disk or a file size limit:
+    it says only ``NetCDF: HDF error``, a RuntimeError) is an OSError, one line for :func:`atomic_path`."""
+    try:
+        _dump_netcdf4(ds, path)
+    except RuntimeError as exc:
+        raise OSError(errno.EIO, f"{' '.join(str(exc).split())} (is the disk full?)") from None
+
+
+def _dump_netcdf4(ds, path) -> None:
     try:
         from xarray.backends.common import ArrayWriter
         from xarray.backends.netCDF4_ import NETCDF4_PYTHON_LOCK, NetCDF4DataStore

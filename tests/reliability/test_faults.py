@@ -5,6 +5,8 @@ that is not one, a Dask worker killed during a calibration or a sweep. Each: one
 result), nothing already written damaged."""
 import errno
 import os
+import resource
+import signal
 import subprocess
 import sys
 import textwrap
@@ -65,6 +67,52 @@ def test_a_failing_write_is_one_line_and_keeps_the_old_file(scene, tmp_path, cap
     monkeypatch.undo()
     assert out.read_bytes() == before  # the earlier result, intact
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".o.nc.")]  # no temporary left
+
+
+def _limited(nbytes):
+    """For ``subprocess.run(preexec_fn=…)``: files of the process may not grow past ``nbytes`` (a write past
+    it fails with EFBIG inside whatever library makes it, as on a disk that fills up)."""
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails instead of killing the process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+    return limit
+
+
+def _cli(scene, *args, limit=None):
+    return subprocess.run([sys.executable, "-m", "mesofoam", "lattice", str(scene), "--no-progress", *args],
+                          capture_output=True, text=True, preexec_fn=limit)
+
+
+def test_a_write_that_fails_inside_the_netcdf_library_is_one_line_and_keeps_the_old_file(scene, tmp_path):
+    """A real failed write(2) in the middle of the netCDF file (the library says only ``HDF error``)."""
+    scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000"))
+    out = tmp_path / "o.nc"
+    assert _cli(scene, "--out", str(out)).returncode == 0
+    before = out.read_bytes()
+    assert len(before) > 200_000
+    r = _cli(scene, "--out", str(out), "--seed", "9", limit=_limited(50_000))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip() == f"mesofoam: error: cannot write {out}: NetCDF: HDF error (is the disk full?); " \
+                               "the earlier file there is unchanged"
+    assert out.read_bytes() == before and not [p for p in tmp_path.iterdir() if p.name.startswith(".o.nc.")]
+
+
+def test_a_checkpoint_write_that_fails_keeps_the_previous_checkpoint(scene, tmp_path):
+    """Checkpoints grow with the records: the first ones fit, a later write fails (EFBIG, as ENOSPC): one
+    line, exit 2, the previous checkpoint intact; resumed from it, the run is the plain run bit for bit."""
+    scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000")
+                     .replace('"mean_field"', '"elastic_interactions"'))
+    ck, every = tmp_path / "run.ck", ["--checkpoint-every", "2000"]
+    assert _cli(scene, "--out", str(tmp_path / "plain.nc")).returncode == 0
+    r = _cli(scene, "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck), *every, limit=_limited(300_000))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip() == f"mesofoam: error: cannot write {ck}: File too large; the earlier file there is unchanged"
+    assert not (tmp_path / "o.nc").exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".run.ck.")]
+    r = _cli(scene, "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck), *every)
+    assert r.returncode == 0, r.stderr
+    a, b = (xr.open_dataset(tmp_path / f).load() for f in ("plain.nc", "o.nc"))
+    assert 2000 <= b.attrs["resumed_from_events"] < 20000
+    xr.testing.assert_identical(a.drop_attrs(), b.drop_attrs())
 
 
 def test_two_processes_on_one_output_folder(scene, tmp_path, capsys):
