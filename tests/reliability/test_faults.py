@@ -4,6 +4,7 @@ run, a calibration or a sweep whose workers would not fit together), a calibrati
 that is not one, a Dask worker killed during a calibration or a sweep. Each: one line, exit status 2 (or the same
 result), nothing already written damaged."""
 import errno
+import hashlib
 import os
 import resource
 import signal
@@ -202,16 +203,36 @@ def test_a_sweep_whose_workers_would_not_fit_together_is_refused(scene, tmp_path
     assert not list(tmp_path.glob("sw/**/*.nc"))
 
 
-def test_a_calibration_file_that_is_not_one_is_refused_and_never_recorded(tmp_path, capsys):
+CAL_SCENE = (SCENE.replace("[lattice]\n", '[lattice]\ncalibration = "x.nc"\n')  # every value given in the scene too
+             .replace("chi = 5.0", "chi = 5.0\nc = 1.5\nR = 1.0\nlambda_mean = 0.5"))
+
+
+@pytest.mark.parametrize("command", [["lattice"], ["run"], ["sweep", "--workers", "1"]])
+def test_a_calibration_file_that_is_not_one_is_refused_and_never_recorded(tmp_path, capsys, command):
     bad = tmp_path / "x.nc"
     bad.write_bytes(b"not a netCDF file at all\n" * 10)
-    scene = tmp_path / "s.toml"  # every value given in [lattice.material] too
-    scene.write_text(SCENE.replace("[lattice]\n", '[lattice]\ncalibration = "x.nc"\n')
-                     .replace("chi = 5.0", "chi = 5.0\nc = 1.5\nR = 1.0\nlambda_mean = 0.5"))
-    assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc")]) == 2
+    scene = tmp_path / "s.toml"
+    scene.write_text(CAL_SCENE + ('[sweep]\n[sweep.grid]\n"lattice.L" = [8]\n' if command[0] == "sweep" else ""))
+    out = tmp_path / "o"
+    assert main([command[0], str(scene), "--out", str(out), "--no-progress", *command[1:]]) == 2
     line = _one_line(capsys)
     assert "lattice.calibration" in line and "cannot read" in line and str(bad) in line
-    assert not (tmp_path / "o.nc").exists()
+    assert not list(tmp_path.glob("o*")) and not list(tmp_path.glob("o/**/*.nc"))
+
+
+def test_provenance_names_the_calibration_file_read_with_the_sha256_of_its_bytes(tmp_path):
+    cal = tmp_path / "x.nc"
+    xr.Dataset({"G": ((), 0.5, {"units": "T/sqrt(A)"}), "c": ((), 1.25, {"units": "1"}),
+                "chi": ((), 6.0, {"units": "sqrt(A)/T"})}).to_netcdf(cal)
+    scene = tmp_path / "s.toml"
+    scene.write_text(CAL_SCENE)
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc"), "--no-progress"]) == 0
+    attrs = xr.open_dataset(tmp_path / "o.nc").attrs
+    assert attrs["calibration_file"] == str(cal) and attrs["param_G"] == 0.42  # the scene's value wins
+    assert attrs["calibration_sha256"] == hashlib.sha256(cal.read_bytes()).hexdigest()
+    scene.write_text(SCENE)  # no calibration named: none recorded
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "p.nc"), "--no-progress"]) == 0
+    assert not [k for k in xr.open_dataset(tmp_path / "p.nc").attrs if k.startswith("calibration")]
 
 
 def test_a_calibration_with_bad_values_is_refused(tmp_path, capsys):
