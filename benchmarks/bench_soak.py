@@ -4,7 +4,9 @@ from its checkpoint each time must end with the very Dataset of the uninterrupte
     .venv/bin/python -m benchmarks.bench_soak [--events 100000000] [--kills 5] [--L 64] [--model elastic_interactions]
 
 Both runs go through the CLI a user types (``mesofoam lattice SCENE --out X --checkpoint C``), each in its
-own process; every kill must find its process still running. The two netCDF files are compared as stored
+own process. The 5 kill targets are random event counts (5–95 % of the run): each resumed run is killed
+at a random moment of the checkpoint interval after its checkpoint passes its target and its own start,
+and must still be running then. The two netCDF files are compared as stored
 (``decode_cf=False``): the same variables (time series and event tables), dimensions, dtypes, the bytes
 of every value and every attribute, except the two that say how the run went (``RUN_ATTRS``). Prints the
 kill times, the resumes, the wall times and the verdict (exit status 1 and the differences if any).
@@ -65,19 +67,28 @@ def main(argv=None) -> int:
     plain_wall = time.perf_counter() - t0
     print(f"soak: uninterrupted run {plain_wall:.0f} s", flush=True)
     rng = np.random.default_rng(args.seed)
-    kills = np.sort(rng.uniform(0.05, 0.95, args.kills)) * plain_wall
+    targets = np.sort(rng.uniform(0.05, 0.95, args.kills)) * args.events
+    cadence = max(1.0, plain_wall / 50)
     ck, out = d / "run.ck", d / "killed.nc"
-    run = cli + ["--out", str(out), "--checkpoint", str(ck), "--checkpoint-seconds", str(max(1.0, plain_wall / 50))]
-    t0, elapsed = time.perf_counter(), 0.0
-    for k, when in enumerate(kills):
-        p = subprocess.Popen(run, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        time.sleep(max(0.0, when - elapsed))
-        if p.poll() is not None:
-            sys.exit(f"soak: the run ended (status {p.returncode}) before kill {k + 1}: {p.stderr.read()[-300:]!r}")
-        p.send_signal(signal.SIGKILL)
-        p.wait()
-        elapsed = when
-        print(f"soak: kill {k + 1} at {when:.0f} s of work ({_saved(ck)})", flush=True)
+    run = cli + ["--out", str(out), "--checkpoint", str(ck), "--checkpoint-seconds", f"{cadence:.3g}"]
+    t0 = time.perf_counter()
+    for k, target in enumerate(targets):
+        start, t_start = _count(ck), time.perf_counter()
+        with open(d / f"run-{k + 1}.err", "w") as err:
+            p = subprocess.Popen(run, stdout=subprocess.DEVNULL, stderr=err)
+            # progress read from the checkpoint's header: past the target, and beyond where this run began
+            while (c := _count(ck)) < target or c <= start:
+                if p.poll() is not None:
+                    sys.exit(f"soak: run {k + 1} ended (status {p.returncode}) before its kill: "
+                             f"{(d / f'run-{k + 1}.err').read_text()[-300:]!r}")
+                time.sleep(0.2)
+            time.sleep(rng.uniform(0.0, cadence))  # a random moment between two checkpoints
+            if p.poll() is not None:
+                sys.exit(f"soak: run {k + 1} ended (status {p.returncode}) before its kill")
+            p.send_signal(signal.SIGKILL)
+            p.wait()
+        print(f"soak: run {k + 1} resumed from {start:,} events, killed (SIGKILL) after "
+              f"{time.perf_counter() - t_start:.0f} s, past the kill target {target:,.0f}: {_saved(ck)}", flush=True)
     last = subprocess.run(run, check=True, capture_output=True, text=True)
     resumed = xr.open_dataset(out, decode_cf=False).attrs.get("resumed_from_events")
     print(f"soak: last run resumed from {resumed} events, {last.stdout.strip().splitlines()[-1]}", flush=True)
@@ -118,12 +129,17 @@ def _attrs(attrs: dict, ignore=()) -> dict:
     return {k: (np.asarray(v).dtype.str, np.asarray(v).tobytes()) for k, v in attrs.items() if k not in ignore}
 
 
+def _count(ck: Path) -> int:
+    """Events in the checkpoint, from its header (JSON in the zip: data, no pickle); 0 without one."""
+    try:
+        with zipfile.ZipFile(ck) as zf:
+            return int(json.loads(zf.read("header.json"))["count"])
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return 0
+
+
 def _saved(ck: Path) -> str:
-    """What the checkpoint holds, from its header (JSON in the zip: data, no pickle)."""
-    if not ck.exists():
-        return "no checkpoint yet"
-    with zipfile.ZipFile(ck) as zf:
-        return f"checkpoint at {json.loads(zf.read('header.json'))['count']:,} events"
+    return f"checkpoint at {_count(ck):,} events" if ck.exists() else "no checkpoint yet"
 
 
 if __name__ == "__main__":

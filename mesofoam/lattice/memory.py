@@ -2,9 +2,11 @@
 
 Counted (bytes): with a stress field, the field (2 L²), the FFT buffers (2 L² real, 2 L (L/2+1) complex),
 the Fourier kernel (4 L (L/2+1)), the real-space kernel table (4 L²) and the temporaries of building the
-kernels (~8 L²), all in the field's precision; the snapshots (2 L² float32 each); the event table (8
+kernels (~8 L²), all in the field's precision; the records, twice (as recorded, and as the Dataset made
+from them at the end or a checkpoint's state): the snapshots (2 L² float32 each), the event table (8
 columns of 8 bytes per recorded event) and the time series; the blocks of events in flight. Measured: an
-L = 4096 run with interactions in float64 peaked at 1.9 GiB; this estimate gives 2.5 GiB for it.
+L = 4096 run with interactions in float64 peaked at 1.9 GiB; this estimate gives 2.5 GiB for it; a run
+whose snapshots and event table dominate, tests/reliability/test_faults.py::test_the_memory_estimate….
 """
 from __future__ import annotations
 
@@ -27,11 +29,11 @@ def estimate_bytes(config, effects) -> float:
     else:
         block = getattr(next((e for e in effects if e.role == "stress_model"), None), "block", 65536)
     total += BLOCK_BYTES * min(block, n)
+    records = 40 * config.series_points
     for e in effects:
         every = getattr(e, "every", None)
         if e.name == "field_snapshots" and every:
-            total += (n // every) * 2 * L * L * 4
+            records += (n // every) * 2 * L * L * 4
     if config.event_table_every:
-        total += 64 * math.ceil(n / config.event_table_every)
-    total += 40 * config.series_points
-    return float(total)
+        records += 64 * math.ceil(n / config.event_table_every)
+    return float(total + 2 * records)

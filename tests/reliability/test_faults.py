@@ -157,6 +157,36 @@ def test_impossible_sizes_are_refused_before_work(tmp_path, capsys):
     assert not (tmp_path / "x.nc").exists()
 
 
+def test_the_memory_estimate_covers_a_run_whose_records_dominate(tmp_path):
+    """Snapshots and an event table of every event, with checkpoints: the memory the run allocates (numpy
+    arrays included, traced after a warm-up) stays below the estimate less its fixed 50 MB for the
+    interpreter, and the estimate is not far above it (records held twice: as recorded and as the Dataset
+    or checkpoint state made from them)."""
+    import dataclasses
+    import tracemalloc
+
+    from mesofoam.core.checkpoint import RunControl
+    from mesofoam.lattice.memory import estimate_bytes
+    from mesofoam.pipeline import run_lattice
+    from mesofoam.scene import load
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE.replace("L = 16", "L = 128").replace("n_events = 2000", "n_events = 40000")
+                     .replace('"mean_field"]', '"elastic_interactions", "field_snapshots"]\nevent_table_every = 1\n'
+                              '[lattice.field_snapshots]\nevery = 400'))
+    lat = load(scene).lattice
+    need = estimate_bytes(lat.run, lat.effects) - 50e6
+    run_lattice(dataclasses.replace(lat, run=dataclasses.replace(lat.run, n_events=1000)), None)  # compiled
+    tracemalloc.start()
+    try:
+        ds, _ = run_lattice(lat, None, control=RunControl(tmp_path / "run.ck", 4000, kind="lattice"))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert ds.sizes["snapshot"] == 100 and ds.sizes["event"] == 40000
+    assert peak < need < 1.5 * peak, (peak, need)
+
+
 def _memory(monkeypatch, nbytes):
     """The memory available made small (``core.resources.available_memory``)."""
     from mesofoam.core import resources
