@@ -79,7 +79,8 @@ def _limited(nbytes):
     return limit
 
 
-def _cli(scene, *args, limit=None):
+def _cli(scene, *args, limit):
+    """``mesofoam lattice SCENE --no-progress ARGS`` in a process whose files are limited (``_limited``)."""
     return subprocess.run([sys.executable, "-m", "mesofoam", "lattice", str(scene), "--no-progress", *args],
                           capture_output=True, text=True, preexec_fn=limit)
 
@@ -88,7 +89,7 @@ def test_a_write_that_fails_inside_the_netcdf_library_is_one_line_and_keeps_the_
     """A real failed write(2) in the middle of the netCDF file (the library says only ``HDF error``)."""
     scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000"))
     out = tmp_path / "o.nc"
-    assert _cli(scene, "--out", str(out)).returncode == 0
+    assert main(["lattice", str(scene), "--out", str(out), "--no-progress"]) == 0
     before = out.read_bytes()
     assert len(before) > 200_000
     r = _cli(scene, "--out", str(out), "--seed", "9", limit=_limited(50_000))
@@ -104,13 +105,13 @@ def test_a_checkpoint_write_that_fails_keeps_the_previous_checkpoint(scene, tmp_
     scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000")
                      .replace('"mean_field"', '"elastic_interactions"'))
     ck, every = tmp_path / "run.ck", ["--checkpoint-every", "2000"]
-    assert _cli(scene, "--out", str(tmp_path / "plain.nc")).returncode == 0
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "plain.nc"), "--no-progress"]) == 0
     r = _cli(scene, "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck), *every, limit=_limited(300_000))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert r.stderr.strip() == f"mesofoam: error: cannot write {ck}: File too large; the earlier file there is unchanged"
     assert not (tmp_path / "o.nc").exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".run.ck.")]
-    r = _cli(scene, "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck), *every)
-    assert r.returncode == 0, r.stderr
+    assert main(["lattice", str(scene), "--out", str(tmp_path / "o.nc"), "--checkpoint", str(ck), *every,
+                 "--no-progress"]) == 0
     a, b = (xr.open_dataset(tmp_path / f).load() for f in ("plain.nc", "o.nc"))
     assert 2000 <= b.attrs["resumed_from_events"] < 20000
     xr.testing.assert_identical(a.drop_attrs(), b.drop_attrs())
