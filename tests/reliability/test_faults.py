@@ -3,6 +3,7 @@ write, two processes on one output, a lock left by a dead process, an impossible
 run, a calibration or a sweep whose workers would not fit together), a calibration file
 that is not one, a Dask worker killed during a calibration or a sweep. Each: one line, exit status 2 (or the same
 result), nothing already written damaged."""
+import dataclasses
 import errno
 import hashlib
 import os
@@ -10,15 +11,24 @@ import resource
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
+import tracemalloc
 
 import numpy as np
 import pytest
 import xarray as xr
 
+from mesofoam.calibrate.config import run_bytes
 from mesofoam.cli import main
 from mesofoam.core import lock as lockmod
+from mesofoam.core import resources
+from mesofoam.core.checkpoint import RunControl
+from mesofoam.lattice.memory import estimate_bytes
+from mesofoam.pipeline import run_lattice
+from mesofoam.scene import load
+from mesofoam.sweep import run_serial, run_sweep, tasks
 
 SCENE = """
 [lattice]
@@ -54,7 +64,6 @@ def test_a_failing_write_is_one_line_and_keeps_the_old_file(scene, tmp_path, cap
     out = tmp_path / "o.nc"
     assert main(["lattice", str(scene), "--out", str(out), "--no-progress"]) == 0
     before = out.read_bytes()
-    import tempfile
 
     def boom(*a, **k):
         raise OSError(fault, os.strerror(fault))
@@ -163,13 +172,6 @@ def test_the_memory_estimate_covers_a_run_whose_records_dominate(tmp_path):
     arrays included, traced after a warm-up) stays below the estimate less its fixed 50 MB for the
     interpreter, and the estimate is not far above it (records held twice: as recorded and as the Dataset
     or checkpoint state made from them)."""
-    import dataclasses
-    import tracemalloc
-
-    from mesofoam.core.checkpoint import RunControl
-    from mesofoam.lattice.memory import estimate_bytes
-    from mesofoam.pipeline import run_lattice
-    from mesofoam.scene import load
 
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE.replace("L = 16", "L = 128").replace("n_events = 2000", "n_events = 40000")
@@ -190,14 +192,10 @@ def test_the_memory_estimate_covers_a_run_whose_records_dominate(tmp_path):
 
 def _memory(monkeypatch, nbytes):
     """The memory available made small (``core.resources.available_memory``)."""
-    from mesofoam.core import resources
-
     monkeypatch.setattr(resources, "available_memory", lambda: float(nbytes))
 
 
 def test_a_creep_run_larger_than_memory_is_refused(tmp_path, capsys, monkeypatch):
-    from mesofoam.calibrate.config import run_bytes
-
     fe, out = tmp_path / "f.fe", tmp_path / "o.nc"
     assert main(["foam", "generate", "--bubbles", "30", "--seed", "3", "--out", str(fe)]) == 0
     _memory(monkeypatch, 0.9 * run_bytes(30))
@@ -207,8 +205,6 @@ def test_a_creep_run_larger_than_memory_is_refused(tmp_path, capsys, monkeypatch
 
 
 def test_a_calibration_whose_workers_would_not_fit_together_is_refused(tmp_path, capsys, monkeypatch):
-    from mesofoam.calibrate.config import run_bytes
-
     scene = tmp_path / "s.toml"
     scene.write_text("[calibrate]\nbubbles = 30\nuntil_bubbles = 10\nfigures = false\n")
     _memory(monkeypatch, 1.5 * run_bytes(30))  # one run fits, two at once do not
@@ -220,9 +216,6 @@ def test_a_calibration_whose_workers_would_not_fit_together_is_refused(tmp_path,
 
 def test_a_sweep_whose_workers_would_not_fit_together_is_refused(scene, tmp_path, capsys, monkeypatch):
     pytest.importorskip("dask.distributed")
-    from mesofoam.lattice.memory import estimate_bytes
-    from mesofoam.scene import load
-    from mesofoam.sweep import tasks
 
     scene.write_text(scene.read_text() + '[sweep]\nseeds = 2\n[sweep.grid]\n"lattice.L" = [8, 16]\n')
     sc = load(scene)
@@ -342,7 +335,6 @@ class KillMidway:
 
 class KillingClient:
     """A Dask client whose sweep tasks are :class:`KillMidway` (one of them kills its worker once)."""
-
     def __init__(self, client, marker, seed):
         self.client, self.marker, self.seed = client, marker, seed
 
@@ -358,9 +350,6 @@ def test_a_worker_killed_during_a_sweep_changes_nothing(scene, tmp_path):
     ends with every task done and the numbers of the sweep run one by one without Dask."""
     import cloudpickle
     from dask.distributed import Client, LocalCluster
-
-    from mesofoam.scene import load
-    from mesofoam.sweep import run_serial, run_sweep, tasks
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000")
