@@ -5,8 +5,9 @@ the Fourier kernel (4 L (L/2+1)), the real-space kernel table (4 L²) and the te
 kernels (~8 L²), all in the field's precision; the records, twice (as recorded, and as the Dataset made
 from them at the end or a checkpoint's state): the snapshots (2 L² float32 each), the event table (8
 columns of 8 bytes per recorded event) and the time series; the blocks of events in flight. Measured: an
-L = 4096 run with interactions in float64 peaked at 1.9 GiB; this estimate gives 2.5 GiB for it; a run
-whose snapshots and event table dominate, tests/reliability/test_faults.py::test_the_memory_estimate….
+L = 4096 run of 4e4 events with interactions in float64 peaked at 2.1 GiB resident (docs/benchmarks.md);
+this estimate gives 2.55 GiB for it. A run whose snapshots and event table dominate stays below it too
+(tests/reliability/test_faults.py::test_the_memory_estimate_covers_a_run_whose_records_dominate).
 """
 from __future__ import annotations
 
