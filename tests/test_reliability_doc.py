@@ -52,3 +52,14 @@ def test_every_row_of_the_reliability_table_names_tests_that_exist():
                 part = token.strip("…")
                 assert any(part in t for t in _tests(path)), f"row {fault!r}: no test with {part!r} in {path}"
         assert names, f"row {fault!r} names no test"
+
+
+def test_the_links_of_the_reliability_doc_reach_a_section():
+    """Every ``[…](file.md#anchor)`` of docs/reliability.md names a file in docs/ with a heading of that
+    anchor (GitHub's: lower case, punctuation dropped, spaces as hyphens)."""
+    links = re.findall(r"\]\(([\w.-]+\.md)#([\w-]+)\)", (ROOT / "docs" / "reliability.md").read_text())
+    assert links
+    for file, anchor in links:
+        heads = re.findall(r"^#+ (.+)$", (ROOT / "docs" / file).read_text(), re.M)
+        anchors = {re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in heads}
+        assert anchor in anchors, f"{file}#{anchor}: no such section"
