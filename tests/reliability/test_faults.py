@@ -345,26 +345,54 @@ class KillingClient:
         return getattr(self.client, name)
 
 
-def test_a_worker_killed_during_a_sweep_changes_nothing(scene, tmp_path):
-    """A worker dies in the middle of a sweep task: Dask runs the task again on a live worker and the sweep
-    ends with every task done and the numbers of the sweep run one by one without Dask."""
+def _sweep_with_a_killed_worker(scene, tmp_path, allowed_failures=None):
+    """A two-task sweep on a 2-worker LocalCluster whose second task kills its worker mid-task once
+    (``allowed_failures``: Dask's retries of a task whose worker died; None: its default).
+    Returns (scene, combined Dataset, failure lines)."""
     import cloudpickle
+    import dask
     from dask.distributed import Client, LocalCluster
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     scene.write_text(scene.read_text().replace("n_events = 2000", "n_events = 20000")
-                     + '[sweep]\nseeds = 2\n[sweep.grid]\n"lattice.sigma" = [0.03, 0.05]\n')
+                     + '[sweep]\n[sweep.grid]\n"lattice.sigma" = [0.03, 0.05]\n')
     sc = load(scene)
-    victim = tasks(sc)[1].seed
     marker = tmp_path / "killed"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
+    retries = {} if allowed_failures is None else {"distributed.scheduler.allowed-failures": allowed_failures}
+    with dask.config.set(retries), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
             Client(cl, set_as_default=False) as client:
-        got, failures = run_sweep(sc, tmp_path / "sw", client=KillingClient(client, marker, victim),
+        got, failures = run_sweep(sc, tmp_path / "sw", client=KillingClient(client, marker, tasks(sc)[1].seed),
                                   progress=False, quiet=True)
-    assert marker.exists() and not failures  # a worker died in the middle of a task, and no task was lost
-    assert int(got.done.sum()) == 4
-    ref = run_serial(sc)
-    xr.testing.assert_identical(got.drop_vars("wall_time").drop_attrs(), ref.drop_vars("wall_time").drop_attrs())
+    assert marker.exists()  # a worker died in the middle of a task
+    return sc, got, failures
+
+
+def _numbers(ds):
+    return ds.drop_vars("wall_time").drop_attrs()
+
+
+def test_a_worker_killed_during_a_sweep_changes_nothing(scene, tmp_path):
+    """A worker dies in the middle of a sweep task: Dask runs the task again on a live worker and the sweep
+    ends with every task done and the numbers of the sweep run one by one without Dask."""
+    sc, got, failures = _sweep_with_a_killed_worker(scene, tmp_path)
+    assert not failures and int(got.done.sum()) == 2  # no task lost
+    xr.testing.assert_identical(_numbers(got), _numbers(run_serial(sc)))
+
+
+def test_a_worker_killed_during_a_sweep_with_no_retry_left_is_one_line_and_a_rerun_does_the_task(scene, tmp_path,
+                                                                                                 capsys):
+    """No retry allowed: the task is one line (Dask's KilledWorker), the other task kept; a re-run runs only
+    the missing task and ends with the numbers of the serial sweep."""
+    sc, got, failures = _sweep_with_a_killed_worker(scene, tmp_path, allowed_failures=0)
+    assert len(failures) == 1 and "task 1 (" in failures[0] and "KilledWorker" in failures[0], failures
+    assert "\n" not in failures[0] and got.done.values.ravel().tolist() == [1, 0]
+    assert failures[0] in capsys.readouterr().err
+    kept = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "sw" / "tasks").iterdir()}
+    again, failures = run_sweep(sc, tmp_path / "sw", workers=0, progress=False, quiet=True)
+    assert not failures and int(again.done.sum()) == 2 and len(kept) == 1
+    assert all((tmp_path / "sw" / "tasks" / name).stat().st_mtime_ns == t for name, t in kept.items())
+    xr.testing.assert_identical(_numbers(again), _numbers(run_serial(sc)))
 
 
 def test_a_checkpointed_run_is_the_plain_run_bit_for_bit(tmp_path):
