@@ -32,3 +32,11 @@ def test_default_scene_is_the_whole_pipeline():
     assert scene.stages == ["calibrate", "lattice", "analysis"]
     assert scene.calibrate.effects == ("coarsening", "imposed_stress", "t1_records")
     assert scene.calibrate.seed == scene.lattice.run.seed == scene.seed == 1
+
+
+def test_the_1600_bubble_scene_reuses_the_multiscale_calibration():
+    from mesofoam.study.multiscale import calibration_config
+
+    runs = Path(__file__).resolve().parents[2] / "runs"
+    a, b = (calibration_config(load(runs / f).multiscale) for f in ("multiscale.toml", "multiscale-1600.toml"))
+    assert a.key() == b.key()
