@@ -318,29 +318,32 @@ def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
 
 
 def figure(cfg, curves, sigma_y, path):
-    """J(t) = γ(t)/σ of both scales, with bands of one standard error, one panel per size."""
+    """J(t) = (γ(t) − γ(0))/σ of both scales with bands of one standard error: a panel per lattice model
+    (rows) and size (columns), the direct runs (solid) beside that model (dashed), one colour per stress."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(cfg.sizes), figsize=(4.6 * len(cfg.sizes), 4), squeeze=False)
+    rows, cols = len(cfg.models), len(cfg.sizes)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False, sharex="col",
+                             sharey="col")
     cmap = plt.get_cmap("viridis")
-    styles = {"mean_field": "--", "mean_field_constant_length": "-.", "elastic_interactions": ":"}
-    for ax, size in zip(axes[0], cfg.sizes):
-        N = size * cfg.bubbles
-        for j, f in enumerate(cfg.stresses):
-            col = cmap(j / max(1, len(cfg.stresses) - 1))
-            s = f * sigma_y
-            t, m, e = curves[(N, f, "direct")]
-            ax.fill_between(t, (m - e) / s, (m + e) / s, color=col, alpha=0.3, lw=0)
-            ax.plot(t, m / s, "-", color=col, lw=1.5, label=f"{f:+.3g} σ_y direct")
-            for model in cfg.models:
-                t, m, e = curves[(N, f, model)]
-                ax.plot(t, m / s, styles[model], color=col, lw=1)
-        ax.set_title(f"{N} bubbles (lines: direct; -- mean field, -. its λ fixed, ·· interactions)", fontsize=8)
-        ax.set_xlabel(r"time [$1/(\kappa T)$]")
-        ax.set_ylabel(r"creep compliance $(\gamma(t)-\gamma(0))/\sigma$ [$\sqrt{A}/T$]")
+    for i, model in enumerate(cfg.models):
+        for ax, size in zip(axes[i], cfg.sizes):
+            N = size * cfg.bubbles
+            for j, f in enumerate(cfg.stresses):
+                col = cmap(j / max(1, len(cfg.stresses) - 1))
+                s = f * sigma_y
+                for key, style, alpha in (("direct", "-", 0.3), (model, "--", 0.2)):
+                    t, m, e = curves[(N, f, key)]
+                    ax.fill_between(t, (m - e) / s, (m + e) / s, color=col, alpha=alpha, lw=0)
+                    ax.plot(t, m / s, style, color=col, lw=1.3 if key == "direct" else 1.0,
+                            label=f"{f:+.3g} σ_y" if key == "direct" else None)
+            ax.set_title(f"{N} bubbles: direct (solid) and {model} (dashed)", fontsize=8)
+            if i == rows - 1:
+                ax.set_xlabel(r"time [$1/(\kappa T)$]")
+        axes[i][0].set_ylabel(r"$(\gamma(t)-\gamma(0))/\sigma$ [$\sqrt{A}/T$]")
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
     save_figure(fig, path)
