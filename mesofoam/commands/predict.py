@@ -9,7 +9,7 @@ from ._args import finite, whole
 
 def register(sub):
     p = sub.add_parser("predict", help="predict the creep of an N-bubble foam from a calibration (lattice)",
-                       description=__doc__.splitlines()[0])
+                       description=" ".join(__doc__.replace("``", "").split()))
     p.add_argument("calibration", help="calibration.nc (with its ageing laws: mesofoam calibrate)")
     p.add_argument("--bubbles", type=whole(4, 10_000_000, "--bubbles"), required=True, help="bubbles at the start")
     p.add_argument("--stress", type=finite, required=True, help="imposed shear stress, T/sqrt<A>_0 (absolute)")
