@@ -14,8 +14,8 @@ from __future__ import annotations
 #: ⟨A⟩(0) = ⟨A⟩₀
 REVISION = 3
 
-#: the model the multiscale validation supports best (docs/multiscale.md): 9 of 10 rows within 10 % or 2 s.e.
-#: of the direct creep, its odd response within 11 % at 100, 400 and 1 600 bubbles
+#: the default (docs/multiscale.md): 8 of 10 rows within 10 % or 2 s.e. of the direct creep, its odd
+#: response within 10.3 % at 100, 400 and 1 600 bubbles (mean_field: 7 of 10, up to +24 %)
 DEFAULT_MODEL = "elastic_interactions"
 
 MODELS = {

@@ -17,8 +17,8 @@ def register(sub):
                    help="predict until this many bubbles remain")
     p.add_argument("--samples", type=whole(2, 100_000, "--samples"), default=24, help="lattice samples (default 24)")
     p.add_argument("--model", choices=list(MODELS), default=DEFAULT_MODEL,
-                   help=f"lattice model (mesofoam.prediction_models; default: {DEFAULT_MODEL}, the one the "
-                        "validation of docs/multiscale.md supports)")
+                   help=f"lattice model (mesofoam.prediction_models; default: {DEFAULT_MODEL}, measured in "
+                        "docs/multiscale.md)")
     p.add_argument("--seed", type=whole(0, name="--seed"), default=0, help="SeedSequence entropy of the samples")
     p.add_argument("--sites-per-bubble", type=finite, default=1.0,
                    help="lattice resolution (default 1: the model's definition, docs/multiscale.md)")
