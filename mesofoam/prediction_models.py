@@ -14,9 +14,9 @@ from __future__ import annotations
 #: ⟨A⟩(0) = ⟨A⟩₀
 REVISION = 3
 
-#: the default (docs/multiscale.md): 8 of 10 rows within 10 % or 2 s.e. of the direct creep, its odd
-#: response within 10.3 % at 100, 400 and 1 600 bubbles (mean_field: 7 of 10, up to +24 %)
-DEFAULT_MODEL = "elastic_interactions"
+#: the default (docs/multiscale.md): for foams 4 and 16 times the calibration's, its odd creep response is
+#: within 9 % of the direct one at ±0.125 and ±0.25 σ_y (elastic_interactions: 8–13 % low)
+DEFAULT_MODEL = "mean_field"
 
 MODELS = {
     "mean_field": ("mean_field", "film_length_stress"),
