@@ -155,6 +155,13 @@ def _direct_stats(runs, t_c):
     return strain, _event_statistics(tables, "direct_sample")
 
 
+def verdict(direct: float, direct_err: float, lattice: float, lattice_err: float) -> tuple[float, bool]:
+    """The combined standard error, and whether the lattice agrees: |lattice − direct| ≤ max(10 % of
+    direct, 2 combined standard errors)."""
+    comb = math.hypot(direct_err, lattice_err)
+    return comb, abs(lattice - direct) <= max(0.1 * abs(direct), 2 * comb)
+
+
 def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, log) -> xr.Dataset:
     """The comparison Dataset over (size, stress, model) — see the module docstring."""
     rows = []
@@ -176,8 +183,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                 curves[(N, f, model)] = (pred.time.values, pred.creep_strain.values, pred.strain_err.values)
                 dm, dse = d_strain.mean(), d_strain.std(ddof=1) / math.sqrt(len(d_strain))
                 lm, lse = l_strain.mean(), l_strain.std(ddof=1) / math.sqrt(len(l_strain))
-                comb = math.hypot(dse, lse)
-                ok = abs(lm - dm) <= max(0.1 * abs(dm), 2 * comb)
+                comb, ok = verdict(dm, dse, lm, lse)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
                 # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
                 spread_err = spread * math.sqrt(1 / (2 * (len(l_strain) - 1)) + 1 / (2 * (len(d_strain) - 1)))
@@ -292,8 +298,7 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
                 lat = np.array([(np.interp(t, pp.time.values, a) - a[0] - np.interp(t, pm.time.values, b) + b[0]) / 2
                                 for a, b in zip(pp.sample_strain.values, pm.sample_strain.values)])
                 lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
-                comb = math.hypot(dse, lse)
-                ok = abs(lm - dm) <= max(0.1 * abs(dm), 2 * comb)
+                comb, ok = verdict(dm, dse, lm, lse)
                 lines.append(f"| {N} | ±{f:.3g} | {model} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | {lm:+.4f} ± {lse:.4f} | "
                              f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} |")
     return "\n".join(lines)
