@@ -4,7 +4,9 @@ bare ``python -c pass`` and ``import numpy`` in the same run.
 
     .venv/bin/python -m benchmarks.bench_startup [--repeat 5]
 
-Each command is stopped once it has written its first line; the output goes to a temporary folder.
+Each command is stopped once it has written its first line (with any workers it started); the output
+goes to a temporary folder. Inputs the last commands need (a small calibration for ``predict``, a creep
+run with frames for ``foam animate``) are made first, untimed (about 30 s).
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import argparse
 import os
 import selectors
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -24,7 +27,7 @@ FOAM = ROOT / "tests" / "data" / "evolver" / "voronoi_N400_s777.fe"
 
 def first_line(cmd, cwd) -> tuple[float, str]:
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     sel = selectors.DefaultSelector()
     sel.register(p.stdout, selectors.EVENT_READ)
     sel.register(p.stderr, selectors.EVENT_READ)
@@ -37,12 +40,27 @@ def first_line(cmd, cwd) -> tuple[float, str]:
         if not text and p.poll() is not None:
             break
     dt = time.perf_counter() - t0
-    p.kill()
+    try:
+        os.killpg(p.pid, signal.SIGKILL)  # the command and any workers it started
+    except ProcessLookupError:  # it had already finished
+        pass
     p.communicate()
     return dt, text.decode(errors="replace").strip().splitlines()[0][:70] if text.strip() else ""
 
 
-def commands(tmp: Path) -> dict:
+def inputs(tmp: Path) -> dict:
+    """The files some commands read: a calibration (runs/calibration-small.toml) and a creep run with
+    frames (untimed)."""
+    exe = [sys.executable, "-m", "mesofoam"]
+    made = {"calibration": tmp / "in-cal" / "calibration.nc", "frames": tmp / "in-frames.nc"}
+    subprocess.run(exe + ["calibrate", str(ROOT / "runs" / "calibration-small.toml"), "--out",
+                          str(tmp / "in-cal"), "--no-progress"], check=True, capture_output=True)
+    subprocess.run(exe + ["foam", "creep", str(FOAM), "--stress", "0.02", "--until-bubbles", "396",
+                          "--frames-every", "0.01", "--out", str(made["frames"])], check=True, capture_output=True)
+    return made
+
+
+def commands(tmp: Path, made: dict) -> dict:
     exe = [sys.executable, "-m", "mesofoam"]
     runs = ROOT / "runs"
     return {
@@ -53,12 +71,21 @@ def commands(tmp: Path) -> dict:
         "mesofoam calibrate": exe + ["calibrate", str(runs / "calibration-small.toml"), "--out", str(tmp / "cal")],
         "mesofoam lattice": exe + ["lattice", str(runs / "lattice-meanfield.toml"), "--out", str(tmp / "l.nc")],
         "mesofoam sweep": exe + ["sweep", str(runs / "scaling.toml"), "--out", str(tmp / "sw")],
+        "mesofoam predict": exe + ["predict", str(made["calibration"]), "--bubbles", "1600", "--stress", "0.05",
+                                   "--until-bubbles", "800", "--out", str(tmp / "p.nc")],
         "mesofoam study accuracy": exe + ["study", "accuracy", "--out", str(tmp / "acc")],
+        "mesofoam study interactions": exe + ["study", "interactions"],
+        "mesofoam study multiscale": exe + ["study", "multiscale", str(runs / "multiscale.toml"), "--out",
+                                            str(tmp / "ms")],
+        "mesofoam study paper": exe + ["study", "paper", str(runs / "paper-protocol.toml"), "--out", str(tmp / "pp")],
+        "mesofoam study evolver-t1": exe + ["study", "evolver-t1", "--out", str(tmp / "ev")],
         "mesofoam foam generate": exe + ["foam", "generate", "--bubbles", "400", "--out", str(tmp / "f.fe")],
         "mesofoam foam relax": exe + ["foam", "relax", str(FOAM), "--out", str(tmp / "r.nc")],
         "mesofoam foam creep": exe + ["foam", "creep", str(FOAM), "--stress", "0.01", "--until-bubbles", "390",
                                       "--out", str(tmp / "c.nc")],
         "mesofoam foam shear": exe + ["foam", "shear", str(FOAM), "--max-strain", "0.1", "--out", str(tmp / "s.nc")],
+        "mesofoam foam draw": exe + ["foam", "draw", str(FOAM), "--out", str(tmp / "f.png")],
+        "mesofoam foam animate": exe + ["foam", "animate", str(made["frames"]), "--out", str(tmp / "m.gif")],
     }
 
 
@@ -68,11 +95,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="mesofoam-startup-"))
     try:
+        made = inputs(tmp)
         print(f"load average {os.getloadavg()[0]:.2f}; median of {args.repeat} runs\n")
         print("| command | first line after (s) | its first line |\n| --- | ---: | --- |")
-        for name, cmd in commands(tmp).items():
+        for name, cmd in commands(tmp, made).items():
             times, line = [], ""
-            for _ in range(args.repeat):
+            for i in range(args.repeat):
+                cmd = commands(tmp / f"r{i}", made)[name]  # a fresh output folder each time
                 dt, line = first_line(cmd, tmp)
                 times.append(dt)
             times.sort()

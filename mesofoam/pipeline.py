@@ -20,18 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis
-from .calibrate.calibration import build_calibration, summary, write_calibration
-from .calibrate.ensemble import CreepTask, run_ensemble
-from .calibrate.figures import write_figures
-from .calibrate.gallery import calibration_foam_picture
 from .core import progress as P
 from .core.errors import InputError
 from .core.io import provenance, read_dataset, save_figure, write_dataset
 from .core.lock import lock
 from .core.resources import check_memory
-from .lattice.draw import draw_field
 from .lattice.params import Calibration
+
+# Each stage imports its machinery (xarray, scipy, matplotlib, numba) when it runs, after its first line:
+# a command writes what it is about to do within 0.5 s (benchmarks/bench_startup.py).
 
 
 def _log(msg: str, quiet: bool = False):
@@ -59,6 +56,9 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
     _log(f"calibrate: {cfg.samples} samples of {cfg.bubbles} bubbles x {len(cfg.stress_fractions)} stresses, "
          f"creep until {cfg.until_bubbles} bubbles, effects {', '.join(cfg.effects)}, seed {cfg.seed}", quiet)
     check_memory(cfg.run_bytes(), f"a calibration of {cfg.bubbles}-bubble foams", copies=cfg.workers)
+    from .calibrate import ensemble
+    from .calibrate.calibration import build_calibration, summary, write_calibration
+
     with P.bar("calibrate", n_runs, "runs", enabled=progress) as bar:
         def report(msg: str):
             if msg.startswith("creep "):
@@ -67,8 +67,9 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
                 bar.update(int(msg.split()[1]))
             P.say(f"  {msg}", enabled=progress)
 
-        pooled, info = run_ensemble(cfg, client=client, runs_dir=runs_dir,
-                                    creep_fn=CreepTask(cfg.effects, cfg.options), progress=report)
+        pooled, info = ensemble.run_ensemble(cfg, client=client, runs_dir=runs_dir,
+                                             creep_fn=ensemble.CreepTask(cfg.effects, cfg.options),
+                                             progress=report)
     attrs = provenance(scene=scene.text if scene is not None else "",
                        scene_file=scene.path if scene is not None else "", command=command, stage="calibrate",
                        calibration_key=cfg.key(), **info, **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
@@ -77,6 +78,8 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
     ds.attrs["calibration_wall_time_s"] = time.perf_counter() - t0
     path = write_calibration(ds, out / "calibration.nc")
     if cfg.figures:
+        from .calibrate.figures import write_figures
+
         figs = write_figures(ds, out / "figures")
         _log(f"calibrate: {len(figs)} figures in {out / 'figures'}", quiet)
         _foam_picture(runs_dir, out / "figures", quiet)
@@ -187,6 +190,8 @@ def eq7_report(summary, calibration_path: Path | None = None) -> str:
 
 def stage_analysis(scene, out: Path, ds, *, calibration: Path | None = None, quiet: bool = False):
     """Creep rate, Eq. 7, J(t), event statistics of the lattice Dataset → ``out/analysis.nc`` (+ figures)."""
+    from . import analysis
+
     a = scene.analysis
     summ = analysis.summary_dataset(ds, start=a.start, batches=a.batches, window=a.correlation_window)
     summ.attrs.update(provenance(scene_file=scene.path, stage="analysis"))
@@ -204,12 +209,16 @@ def stage_analysis(scene, out: Path, ds, *, calibration: Path | None = None, qui
 # ------------------------------------------------------------------ pictures of both scales (#16)
 def _foam_picture(runs_dir: Path, folder: Path, quiet: bool) -> None:
     """figures/calibration_foam.png: one calibration foam at its start and end (re-made, ~5 s)."""
+    from .calibrate.gallery import calibration_foam_picture
+
     path = calibration_foam_picture(runs_dir, folder / "calibration_foam.png")
     _log(f"calibrate: drew {path}" if path else "calibrate: no calibration foam picture (no default run)", quiet)
 
 
 def _field_picture(ds, folder: Path) -> list[Path]:
     """figures/lattice_field.png: the last stress-field snapshot, if the run stored snapshots."""
+    from .lattice.draw import draw_field
+
     return [draw_field(ds, folder / "lattice_field.png")] if "field_s1" in ds else []
 
 

@@ -138,8 +138,9 @@ def test_no_import_cycles():
 
 #: (importing module prefix, imported module prefix): why that import waits for the function that needs it
 DEFERRED = {
-    ("mesofoam.cli", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.32 s)",
-    ("mesofoam.commands", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.32 s)",
+    ("mesofoam.cli", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.5 s)",
+    ("mesofoam.commands", "mesofoam"): "a command's machinery loads when it runs (first line in < 0.5 s)",
+    ("mesofoam.pipeline", "mesofoam"): "a stage's machinery loads when the stage runs, after its first line",
     ("mesofoam.scene", "mesofoam.lattice.engine"): "numba loads when a run is built, not when a scene is read",
     ("mesofoam.lattice.effects", "mesofoam.lattice"): "numba kernels and FFT plans load when a run is built",
     ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",

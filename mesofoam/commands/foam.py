@@ -290,12 +290,11 @@ def _draw(args) -> int:
 
 
 def _animate(args) -> int:
-    from ..calibrate.animate import animate_creep
-
     _check_dpi(args.dpi)
     if not 0.1 <= args.fps <= 120:
         raise InputError(f"--fps must be between 0.1 and 120, got {args.fps:g}")
     print(f"animate {args.file} -> {args.out}", flush=True)
+    from ..calibrate.animate import animate_creep
     from ..core.drawing import movie_note
 
     print(movie_note(args.out, *animate_creep(args.file, args.out, color=args.color, fps=args.fps, dpi=args.dpi)))

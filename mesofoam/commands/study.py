@@ -77,6 +77,8 @@ def _accuracy(args) -> int:
 
 
 def _interactions(args) -> int:
+    log("interactions study: mean_field against elastic_interactions, one material at three site areas "
+        "(docs/lattice.md)")
     from ..study.interactions import main
 
     main(log=log)

@@ -31,13 +31,18 @@ def lock_path(target) -> Path:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs: a killed process not yet reaped by its parent (a zombie) does not."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # another user's process: it runs
         return True
-    return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:  # no /proc (not Linux): os.kill's answer stands
+        return True
+    return stat[stat.rfind(")") + 2:][:1] not in ("Z", "X")
 
 
 def _owner(path: Path) -> dict | None:

@@ -75,6 +75,7 @@ def test_mean_field_run_command_reproduces_eq7(calibration_file, scene_file, tmp
 def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, scene_file, tmp_path, monkeypatch):
     """run_calibration: the ensemble gets creep runs built from the scene's bubble-scale effects; the
     fitted calibration is written (atomically, checked) with the scene as provenance, and its figures."""
+    from mesofoam.calibrate import ensemble
     from mesofoam.calibrate.ensemble import CreepTask
 
     cal = xr.open_dataset(calibration_file)
@@ -86,7 +87,7 @@ def test_calibrate_stage_builds_runs_from_the_scene_effects(calibration_file, sc
         progress("creep 1/1: stand-in")
         return pooled.load(), {"ensemble_sigma_y": 0.24}
 
-    monkeypatch.setattr(pipeline, "run_ensemble", fake_ensemble)
+    monkeypatch.setattr(ensemble, "run_ensemble", fake_ensemble)
     scene = load(scene_file(CAL.replace("until_bubbles = 20", "until_bubbles = 20\nn_boot = 50\nfigures = false")
                             + TINY_LATTICE.format(model="mean_field")))
     path = pipeline.run_calibration(scene.calibrate, tmp_path, scene=scene, progress=False, quiet=True)

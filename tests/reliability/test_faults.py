@@ -148,6 +148,25 @@ def test_a_dead_processs_lock_is_taken_over(scene, tmp_path, capsys):
     assert f"taking over the lock of process {dead.pid}, which no longer runs" in capsys.readouterr().err
 
 
+def test_a_killed_process_not_yet_reaped_does_not_hold_its_lock(tmp_path):
+    """A process killed with SIGKILL stays a zombie until its parent reaps it; it runs no more, so its
+    lock is taken over (found when a killed `mesofoam calibrate` blocked the next one)."""
+    zombie = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        zombie.send_signal(signal.SIGKILL)
+        os.waitid(os.P_PID, zombie.pid, os.WEXITED | os.WNOWAIT)  # dead, and still not reaped
+        assert open(f"/proc/{zombie.pid}/stat").read().rsplit(")", 1)[1].split()[0] == "Z"
+        out = tmp_path / "run"
+        out.mkdir()
+        (out / lockmod.NAME).write_text('{"pid": %d, "host": "%s", "started": "then"}'
+                                        % (zombie.pid, __import__("socket").gethostname()))
+        said = []
+        with lockmod.lock(out, say=said.append):
+            assert said == [f"mesofoam: {out}: taking over the lock of process {zombie.pid}, which no longer runs"]
+    finally:
+        zombie.wait()
+
+
 def test_a_checkpoint_is_locked_too(scene, tmp_path, capsys):
     ck = tmp_path / "run.ck"
     with lockmod.lock(ck):
