@@ -4,7 +4,9 @@
 
 1. Relax the 400-bubble reference foam from its raw datafile: mesofoam (Newton, exact arcs, T1s) and
    evolver-nox-d with the reference recipe (tests/data/evolver/README.md), same input file,
-   wall time and final energy of each, ratio of times.
+   wall time and final energy of each, ratio of times; and the whole command a user types,
+   ``mesofoam foam relax FILE --out X.nc`` (start-up, reading, relaxing, writing the netCDF), against
+   the whole Evolver process.
 2. Time and peak resident memory of relaxing equal-area Voronoi foams of N bubbles from the raw
    Voronoi start, each in a fresh subprocess (ru_maxrss).
 """
@@ -50,6 +52,20 @@ def mesofoam_relax(datafile: Path, repeat: int = 3) -> tuple[float, float]:
     return best, energy(f)
 
 
+def mesofoam_command(datafile: Path, repeat: int = 3) -> float:
+    """Best wall time (s) of the whole ``mesofoam foam relax`` command, in a fresh process each time."""
+    import tempfile
+
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "mesofoam", "foam", "relax", str(datafile), "--out",
+                            str(Path(tmp) / f"r{i}.nc")], check=True, capture_output=True)
+            best = min(best, time.perf_counter() - t)
+    return best
+
+
 _CHILD = """
 import json, resource, sys, time
 from mesofoam.calibrate.foam.generate import voronoi_foam
@@ -84,6 +100,9 @@ def main(argv=None):
     tm, em = mesofoam_relax(fe)
     print(f"N=400 reference from raw datafile: Evolver {te:.2f} s (E = {ee:.6f}), mesofoam {tm:.3f} s "
           f"(E = {em:.6f}); mesofoam/Evolver time ratio {tm / te:.4f} (speed-up {te / tm:.0f}x)")
+    tc = mesofoam_command(fe)
+    print(f"N=400, the whole command `mesofoam foam relax` (best of 3, fresh processes): {tc:.3f} s; "
+          f"speed-up over the Evolver process {te / tc:.0f}x")
     scaling([int(s) for s in a.sizes.split(",")])
 
 

@@ -14,3 +14,8 @@ for _v in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_v, "1")
 
 __version__ = "0.1.0"
+
+# xarray's "is this a dask array?" answered without importing dask (0.2-0.45 s a process; core/lazy_dask.py).
+from .core import lazy_dask as _lazy_dask  # noqa: E402
+
+_lazy_dask.register()
