@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES
+from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES, FOOTPRINT_VARIABLES
 from ..core.errors import InputError
 from ..core.io import read_dataset, write_dataset
 from . import ageing, fit
@@ -219,6 +219,11 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
     age = ageing.age_table(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
     cp = ageing.plastic_dipole(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
     beta = ageing.lambda_alpha_coupling(pooled, n_boot=min(n_boot, 200), seed=seed)
+    nan = fit.Estimate(np.nan, np.nan, 0, 0)
+    # runs recorded before the T1 neighbourhoods were: no footprints (the lattice's "measured" one refuses)
+    src, read = (fit.footprints(pooled.t1_area_core.values, pooled.t1_area_ring.values, sample,
+                                n_boot=min(n_boot, 200), seed=seed)
+                 if {"t1_area_core", "t1_area_ring"} <= set(pooled.data_vars) else (nan, nan))
 
     scalars = {
         "G": (G, G_err, "shear modulus (mean over the samples' starting foams)"),
@@ -260,8 +265,12 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
                       "with an intercept per stress level (the softening strain of the event)"),
         "lambda_alpha_coupling": (beta.value, beta.err, "beta: lambda / <lambda>(t) = 1 + beta sigma sin 2alpha / "
                                                         "sigma_y (longer films in the favoured orientation)"),
+        "footprint_source": (src.value, src.err, "second moment per axis of a T1's four bubbles about it (a disk of "
+                                                 "their area): where its eigenstrain acts"),
+        "footprint_reading": (read.value, read.err, "second moment per axis of the ring of their neighbours (an "
+                                                    "annulus): where the stress its orientation answers to is read"),
     }
-    units = {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **OTHER_VARIABLES}
+    units = {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **FOOTPRINT_VARIABLES, **OTHER_VARIABLES}
     data = {}
     for name, (v, e, ln) in scalars.items():
         data[name] = ((), float(v), {"units": units[name], "long_name": ln})
@@ -327,7 +336,7 @@ def write_calibration(ds: xr.Dataset, path):
 
 def check(ds: xr.Dataset, where: str = "calibration") -> None:
     """Every parameter present as a finite-or-NaN scalar with its units and its ``_err``; else InputError."""
-    for name, unit in {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **OTHER_VARIABLES}.items():
+    for name, unit in {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **FOOTPRINT_VARIABLES, **OTHER_VARIABLES}.items():
         for v in (name, f"{name}_err"):
             if v not in ds:
                 raise InputError(f"{where}: calibration variable {v} is missing")

@@ -274,6 +274,23 @@ def lambda_stats(lam, sample, *, bins: int = 20, n_boot: int = 400, seed=0) -> t
     return Estimate(float(lam.mean()), float(err), len(lam), m), {"edges": edges, "density": dens}
 
 
+def footprints(area_core, area_ring, sample, *, n_boot: int = 400, seed=0) -> tuple[Estimate, Estimate]:
+    """Where a T1 acts and where its orientation is decided, as second moments per axis (A) about it.
+
+    The *source*: its four bubbles, taken as a disk of their area A_core: A_core/(4π). The *reading*:
+    the ring of their neighbours (the stress their orientation answers to, docs/multiscale.md), taken
+    as the annulus between the disks of A_core and A_core + A_ring: (2 A_core + A_ring)/(4π). Means over
+    the T1s (areas just before each, in ⟨A⟩₀) with bootstrap errors over samples."""
+    core, ring = _arrays(area_core, area_ring)
+    sample = np.asarray(sample)
+    _need(len(core), "footprints", minimum=1)
+    src, read = core / (4 * np.pi), (2 * core + ring) / (4 * np.pi)
+    e_src, m = bootstrap(lambda i: src[i].mean(), sample, n_boot, seed)
+    e_read, _ = bootstrap(lambda i: read[i].mean(), sample, n_boot, seed)
+    return (Estimate(float(src.mean()), float(e_src), len(src), m),
+            Estimate(float(read.mean()), float(e_read), len(read), m))
+
+
 # ---------------------------------------------------------------- T1 rate and ageing
 
 

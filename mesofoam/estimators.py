@@ -13,11 +13,20 @@ the T1; lattice: 2 e2 / N, its share of Eq. 3).
   negative = the place alternates (an event relaxes the stress that biased it);
 * :func:`quadrupole` — Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at
   distance r: > 0 means later events follow the quadrupolar field of earlier ones;
-* :func:`step_histogram` — the distribution of strain steps.
+* :func:`step_histogram` — the distribution of strain steps;
+* :func:`stress_response` — how the orientation answers to the stress, global and local: the linear fit
+  of sign(sin 2α) (whose mean is P+ − P−) to the imposed stress σ and to the local stress's departure from
+  it, s − σ, over the events of many runs (each run summed by :func:`stress_sums`, so cached runs keep
+  five numbers), with errors by resampling runs; and the spread of s − σ.
+
+``stress`` is the local shear stress each event's orientation answered to (T/√⟨A⟩₀): on the lattice the
+stress its rule read at the site (``local_s2``), at the bubble scale the stress the ring of neighbours
+of the T1's four bubbles carried just before it (``t1_stress_ring``); NaN where a table has none.
 """
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,10 +44,13 @@ class Events:
     alpha: np.ndarray
     step: np.ndarray
     box: tuple  # (Lx, Ly), same unit as x, y
+    stress: np.ndarray | None = None  # local shear stress each event answered to (None: NaN)
 
     def __post_init__(self):
         n = len(self.time)
-        if any(len(a) != n for a in (self.x, self.y, self.alpha, self.step)):
+        if self.stress is None:
+            object.__setattr__(self, "stress", np.full(n, np.nan))
+        if any(len(a) != n for a in (self.x, self.y, self.alpha, self.step, self.stress)):
             raise InputError("event arrays differ in length")
 
     def __len__(self):
@@ -46,8 +58,12 @@ class Events:
 
     def after(self, start: float) -> "Events":
         """The events after the first fraction ``start`` of them."""
-        k = int(start * len(self))
-        return Events(self.time[k:], self.x[k:], self.y[k:], self.alpha[k:], self.step[k:], self.box)
+        return self.select(slice(int(start * len(self)), None))
+
+    def select(self, which) -> "Events":
+        """The events ``which`` (a slice, mask or indices), in their order."""
+        return Events(self.time[which], self.x[which], self.y[which], self.alpha[which], self.step[which],
+                      self.box, self.stress[which])
 
 
 def from_lattice(ds, unit: str = "lattice") -> Events:
@@ -64,7 +80,7 @@ def from_lattice(ds, unit: str = "lattice") -> Events:
     amp = ds.strength.values / (4.0 * G * float(ds.attrs["param_site_area"]))  # eigenstrain amplitude
     step = 2.0 * amp * np.sin(2 * ds.alpha.values) / N
     return Events(ds.event_time.values, ds.event_x.values * a, ds.event_y.values * a, ds.alpha.values, step,
-                  (L * a, L * a))
+                  (L * a, L * a), ds.local_s2.values if "local_s2" in ds else None)
 
 
 def from_bubble(ds) -> Events:
@@ -72,7 +88,7 @@ def from_bubble(ds) -> Events:
     positions in √⟨A⟩₀ on the square box of the run's area."""
     side = math.sqrt(float(ds.mean_area[0]) * float(ds.bubbles[0]))
     return Events(ds.t1_time.values, ds.t1_x.values, ds.t1_y.values, ds.alpha.values, ds.delta_gamma.values,
-                  (side, side))
+                  (side, side), ds.t1_stress_ring.values if "t1_stress_ring" in ds else None)
 
 
 def p_plus(ev: Events) -> tuple[float, float]:
@@ -149,6 +165,53 @@ def quadrupole(ev: Events, window: int = 100, bins=R_BINS, start: float = 0.0):
     centres = 0.5 * (np.array(bins[1:]) + np.array(bins[:-1]))
     cov[sums[0] == 0] = np.nan
     return centres, cov, err
+
+
+def stress_sums(alpha, stress, sigma: float) -> np.ndarray:
+    """The sums one run gives to :func:`stress_fit`: [n, Σd, Σd², Σy, Σyd] over its events (angles
+    ``alpha``, local stresses ``stress``, NaN = none) with a local stress, y = sign(sin 2α), d = s − σ
+    (``sigma`` the run's imposed stress)."""
+    d = np.asarray(stress, float) - float(sigma)
+    ok = np.isfinite(d)
+    d, y = d[ok], np.sign(np.sin(2 * np.asarray(alpha, float)[ok]))
+    return np.array([d.size, d.sum(), (d * d).sum(), y.sum(), (y * d).sum()], float)
+
+
+def stress_fit(sums, sigmas) -> np.ndarray:
+    """Least squares of y = a + b σ + c (s − σ) over the events of the runs whose :func:`stress_sums` are
+    the rows of ``sums``: [b, c, a, sd of s − σ]. With one imposed stress only, b is NaN and y = a + c d."""
+    S, g = np.asarray(sums, float).reshape(-1, 5), np.asarray(sigmas, float)
+    n, sd, sd2, sy, syd = S.sum(axis=0)
+    if n < 4:
+        return np.full(4, np.nan)
+    spread = math.sqrt(max(sd2 / n - (sd / n) ** 2, 0.0))
+    A = np.array([[n, sd], [sd, sd2]])
+    b = np.array([sy, syd])
+    if np.ptp(g[S[:, 0] > 0]) > 0:
+        ng, sgd = (S[:, 0] * g).sum(), (g * S[:, 1]).sum()
+        A = np.array([[n, ng, sd], [ng, (S[:, 0] * g * g).sum(), sgd], [sd, sgd, sd2]])
+        b = np.array([sy, (g * S[:, 3]).sum(), syd])
+    if abs(np.linalg.det(A)) < 1e-300 or spread == 0:
+        return np.full(4, np.nan)
+    coef = np.linalg.solve(A, b)
+    return (np.array([coef[1], coef[2], coef[0], spread]) if len(coef) == 3
+            else np.array([np.nan, coef[1], coef[0], spread]))
+
+
+def stress_response(sums, sigmas, *, n_boot: int = 400, seed: int = 0) -> dict:
+    """:func:`stress_fit` of runs (rows of ``sums``, imposed stresses ``sigmas``) with errors: standard
+    deviations over ``n_boot`` resamplings of whole runs. {"chi_global", "chi_local", "intercept",
+    "local_sd"} and each with "_err" (T/√⟨A⟩₀ for local_sd, √⟨A⟩₀/T for the χs)."""
+    keys = ("chi_global", "chi_local", "intercept", "local_sd")
+    S, g = np.asarray(sums, float).reshape(-1, 5), np.asarray(sigmas, float)
+    best = stress_fit(S, g)
+    rng = np.random.default_rng(seed)
+    picks = (rng.integers(0, len(S), len(S)) for _ in range(n_boot))
+    draws = np.array([stress_fit(S[p], g[p]) for p in picks]) if len(S) > 1 else np.full((1, 4), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        err = np.nanstd(draws, axis=0, ddof=1)
+    return {k: float(v) for k, v in zip(keys, best)} | {f"{k}_err": float(e) for k, e in zip(keys, err)}
 
 
 def step_histogram(ev: Events, edges) -> np.ndarray:

@@ -27,7 +27,7 @@ from .lattice.config import RunConfig, check_creep_stress
 from .lattice.effects import build_effects
 from .lattice.engine import Engine
 from .lattice.params import Calibration, LatticeParams
-from .prediction_models import DEFAULT_MODEL, MODELS, effect_names
+from .prediction_models import DEFAULT_MODEL, MODELS, effect_names, effect_options
 
 POINTS = 200  # rows of the time axis
 
@@ -72,9 +72,10 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
     expected = law.events_by(area, t_end)
     # past t_end in every sample, but no more than the box can ever make (its bubbles coarsen away)
     n_events = min(int(math.ceil(expected + 6 * math.sqrt(expected) + 10)), int(0.99 * law.total_events(area)))
-    effects = build_effects(effect_names(model), {"elastic_interactions": {"fft_backend": "numpy",
-                                                                           "fft_effort": "estimate"}}
-                            if "elastic_interactions" in MODELS[model] else {})
+    options = effect_options(model)
+    if "elastic_interactions" in MODELS[model]:  # the same FFT in every process: same seed, same bits
+        options.setdefault("elastic_interactions", {}).update(fft_backend="numpy", fft_effort="estimate")
+    effects = build_effects(effect_names(model), options)
     times = np.linspace(0.0, t_end, POINTS)
     children = np.random.SeedSequence(seed).spawn(samples)
     curves = np.empty((samples, POINTS))
@@ -88,7 +89,7 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
         if events:
             ev = est.from_lattice(ds, unit="physical")
             keep = ev.time <= t_end
-            tables.append(est.Events(ev.time[keep], ev.x[keep], ev.y[keep], ev.alpha[keep], ev.step[keep], ev.box))
+            tables.append(ev.select(keep))
         curves[k] = np.interp(times, ds.time.values, ds.strain.values)
         if progress is not None:
             progress(k + 1)

@@ -5,14 +5,18 @@ ageing_material). Light on purpose: the CLI and the scene schema read it before 
 * ``mean_field``: the uniform stress; film lengths follow the stress resolved on them
   (``film_length_stress``, the bubble scale's λ–α coupling β of the calibration);
 * ``mean_field_constant_length``: the same without that coupling (what it adds, docs/multiscale.md);
-* ``elastic_interactions``: the exact elastic field of the dipoles, with the coupling.
+* ``elastic_interactions``: the exact elastic field of the dipoles, with the coupling, each event a point
+  on its site and the field read at a point;
+* ``elastic_interactions_footprint``: the same field with the footprints the bubble scale measures: an
+  event acts over its T1's four bubbles, and the stress its orientation answers to is read over the ring of
+  their neighbours (``[lattice.elastic_interactions] footprint = "measured"``, docs/multiscale.md).
 """
 from __future__ import annotations
 
 #: revision of the models' physics, in the keys of cached predictions (a change makes them again). 2: the
 #: box's elastic strain stays σ/G(0) (the calibrated steps carry the compliance growth); 3: ⟨A⟩(t) through
 #: ⟨A⟩(0) = ⟨A⟩₀
-REVISION = 3
+REVISION = 3  # (a new model, as elastic_interactions_footprint, changes no other model's numbers)
 
 #: the default (docs/multiscale.md): for foams 4 and 16 times the calibration's, its odd creep response is
 #: within 9 % of the direct one at ±0.125 and ±0.25 σ_y (elastic_interactions: 8–13 % low)
@@ -22,9 +26,17 @@ MODELS = {
     "mean_field": ("mean_field", "film_length_stress"),
     "mean_field_constant_length": ("mean_field",),
     "elastic_interactions": ("elastic_interactions", "film_length_stress"),
+    "elastic_interactions_footprint": ("elastic_interactions", "film_length_stress"),
 }
+#: effect options of a model (``[lattice.EFFECT]`` tables), beyond the effects' defaults
+MODEL_OPTIONS = {"elastic_interactions_footprint": {"elastic_interactions": {"footprint": "measured"}}}
 
 
 def effect_names(model: str) -> list[str]:
     """The lattice effects of the prediction model ``model`` (a key of :data:`MODELS`)."""
     return ["coarsening_events", "stress_bias", *MODELS[model], "ageing_material"]
+
+
+def effect_options(model: str) -> dict:
+    """The effect option tables of ``model``: {effect name: {option: value}}."""
+    return {name: dict(opts) for name, opts in MODEL_OPTIONS.get(model, {}).items()}

@@ -104,3 +104,43 @@ def test_the_two_readers_agree():
     ref = np.corrcoef(s[o][1:][same], s[o][:-1][same])[0, 1]
     rho, pairs = est.memory(est.from_lattice(lat), radius=0.5)
     assert pairs == int(same.sum()) and rho == pytest.approx(ref, abs=1e-12)
+
+
+def _biased_runs(rng, sigmas, b, c, sd, n=3000, runs_per=8):
+    """Runs whose events take α > 0 with probability ½(1 + b σ + c (s − σ)), s − σ ~ N(0, sd²)."""
+    runs, sig = [], []
+    for g in sigmas:
+        for _ in range(runs_per):
+            d = rng.normal(0.0, sd, n)
+            plus = rng.random(n) < 0.5 * (1 + b * g + c * d)
+            alpha = np.where(plus, 1.0, -1.0) * rng.uniform(0.05, np.pi / 2 - 0.05, n)
+            ev = est.Events(np.arange(n, dtype=float), np.zeros(n), np.zeros(n), alpha, np.zeros(n), (1.0, 1.0), g + d)
+            runs.append(ev)
+            sig.append(g)
+    return runs, np.array(sig)
+
+
+def test_stress_response_finds_the_global_and_local_susceptibilities():
+    """sign(sin 2α) has mean P+ − P− = b σ + c (s − σ): the fit returns b, c and the spread of s − σ
+    within 3 standard errors, and the errors are of the size the scatter of independent draws has."""
+    rng = np.random.default_rng(4)
+    runs, sig = _biased_runs(rng, (-0.06, 0.0, 0.06), b=5.0, c=8.0, sd=0.03)
+    sums = np.array([est.stress_sums(ev.alpha, ev.stress, g) for ev, g in zip(runs, sig)])
+    r = est.stress_response(sums, sig, n_boot=200)
+    assert abs(r["chi_global"] - 5.0) < 3 * r["chi_global_err"] and r["chi_global_err"] < 0.5
+    assert abs(r["chi_local"] - 8.0) < 3 * r["chi_local_err"] and r["chi_local_err"] < 1.0
+    assert abs(r["intercept"]) < 3 * r["intercept_err"]
+    assert r["local_sd"] == pytest.approx(0.03, rel=0.02)
+    # no local bias: c is zero within its error; one stress only: no global susceptibility
+    runs, sig = _biased_runs(rng, (0.05,), b=5.0, c=0.0, sd=0.03)
+    r = est.stress_response(np.array([est.stress_sums(ev.alpha, ev.stress, g) for ev, g in zip(runs, sig)]), sig, n_boot=200)
+    assert abs(r["chi_local"]) < 3 * r["chi_local_err"] and math.isnan(r["chi_global"])
+    assert r["intercept"] == pytest.approx(0.25, abs=3 * r["intercept_err"])
+
+
+def test_stress_sums_skip_events_without_a_local_stress():
+    ev = _events([0, 0, 0], [0, 0, 0], [0.3, -0.3, 0.2])
+    assert est.stress_sums(ev.alpha, ev.stress, 0.1)[0] == 0  # no stress column: NaN, nothing summed
+    ev = est.Events(ev.time, ev.x, ev.y, ev.alpha, ev.step, ev.box, np.array([0.2, np.nan, 0.0]))
+    np.testing.assert_allclose(est.stress_sums(ev.alpha, ev.stress, 0.1), [2, 0.0, 0.02, 2.0, 0.0], atol=1e-15)
+    assert len(ev.select(np.array([True, False, True]))) == 2 and ev.select(slice(1, None)).stress[1] == 0.0

@@ -74,6 +74,16 @@ def bubble_film_stress(foam: Foam, b: int, geo: ArcGeometry | None = None) -> np
     return stress_integrals(geo)[films].sum(axis=0) / foam.box.area
 
 
+def bubble_shear_shares(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
+    """The share of the foam's shear stress σ12 each bubble carries (T = 1, units sqrt<A>): half of
+    ∫ t1 t2 dl over each of its films (a film is shared by two bubbles). Summed over all bubbles and
+    divided by the box area it is σ12 of Eq. 5 (the pressure term is isotropic: no σ12); summed over a
+    set of bubbles and divided by their area, the shear stress that set carries."""
+    geo = foam_arcs(foam) if geo is None else geo
+    e, _ = loop_signs(foam)
+    return 0.5 * np.add.reduceat(stress_integrals(geo)[e, 0, 1], foam.ptr[:-1])
+
+
 def von_neumann_residual(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
     """Σ_j (p_i − p_j) l_ij − (π/3)(6 − n_i) for every bubble: zero at equilibrium with arcs."""
     geo = foam_arcs(foam) if geo is None else geo

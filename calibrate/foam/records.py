@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import bubble_areas, bubble_film_stress, foam_arcs
+from .geometry import bubble_areas, bubble_film_stress, bubble_shear_shares, foam_arcs
 from .network import Foam
 from .remap import wrap_points
 
@@ -44,6 +44,10 @@ class T1Record:
     after_t2: bool  # part of the relaxation after a T2
     bubble_ids: tuple  # bubble_id of (small, other, gain_a, gain_b)
     shear_modulus: float = float("nan")  # tangent G of the foam just before the event, T/sqrt<A>_0
+    stress_core: float = float("nan")  # σ12 carried by the four bubbles just before, T/sqrt<A>_0
+    stress_ring: float = float("nan")  # σ12 carried by their neighbours (the four left out) just before
+    area_core: float = float("nan")  # area of the four bubbles just before, <A>_0
+    area_ring: float = float("nan")  # area of their neighbours (the four left out) just before, <A>_0
 
 
 @dataclass
@@ -129,8 +133,11 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
     now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
     pre_pairs, post_pairs = _neighbour_pairs(pre), _neighbour_pairs(f)
-    pre_area = bubble_areas(pre)
+    pre_geo = foam_arcs(pre)
+    pre_area = bubble_areas(pre, pre_geo)
     pre_sides = pre.sides()
+    share = bubble_shear_shares(pre, pre_geo)
+    pre_eb = pre.edge_bubbles()
     recs, seen = [], set()
     for r in ev.t1s:
         ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
@@ -155,10 +162,25 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
             alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
             sides_after=tuple(int(sides[now_index[i]]) for i in order),
             stress=float(ev.stress_before), group=ev.group, group_size=0, after_t2=ev.after_t2,
-            bubble_ids=tuple(order), shear_modulus=float(modulus)))
+            bubble_ids=tuple(order), shear_modulus=float(modulus),
+            **neighbourhood([pre_index[i] for i in order], pre_eb, share, pre_area)))
     for rec in recs:
         rec.group_size = len(recs)
     return recs
+
+
+def neighbourhood(core, edge_bubbles: np.ndarray, share: np.ndarray, area: np.ndarray) -> dict:
+    """The bubbles ``core`` (indices) and the ring of their neighbours (bubbles sharing a film with one of
+    them, ``core`` left out): the σ12 each set carries (T/sqrt<A>_0, from each bubble's share of the
+    shear stress, ``geometry.bubble_shear_shares``) and its area (<A>_0), as ``stress_core``,
+    ``stress_ring``, ``area_core``, ``area_ring``."""
+    core = np.asarray(core)
+    touch = np.isin(edge_bubbles, core).any(axis=1)
+    ring = np.setdiff1d(np.unique(edge_bubbles[touch]), core)
+    a_core, a_ring = float(area[core].sum()), float(area[ring].sum())
+    return {"stress_core": float(share[core].sum()) / a_core,
+            "stress_ring": float(share[ring].sum()) / a_ring if len(ring) else float("nan"),
+            "area_core": a_core, "area_ring": a_ring}
 
 
 def _neighbour_pairs(foam: Foam) -> set:

@@ -266,9 +266,11 @@ class ElasticInteractions(Effect):
                             "measure, patient (plans chosen by timing, ~20 % faster FFTs at L = 1024; separate "
                             "runs then differ in the last bits)")
     flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic: 4 L up to L = 512, 6 L beyond; 2 L for the truncated kernel)")
-    footprint: str = param("bubble", Choice("bubble", "site"), "",
+    footprint: str = param("bubble", Choice("bubble", "site", "measured"), "",
                            "bubble: an event spread over one bubble's area (a Gaussian, when a bubble covers "
-                           "more than a site); site: a point eigenstrain on one site")
+                           "more than a site); site: a point eigenstrain on one site; measured: spread over the "
+                           "T1's four bubbles and read over the ring of their neighbours, the calibration's "
+                           "footprint_source and footprint_reading (Gaussians of those second moments)")
 
     def _model_options(self) -> dict:
         return {k: getattr(self, k) for k in ("kernel", "precision", "fft_backend", "fft_threads", "fft_effort",

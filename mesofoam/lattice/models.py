@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.errors import InputError
 from . import fft as fftmod
 from . import kernels as K
 from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table
@@ -60,6 +61,19 @@ class MeanFieldModel:
         return np.broadcast_to(smean, (ix.size if ix is not None else 0, 2))
 
 
+def measured_footprint(params: LatticeParams) -> float:
+    """The kernel's footprint variance (sites², ``greens.fourier_kernel``) of the measured footprints: the
+    source (second moment w_s, A) and the reading (w_r) as Gaussians, exp(−(w_s + w_r) q²/2), less the
+    site's own 1/12 per side. A one-line error if the parameters hold no measurement."""
+    ws, wr = params.footprint_source, params.footprint_reading
+    if not (ws > 0 and wr > 0):
+        raise InputError("elastic_interactions footprint = \"measured\" needs footprint_source and "
+                         "footprint_reading > 0 (a calibration whose creep runs recorded the T1 neighbourhoods, "
+                         "or [lattice.material]); got "
+                         f"{ws:g} and {wr:g}")
+    return max(0.0, 0.5 * (ws + wr) / params.site_area - 1.0 / 12.0)
+
+
 class ElasticModel:
     """The exact fast update: field at last flush + pending events through the real-space table."""
 
@@ -70,8 +84,9 @@ class ElasticModel:
         # flush interval, and the pending sums' sub-blocks and table bands (kernels.blocking)
         default_flush, self.sub_block, self.band = K.blocking(L)
         self.block_size = flush_every or default_flush
-        # the event footprint (greens module docstring): one bubble's area, or a point on one site
-        self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
+        # the event footprint (greens module docstring): one bubble's area, a point on one site, or measured
+        self.footprint = {"bubble": footprint_variance, "site": lambda a: 0.0,
+                          "measured": lambda a: measured_footprint(params)}[footprint](params.site_area)
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                  deviatoric_only=True, footprint=self.footprint)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,

@@ -7,7 +7,8 @@ lattice spacings.
 
 **Calibration file** (``calibration.nc``, written by the calibration stage): the scalar variables of
 :data:`mesofoam.core.contract.CALIBRATION_VARIABLES`, each with its ``units``: G, sigma_y, c (or k and
-A_cal: c = 2 G A_cal k / T), chi, R, R_age_time, R_age_exponent, lambda_mean, T, lambda_alpha_coupling; optionally the 1-D
+A_cal: c = 2 G A_cal k / T), chi, R, R_age_time, R_age_exponent, lambda_mean, T, lambda_alpha_coupling; optionally
+the footprints (:data:`~mesofoam.core.contract.FOOTPRINT_VARIABLES`, when finite), the 1-D
 ``lambda_samples`` (measured λ of the T1s: λ is then resampled from them, ``lambda_law = "empirical"``)
 and the global attribute ``alpha_law``. Values given in ``[lattice.material]`` override the file's.
 """
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..core import schema as S
-from ..core.contract import ALPHA_LAWS, CALIBRATION_VARIABLES, check_variable, chi_coefficient
+from ..core.contract import ALPHA_LAWS, CALIBRATION_VARIABLES, FOOTPRINT_VARIABLES, check_variable, chi_coefficient
 from ..core.errors import InputError, SceneError
 from ..core.io import read_dataset
 from ..core.schema import Choice, Num, Seq, param
@@ -51,6 +52,10 @@ class LatticeParams:
                                          "(1 + beta s_alpha / sigma_y), s_alpha the stress on the film")
     R_age_time: float = param(1.0, _pos, "time", "ageing time tau of R(t) = R (1 + t/tau)^-beta (with ageing)")
     R_age_exponent: float = param(1.0, Num(0), "1", "ageing exponent beta (with ageing)")
+    footprint_source: float = param(0.0, Num(0), "A", "second moment per axis of a T1's four bubbles (where its "
+                                    "eigenstrain acts; elastic_interactions footprint = measured; 0: not measured)")
+    footprint_reading: float = param(0.0, Num(0), "A", "second moment per axis of the ring of their neighbours "
+                                     "(where the stress its orientation answers to is read; 0: not measured)")
     lambda_samples: tuple = param((), Seq(_pos, allowed="a list of lengths > 0"), "sqrt(A)",
                                   "measured lambdas, resampled with lambda_law = empirical", shown_default="()")
     source: dict = field(default_factory=dict, compare=False)  # provenance of the values (not a scene key)
@@ -149,6 +154,9 @@ class Calibration:
             values["c"] = 2 * values["G"] * values["A_cal"] * values["k"] / values.get("T", 1.0)
         values.pop("k", None)
         values.pop("A_cal", None)
+        for name, unit in FOOTPRINT_VARIABLES.items():  # measured only by calibrations that recorded them
+            if name in ds and math.isfinite(float(ds[name])):
+                values[name] = check_variable(ds, name, str(path), unit)
         if "lambda_samples" in ds:
             var = ds["lambda_samples"]
             if var.ndim != 1 or var.attrs.get("units") != "sqrt(A)":

@@ -40,7 +40,7 @@ from ..core.lock import lock
 from ..lattice.params import Calibration
 from ..pipeline import run_calibration
 from ..predict import predict
-from ..prediction_models import REVISION, effect_names
+from ..prediction_models import REVISION, effect_names, effect_options
 
 MEMORY_RADIUS = 0.5  # √⟨A⟩₀: "the same place" (half a bubble's size; on the lattice, the same site)
 STEP_EDGES = np.linspace(-0.02, 0.02, 41)  # strain steps of events, per unit strain, in N_cal boxes
@@ -106,26 +106,28 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
     """A lattice prediction and the statistics of its events (cached in ``folder``)."""
     name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
-    key = json.dumps({"cal": cal.sha256, "N": N, "f": f, "model": model, "effects": effect_names(model),
-                      "revision": REVISION,
-                      "samples": cfg.lattice_samples,
-                      "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble})
+    key = {"cal": cal.sha256, "N": N, "f": f, "model": model, "effects": effect_names(model), "revision": REVISION,
+           "samples": cfg.lattice_samples, "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble}
+    if effect_options(model):  # (only then: the keys of the other models' cached predictions stay)
+        key["options"] = effect_options(model)
+    key = json.dumps(key)
     if path.is_file():
         ds = read_dataset(path)
-        if ds.attrs.get("task") == key:
+        if ds.attrs.get("task") == key and "stress_sums" in ds:  # (made before the local stresses: again)
             return ds
     pred, tables = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
                            samples=cfg.lattice_samples, model=model, seed=cfg.seed, events=True,
                            sites_per_bubble=sites_per_bubble)
-    pred = pred.assign(**_event_statistics(tables, "sample"))
+    pred = pred.assign(**_event_statistics(tables, "sample", f * sigma_y))
     pred.attrs["task"] = key
     write_dataset(pred, path)
     return pred
 
 
-def _event_statistics(tables, dim) -> dict:
-    """P+ − P−, memory, Q(r) and the step density of a list of Events (one per sample): per-sample values
-    over ``dim`` for the first two, pooled for Q and the steps."""
+def _event_statistics(tables, dim, sigma: float) -> dict:
+    """P+ − P−, memory, Q(r), the step density and the local-stress sums (``estimators.stress_sums``, the
+    imposed stress ``sigma``) of a list of Events (one per sample): per-sample values over ``dim`` for
+    P+ − P−, memory and the sums, pooled for Q and the steps."""
     pm = np.array([2 * est.p_plus(ev)[0] - 1 for ev in tables])
     mem = np.array([est.memory(ev, MEMORY_RADIUS)[0] for ev in tables])
     q = [est.quadrupole(ev, window=50) for ev in tables]
@@ -141,18 +143,20 @@ def _event_statistics(tables, dim) -> dict:
             "Q": ("r", Q, {"units": "1", "long_name": "quadrupolar correlation Q(r) (mean over samples)"}),
             "r": ("r", r, {"units": "sqrt(A)", "long_name": "pair distance bin centre"}),
             "step_density": ("step_bin", est.step_histogram(steps, STEP_EDGES),
-                             {"units": "1", "long_name": "density of the strain steps of events"})}
+                             {"units": "1", "long_name": "density of the strain steps of events"}),
+            "stress_sums": ((dim, "stress_sum"), np.array([est.stress_sums(ev.alpha, ev.stress, sigma) for ev in tables]),
+                            {"units": "mixed", "long_name": "[n, sum d, sum d^2, sum y, sum y d] of the events with "
+                             "a local stress s, d = s - sigma, y = sign(sin 2alpha) (estimators.stress_sums)"})}
 
 
-def _direct_stats(runs, t_c):
+def _direct_stats(runs, t_c, sigma: float):
     """Creep strain at t_c per run, and the event statistics of the runs (their T1s up to t_c)."""
     strain = np.array([np.interp(t_c, ds.time.values, ds.strain.values) - float(ds.strain.values[0]) for ds in runs])
     tables = []
     for ds in runs:
         ev = est.from_bubble(ds)
-        keep = ev.time <= t_c
-        tables.append(est.Events(ev.time[keep], ev.x[keep], ev.y[keep], ev.alpha[keep], ev.step[keep], ev.box))
-    return strain, _event_statistics(tables, "direct_sample")
+        tables.append(ev.select(ev.time <= t_c))
+    return strain, _event_statistics(tables, "direct_sample", sigma)
 
 
 def verdict(direct: float, direct_err: float, lattice: float, lattice_err: float) -> tuple[float, bool]:
@@ -171,7 +175,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
         for f in cfg.stresses:
             runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
             t_c = min(float(ds.time.values[-1]) for ds in runs)
-            d_strain, d_stats = _direct_stats(runs, t_c)
+            d_strain, d_stats = _direct_stats(runs, t_c, f * sigma_y)
             grid = np.linspace(0, t_c, 100)
             d_curves = np.array([np.interp(grid, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
                                  for ds in runs])
@@ -322,6 +326,45 @@ def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     return "\n".join(lines)
 
 
+def local_stress(cfg, cal, cal_ds: xr.Dataset, sigma_y: float, direct: dict, folder: Path) -> str:
+    """How the orientation answers to the stress at both scales (``estimators.stress_response``): the
+    spread of the local stress s − σ at the events, the susceptibility to it and to the imposed σ; the
+    bubble scale's s is the stress the ring of neighbours of a T1's four bubbles carries (the calibration's
+    runs and the direct runs that recorded it), the lattice's the stress its rule read. A markdown table."""
+    lines = ["| scale | bubbles | runs | events | sd(s − σ)/σ_y | χ to s − σ (√A/T) | χ to σ (√A/T) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+
+    def row(name, N, sums, sig):
+        sums = np.asarray(sums, float).reshape(-1, 5)
+        if not sums[:, 0].sum():
+            return
+        r = est.stress_response(sums, sig, seed=cfg.seed)
+        lines.append(f"| {name} | {N} | {len(sums)} | {int(sums[:, 0].sum())} | {r['local_sd'] / sigma_y:.3f} ± "
+                     f"{r['local_sd_err'] / sigma_y:.3f} | {r['chi_local']:.2f} ± {r['chi_local_err']:.2f} | "
+                     f"{r['chi_global']:.2f} ± {r['chi_global_err']:.2f} |")
+
+    if "t1_stress_ring" in cal_ds:
+        run = cal_ds.t1_run.values
+        sums = [est.stress_sums(cal_ds.alpha.values[run == k], cal_ds.t1_stress_ring.values[run == k], sig)
+                for k, sig in enumerate(cal_ds.run_stress.values)]
+        row("bubble (calibration runs)", cfg.bubbles, sums, cal_ds.run_stress.values)
+    for size in cfg.sizes:
+        N = size * cfg.bubbles
+        sums, sig = [], []
+        for f in cfg.stresses:
+            for name, ds in sorted(direct.items()):
+                if name.startswith(f"N{N}_f{f:+.3f}_") and "t1_stress_ring" in ds:
+                    ev = est.from_bubble(ds)
+                    sums.append(est.stress_sums(ev.alpha, ev.stress, f * sigma_y))
+                    sig.append(f * sigma_y)
+        row("bubble (direct runs)", N, sums, sig)
+        for model in cfg.models:
+            preds = [(_prediction(cal, cfg, N, f, sigma_y, model, folder), f) for f in cfg.stresses]
+            row(f"lattice `{model}`", N, np.concatenate([p.stress_sums.values for p, _ in preds]),
+                np.concatenate([np.full(p.sizes["sample"], f * sigma_y) for p, f in preds]))
+    return "\n".join(lines)
+
+
 def figure(cfg, curves, sigma_y, path):
     """J(t) = (γ(t) − γ(0))/σ of both scales with bands of one standard error: a panel per lattice model
     (rows) and size (columns), the direct runs (solid) beside that model (dashed), one colour per stress."""
@@ -439,7 +482,9 @@ def _run_study(cfg, out, client, log, scene_text):
     text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## The creep response, odd in σ\n\n"
             + odd_part(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
-            + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The calibration's ageing laws\n\n"
+            + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
+            + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")
+            + "\n\n## The calibration's ageing laws\n\n"
             + ageing_markdown(read_dataset(cal_path)) + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]

@@ -99,6 +99,35 @@ def test_t1s_record_the_modulus_that_softens_as_bubbles_grow(creep_runs, foam100
         assert np.all(np.abs(x - 1) < 0.15), (x.min(), x.max())
 
 
+def test_t1s_record_the_shear_stress_their_neighbourhood_carries(creep_runs, foam100):
+    """Each bubble carries a share of σ12 (half of each of its films' ∫ t1 t2 dl): the shares of all
+    bubbles over the box area are Eq. 5's σ12, exactly; a T1 records the σ12 of its four bubbles and of
+    the ring of their neighbours just before its event — local stresses that fluctuate about the imposed
+    one by several times σ_y/10."""
+    from mesofoam.calibrate.foam.geometry import bubble_areas, bubble_shear_shares, stress_tensor
+    from mesofoam.calibrate.foam.records import neighbourhood
+
+    f = foam100[0]
+    share = bubble_shear_shares(f)
+    assert share.sum() / f.box.area == pytest.approx(stress_tensor(f)[0, 1], abs=1e-14)
+    every = neighbourhood(np.arange(f.n_bubbles), f.edge_bubbles(), share, bubble_areas(f))
+    assert every["stress_core"] == pytest.approx(stress_tensor(f)[0, 1], abs=1e-14)  # the whole foam
+    assert np.isnan(every["stress_ring"]) and every["area_ring"] == 0  # no neighbour is left out
+    assert every["area_core"] == pytest.approx(f.box.area, rel=1e-12)
+    one = neighbourhood([0], f.edge_bubbles(), share, bubble_areas(f))
+    assert one["stress_core"] == pytest.approx(share[0] / bubble_areas(f)[0], rel=1e-14)
+    runs, sy = creep_runs
+    for frac, run in runs.items():
+        ds = creep_dataset(run)
+        core, ring = ds.t1_stress_core.values, ds.t1_stress_ring.values
+        assert np.all(np.isfinite(core)) and np.all(np.isfinite(ring))
+        assert ds.t1_stress_ring.attrs["units"] == "T/sqrt(<A>_0)"
+        assert core.std() > 0.1 * sy and ring.std() > 0.05 * sy
+        assert abs(ring.mean() - frac * sy) < 4 * ring.std() / np.sqrt(len(ring)) + 0.1 * sy
+        # the four bubbles and their ring of 8-14 neighbours, as the foam coarsens (<A> grows to 2.5)
+        assert np.all((ds.t1_area_core > 0.5) & (ds.t1_area_core < 4 * 2.5 * 2))
+        assert np.all(ds.t1_area_ring > ds.t1_area_core)
+
 def test_stress_biases_the_outcome(creep_runs):
     runs, _ = creep_runs
     assert runs[0.25].strain - runs[0.25].series[0].strain > runs[-0.25].strain - runs[-0.25].series[0].strain

@@ -75,3 +75,40 @@ def test_creep_rate_converges_with_sites_per_bubble():
     err = math.hypot(np.std(bub[36], ddof=1), np.std(bub[144], ddof=1)) / math.sqrt(3)
     assert abs(a - b) < 4 * err and abs(a - b) < 0.05 * b
     assert np.mean(pt) < 0.2 * b
+
+
+def test_the_measured_footprint_is_the_calibrations_second_moments():
+    """footprint = "measured": the source (w_s) and the reading (w_r) as Gaussians, exp(−(w_s + w_r) q²/2),
+    less the site's own 1/12 per side; refused in one line without a measurement."""
+    from mesofoam.core.errors import InputError
+    from mesofoam.lattice.models import ElasticModel
+
+    for site_area in (1.0, 0.25, 4.0):
+        p = LatticeParams(**MATERIAL, site_area=site_area, footprint_source=0.41, footprint_reading=2.0)
+        m = ElasticModel(16, p, fft_backend="numpy", fft_effort="estimate", footprint="measured")
+        assert m.footprint == pytest.approx(max(0.0, (0.41 + 2.0) / (2 * site_area) - 1 / 12), rel=1e-15)
+    with pytest.raises(InputError, match="footprint_source and footprint_reading > 0"):
+        ElasticModel(16, LatticeParams(**MATERIAL), fft_backend="numpy", footprint="measured")
+
+
+def test_reading_over_the_measured_ring_calms_the_local_stress():
+    """Read at a point on its site, an event's stress carries the near field of the events before it at
+    one site per bubble (sd of s − σ measured 0.56 σ_y here); read over the ring of a T1's neighbours that
+    spread falls five-fold (0.11 σ_y), and the mean bias P+ − P− is the two-state rule's at the imposed
+    stress, χσ (measured 0.314 against 0.311), where the point reading's clips (0.21)."""
+    sd, pm = {}, {}
+    for fp, opts in (("point", {"footprint": "bubble"}), ("measured", {"footprint": "measured"})):
+        p = LatticeParams(**MATERIAL, footprint_source=0.41, footprint_reading=2.0)
+        eff = build_effects(["coarsening_events", "stress_bias", "elastic_interactions"],
+                            {"elastic_interactions": {**opts, "fft_backend": "numpy"}})
+        d = []
+        signs = []
+        for seed in range(3):
+            ds = Engine(RunConfig(L=24, n_events=20000, sigma=0.25 * MATERIAL["sigma_y"], seed=seed,
+                                  event_table_every=1), p, eff).run()
+            d.append(ds.local_s2.values[5000:] - 0.25 * MATERIAL["sigma_y"])
+            signs.append(np.sign(np.sin(2 * ds.alpha.values[5000:])))
+        sd[fp], pm[fp] = np.concatenate(d).std() / MATERIAL["sigma_y"], np.concatenate(signs).mean()
+    assert sd["point"] > 3 * sd["measured"], sd
+    chi_sigma = MATERIAL["chi"] * 0.25 * MATERIAL["sigma_y"]
+    assert pm["measured"] == pytest.approx(chi_sigma, abs=0.02) and pm["point"] < chi_sigma - 0.05

@@ -66,6 +66,15 @@ def test_files_and_the_comparison(study):
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert "| 40 | +0.25 | mean_field |" in (out / "multiscale.md").read_text()
+    # the T1 footprints: second moments of the four bubbles (a disk) and of their ring (an annulus)
+    cal = xr.open_dataset(out / "calibration" / "calibration.nc")
+    core, ring = cal.t1_area_core.values, cal.t1_area_ring.values
+    assert float(cal.footprint_source) == pytest.approx(np.mean(core) / (4 * np.pi), rel=1e-12)
+    assert float(cal.footprint_reading) == pytest.approx(np.mean(2 * core + ring) / (4 * np.pi), rel=1e-12)
+    assert 0 < float(cal.footprint_source_err) < float(cal.footprint_source) < float(cal.footprint_reading)
+    # the local stress at the events, one estimator for the calibration's runs and the lattice's
+    md = (out / "multiscale.md").read_text()
+    assert "| bubble (calibration runs) | 20 | 9 |" in md and "| lattice `elastic_interactions` | 40 | 6 |" in md
     # the film-length coupling moves the mean-field creep the way the calibrated beta says
     beta = float(xr.open_dataset(out / "calibration" / "calibration.nc").lambda_alpha_coupling)
     fixed = float(ds.lattice.sel(size=40, stress=0.25, model="mean_field_constant_length"))
