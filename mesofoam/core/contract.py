@@ -76,6 +76,17 @@ def mean_sin2alpha(alpha_law: str, chi_law: float, s1: float, s2: float) -> floa
     return float(np.sum(w * (2 * p - 1) * np.sin(2 * a0)) / 2)
 
 
+def p_plus_minus(alpha_law: str, chi_law: float, s1: float, s2: float) -> float:
+    """P+ − P− (the mean of sign sin 2α) of the law at a fixed local stress (s1, s2), clipping included:
+    two_state ⟨2P − 1⟩ over α0 (= 2χ̃ s2/π = χ s2 unclipped), halves 2P+ − 1."""
+    if law_code(alpha_law) == 1:
+        return 2 * min(max(0.5 * (1 + chi_law * s2), 0.0), 1.0) - 1
+    x, w = _nodes()
+    a0 = (x + 1) * math.pi / 4
+    p = np.clip(0.5 * (1 + chi_law * (s1 * np.cos(2 * a0) + s2 * np.sin(2 * a0))), 0, 1)
+    return float(np.sum(w * (2 * p - 1)) / 2)
+
+
 def check_variable(ds, name: str, where: str, unit: str | None = None) -> float:
     """The finite scalar ``name`` of a calibration Dataset, its units checked; a one-line InputError
     naming the file and the problem otherwise."""

@@ -348,6 +348,7 @@ def local_stress(cfg, cal, cal_ds: xr.Dataset, sigma_y: float, direct: dict, fol
         sums = [est.stress_sums(cal_ds.alpha.values[run == k], cal_ds.t1_stress_ring.values[run == k], sig)
                 for k, sig in enumerate(cal_ds.run_stress.values)]
         row("bubble (calibration runs)", cfg.bubbles, sums, cal_ds.run_stress.values)
+        shape = rule_shape(cal_ds, cal, sigma_y)
     for size in cfg.sizes:
         N = size * cfg.bubbles
         sums, sig = [], []
@@ -362,6 +363,28 @@ def local_stress(cfg, cal, cal_ds: xr.Dataset, sigma_y: float, direct: dict, fol
             preds = [(_prediction(cal, cfg, N, f, sigma_y, model, folder), f) for f in cfg.stresses]
             row(f"lattice `{model}`", N, np.concatenate([p.stress_sums.values for p, _ in preds]),
                 np.concatenate([np.full(p.sizes["sample"], f * sigma_y) for p, f in preds]))
+    return "\n".join(lines) + ("\n\n" + shape if "t1_stress_ring" in cal_ds else "")
+
+
+def rule_shape(cal_ds: xr.Dataset, cal, sigma_y: float, bins: int = 8) -> str:
+    """P+ − P− of the calibration's T1s in bins (equal counts) of the ring stress s they answered to,
+    beside the lattice's rule at the bin's mean s (``contract.p_plus_minus``, the calibrated χ and law,
+    s1 = 0): a markdown table."""
+    from ..core.contract import chi_coefficient, p_plus_minus
+
+    s_ring, y = cal_ds.t1_stress_ring.values, np.sign(np.sin(2 * cal_ds.alpha.values))
+    ok = np.isfinite(s_ring)
+    s_ring, y = s_ring[ok], y[ok]
+    law, chi = cal.values.get("alpha_law", "two_state"), cal.values["chi"]
+    edges = np.quantile(s_ring, np.linspace(0, 1, bins + 1))
+    lines = ["| s/σ_y (bin) | T1s | mean s/σ_y | P+ − P− | the rule at the mean s | apart (s.e.) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        m = (s_ring >= a) & ((s_ring < b) if k < bins - 1 else (s_ring <= b))
+        pm, se = y[m].mean(), math.sqrt(max(1 - y[m].mean() ** 2, 1e-12) / m.sum())
+        rule = p_plus_minus(law, chi_coefficient(law, chi), 0.0, float(s_ring[m].mean()))
+        lines.append(f"| {a / sigma_y:+.2f} to {b / sigma_y:+.2f} | {int(m.sum())} | {s_ring[m].mean() / sigma_y:+.3f} | "
+                     f"{pm:+.3f} ± {se:.3f} | {rule:+.3f} | {(pm - rule) / se:+.1f} |")
     return "\n".join(lines)
 
 

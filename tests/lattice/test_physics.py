@@ -234,3 +234,20 @@ def test_film_length_stress_needs_a_yield_stress(engine_factory):
     with pytest.raises(SceneError, match="film_length_stress needs a finite sigma_y"):
         engine_factory(["coarsening_events", "stress_bias", "film_length_stress", "mean_field"], L=8,
                        n_events=10, sigma=0.01)
+
+
+def test_the_laws_bias_p_plus_minus_by_chi_sigma_until_they_clip():
+    """P+ − P− of the orientation laws at a fixed stress: χ s unclipped in both (the calibration's
+    definition of χ); past the clipping the two-state law saturates smoothly (some α0 still unclipped,
+    below 1 and below χ s) and the halves law reaches 1."""
+    from mesofoam.core.contract import chi_coefficient, p_plus_minus
+
+    chi = 5.3
+    for law in ("two_state", "halves"):
+        c = chi_coefficient(law, chi)
+        for s in (-0.1, 0.01, 0.05, 0.1):  # |chi~ s| <= 1 for both laws
+            assert p_plus_minus(law, c, 0.0, s) == pytest.approx(chi * s, rel=1e-12)
+    c = chi_coefficient("two_state", chi)
+    high = p_plus_minus("two_state", c, 0.0, 0.2)  # chi~ s = 1.67: clipped where sin 2a0 > 0.6
+    assert 0.75 < high < min(1.0, chi * 0.2) and p_plus_minus("two_state", c, 0.0, 10.0) < 1.0
+    assert p_plus_minus("halves", chi_coefficient("halves", chi), 0.0, 0.3) == 1.0
