@@ -35,6 +35,7 @@ from ..calibrate.budget import DIPOLE_PARTS, PARTS, budget_table
 from ..calibrate.config import CalibrateConfig
 from ..calibrate.ensemble import CreepTask, spec_key
 from ..core import parallel
+from ..core.contract import chi_coefficient, p_plus_minus
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
 from ..core.lock import lock
 from ..lattice.params import Calibration
@@ -370,8 +371,6 @@ def rule_shape(cal_ds: xr.Dataset, cal, sigma_y: float, bins: int = 8) -> str:
     """P+ − P− of the calibration's T1s in bins (equal counts) of the ring stress s they answered to,
     beside the lattice's rule at the bin's mean s (``contract.p_plus_minus``, the calibrated χ and law,
     s1 = 0): a markdown table."""
-    from ..core.contract import chi_coefficient, p_plus_minus
-
     s_ring, y = cal_ds.t1_stress_ring.values, np.sign(np.sin(2 * cal_ds.alpha.values))
     ok = np.isfinite(s_ring)
     s_ring, y = s_ring[ok], y[ok]
