@@ -179,23 +179,23 @@ def stress_sums(alpha, stress, sigma: float) -> np.ndarray:
 
 def stress_fit(sums, sigmas) -> np.ndarray:
     """Least squares of y = a + b σ + c (s − σ) over the events of the runs whose :func:`stress_sums` are
-    the rows of ``sums``: [b, c, a, sd of s − σ]. With one imposed stress only, b is NaN and y = a + c d."""
+    the rows of ``sums``: [b, c, a, sd of s − σ]. With one imposed stress only, b is NaN and y = a + c d;
+    with no local departure (mean field: s = σ), c is NaN and y = a + b σ."""
     S, g = np.asarray(sums, float).reshape(-1, 5), np.asarray(sigmas, float)
     n, sd, sd2, sy, syd = S.sum(axis=0)
     if n < 4:
         return np.full(4, np.nan)
     spread = math.sqrt(max(sd2 / n - (sd / n) ** 2, 0.0))
-    A = np.array([[n, sd], [sd, sd2]])
-    b = np.array([sy, syd])
-    if np.ptp(g[S[:, 0] > 0]) > 0:
-        ng, sgd = (S[:, 0] * g).sum(), (g * S[:, 1]).sum()
-        A = np.array([[n, ng, sd], [ng, (S[:, 0] * g * g).sum(), sgd], [sd, sgd, sd2]])
-        b = np.array([sy, (g * S[:, 3]).sum(), syd])
-    if abs(np.linalg.det(A)) < 1e-300 or spread == 0:
-        return np.full(4, np.nan)
-    coef = np.linalg.solve(A, b)
-    return (np.array([coef[1], coef[2], coef[0], spread]) if len(coef) == 3
-            else np.array([np.nan, coef[1], coef[0], spread]))
+    has_g, has_d = np.ptp(g[S[:, 0] > 0]) > 0, spread > 0
+    ng, sgd = (S[:, 0] * g).sum(), (g * S[:, 1]).sum()
+    full = (np.array([[n, ng, sd], [ng, (S[:, 0] * g * g).sum(), sgd], [sd, sgd, sd2]]),
+            np.array([sy, (g * S[:, 3]).sum(), syd]))
+    keep = [0] + [1] * int(has_g) + [2] * int(has_d)  # the columns (1, σ, s − σ) that vary
+    A, b = full[0][np.ix_(keep, keep)], full[1][keep]
+    if len(keep) == 1 or abs(np.linalg.det(A)) < 1e-300:
+        return np.array([np.nan, np.nan, sy / n, spread])
+    coef = dict(zip(keep, np.linalg.solve(A, b)))
+    return np.array([coef.get(1, np.nan), coef.get(2, np.nan), coef[0], spread])
 
 
 def stress_response(sums, sigmas, *, n_boot: int = 400, seed: int = 0) -> dict:

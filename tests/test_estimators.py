@@ -144,3 +144,13 @@ def test_stress_sums_skip_events_without_a_local_stress():
     ev = est.Events(ev.time, ev.x, ev.y, ev.alpha, ev.step, ev.box, np.array([0.2, np.nan, 0.0]))
     np.testing.assert_allclose(est.stress_sums(ev.alpha, ev.stress, 0.1), [2, 0.0, 0.02, 2.0, 0.0], atol=1e-15)
     assert len(ev.select(np.array([True, False, True]))) == 2 and ev.select(slice(1, None)).stress[1] == 0.0
+
+
+def test_stress_response_of_mean_field_has_no_local_departure():
+    """Mean field reads the imposed stress everywhere: s − σ = 0, so only the global χ is fitted."""
+    rng = np.random.default_rng(9)
+    runs, sig = _biased_runs(rng, (-0.06, 0.06), b=5.0, c=0.0, sd=0.0)
+    r = est.stress_response(np.array([est.stress_sums(ev.alpha, ev.stress, g) for ev, g in zip(runs, sig)]), sig,
+                            n_boot=100)
+    assert r["local_sd"] == 0 and math.isnan(r["chi_local"])
+    assert abs(r["chi_global"] - 5.0) < 3 * r["chi_global_err"] and r["chi_global_err"] < 0.5

@@ -340,9 +340,13 @@ def local_stress(cfg, cal, cal_ds: xr.Dataset, sigma_y: float, direct: dict, fol
         if not sums[:, 0].sum():
             return
         r = est.stress_response(sums, sig, seed=cfg.seed)
-        lines.append(f"| {name} | {N} | {len(sums)} | {int(sums[:, 0].sum())} | {r['local_sd'] / sigma_y:.3f} ± "
-                     f"{r['local_sd_err'] / sigma_y:.3f} | {r['chi_local']:.2f} ± {r['chi_local_err']:.2f} | "
-                     f"{r['chi_global']:.2f} ± {r['chi_global_err']:.2f} |")
+
+        def pm(k, scale=1.0, digits=2):
+            v, e = r[k] / scale, r[f"{k}_err"] / scale
+            return "—" if not math.isfinite(v) else f"{v:.{digits}f}" + (f" ± {e:.{digits}f}" if e > 0 else "")
+
+        lines.append(f"| {name} | {N} | {len(sums)} | {int(sums[:, 0].sum())} | {pm('local_sd', sigma_y, 3)} | "
+                     f"{pm('chi_local')} | {pm('chi_global')} |")
 
     if "t1_stress_ring" in cal_ds:
         run = cal_ds.t1_run.values
