@@ -134,6 +134,22 @@ def plastic_dipole(pooled, n_boot: int = 200, seed=0) -> fit.Estimate:
     return fit.Estimate(float(value), float(err), len(x), m)
 
 
+def smooth_recovery(pooled, c: float, n_boot: int = 200, seed=0) -> fit.Estimate:
+    """r (1): the strain made between events, smooth = −r · dipoles + b over the runs, dipoles = c Σ λ sin 2α
+    /(2 G A) of each run's T1s (``calibrate.budget``), b one offset (the drift at rest): the part of the
+    T1 steps' strain the coarsening between events takes back."""
+    smooth, dip = pooled.run_smooth.values, c * pooled.run_dipole_sum.values
+    run_sample = pooled.run_sample.values
+
+    def stat(idx):
+        coef, *_ = np.linalg.lstsq(np.column_stack([dip[idx], np.ones(len(idx))]), smooth[idx], rcond=None)
+        return -coef[0]
+
+    value = stat(np.arange(len(smooth)))
+    err, m = bootstrap(stat, run_sample, n_boot, seed)
+    return fit.Estimate(float(value), float(err), len(smooth), m)
+
+
 def lambda_alpha_coupling(pooled, area=None, n_boot: int = 200, seed=0) -> fit.Estimate:
     """β (1): λ / (l √⟨A⟩) = 1 + β σ sin 2α / σ_y over all T1s, l = ⟨λ/√⟨A⟩⟩ (the film length in units
     of the current bubble size, against the stress resolved on the film's orientation)."""

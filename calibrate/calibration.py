@@ -15,10 +15,11 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES, FOOTPRINT_VARIABLES
+from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES, MEASURED_VARIABLES
 from ..core.errors import InputError
 from ..core.io import read_dataset, write_dataset
 from . import ageing, fit
+from .budget import budget
 
 #: further fitted scalars of the file (name: units)
 OTHER_VARIABLES = {
@@ -55,11 +56,12 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
         t = t.assign(t1_time=t.t1_time - float(ds.time[0]))
         parts.append(t)
         time = ds.time.values - float(ds.time[0])
+        acct = budget(ds, 1.0) if "t1_shear_modulus" in ds and "point_kind" in ds else {}
         run_rows.append(dict(
             sample=int(s), fraction=float(f), stress=float(ds.imposed_stress), G=float(ds.shear_modulus),
             area=float(ds.mean_area[0] * ds.bubbles[0]), duration=float(time[-1]),
             strain=float(ds.strain[-1] - ds.strain[0]), t1s=int(n), start=int(ds.bubbles[0]),
-            end=int(ds.bubbles[-1])))
+            end=int(ds.bubbles[-1]), smooth=acct.get("smooth", np.nan), dipole_sum=acct.get("dipoles", np.nan)))
         for k in _RUN_KEYS:
             series[k].append(time if k == "time" else ds[k].values)
         series["step_run"].append(np.full(ds.sizes["step"], r, np.int32))
@@ -81,6 +83,10 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
         "run_duration": _var("run", col("duration"), "time", "coarsening time of the run"),
         "run_strain": _var("run", col("strain"), "1", "creep strain accumulated while coarsening"),
         "run_t1s": _var("run", col("t1s", np.int32), "1", "T1s in the run"),
+        "run_smooth": _var("run", col("smooth"), "1", "strain made between events, at the coarsening steps "
+                           "(calibrate.budget)"),
+        "run_dipole_sum": _var("run", col("dipole_sum"), "1", "sum over the run's T1s of lambda sin 2alpha / (2 G A) "
+                               "(G each T1's tangent modulus): the dipole law's strain per unit of c"),
         "run_bubbles_start": _var("run", col("start", np.int32), "1", "bubbles at the start"),
         "run_bubbles_end": _var("run", col("end", np.int32), "1", "bubbles at the end"),
         "time": _var("step", np.concatenate(series["time"]), "time", "coarsening time since the run's start"),
@@ -220,6 +226,8 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
     cp = ageing.plastic_dipole(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
     beta = ageing.lambda_alpha_coupling(pooled, n_boot=min(n_boot, 200), seed=seed)
     nan = fit.Estimate(np.nan, np.nan, 0, 0)
+    rec = (ageing.smooth_recovery(pooled, cp.value, n_boot=min(n_boot, 200), seed=seed)
+           if cp is not None and np.all(np.isfinite(pooled.run_smooth.values)) else nan)
     # runs recorded before the T1 neighbourhoods were: no footprints (the lattice's "measured" one refuses)
     src, read = (fit.footprints(pooled.t1_area_core.values, pooled.t1_area_ring.values, sample,
                                 n_boot=min(n_boot, 200), seed=seed)
@@ -265,12 +273,14 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
                       "with an intercept per stress level (the softening strain of the event)"),
         "lambda_alpha_coupling": (beta.value, beta.err, "beta: lambda / <lambda>(t) = 1 + beta sigma sin 2alpha / "
                                                         "sigma_y (longer films in the favoured orientation)"),
+        "smooth_recovery": (rec.value, rec.err, "r: the strain made between events per unit of the T1 steps' "
+                                                "dipole strain, with the opposite sign (smooth = -r dipoles + b)"),
         "footprint_source": (src.value, src.err, "second moment per axis of a T1's four bubbles about it (a disk of "
                                                  "their area): where its eigenstrain acts"),
         "footprint_reading": (read.value, read.err, "second moment per axis of the ring of their neighbours (an "
                                                     "annulus): where the stress its orientation answers to is read"),
     }
-    units = {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **FOOTPRINT_VARIABLES, **OTHER_VARIABLES}
+    units = {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **MEASURED_VARIABLES, **OTHER_VARIABLES}
     data = {}
     for name, (v, e, ln) in scalars.items():
         data[name] = ((), float(v), {"units": units[name], "long_name": ln})
@@ -336,7 +346,7 @@ def write_calibration(ds: xr.Dataset, path):
 
 def check(ds: xr.Dataset, where: str = "calibration") -> None:
     """Every parameter present as a finite-or-NaN scalar with its units and its ``_err``; else InputError."""
-    for name, unit in {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **FOOTPRINT_VARIABLES, **OTHER_VARIABLES}.items():
+    for name, unit in {**CALIBRATION_VARIABLES, **AGEING_SCALARS, **MEASURED_VARIABLES, **OTHER_VARIABLES}.items():
         for v in (name, f"{name}_err"):
             if v not in ds:
                 raise InputError(f"{where}: calibration variable {v} is missing")

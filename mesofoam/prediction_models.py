@@ -9,7 +9,9 @@ ageing_material). Light on purpose: the CLI and the scene schema read it before 
   on its site and the field read at a point;
 * ``elastic_interactions_footprint``: the same field with the footprints the bubble scale measures: an
   event acts over its T1's four bubbles, and the stress its orientation answers to is read over the ring of
-  their neighbours (``[lattice.elastic_interactions] footprint = "measured"``, docs/multiscale.md).
+  their neighbours (``[lattice.elastic_interactions] footprint = "measured"``, docs/multiscale.md);
+* ``mean_field_recovery``: ``mean_field`` with the strain the coarsening takes back between events
+  (``smooth_recovery``, the calibration's r).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ MODELS = {
     "mean_field_constant_length": ("mean_field",),
     "elastic_interactions": ("elastic_interactions", "film_length_stress"),
     "elastic_interactions_footprint": ("elastic_interactions", "film_length_stress"),
+    "mean_field_recovery": ("mean_field", "film_length_stress", "smooth_recovery"),
 }
 #: effect options of a model (``[lattice.EFFECT]`` tables), beyond the effects' defaults
 MODEL_OPTIONS = {"elastic_interactions_footprint": {"elastic_interactions": {"footprint": "measured"}}}

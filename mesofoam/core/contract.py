@@ -37,9 +37,10 @@ AGEING_VARIABLES = {
 }
 #: scalars the ageing_material effect reads besides the laws: name -> units
 AGEING_SCALARS = {"c_plastic": "1"}
-#: the T1's measured footprints, read by elastic_interactions with footprint = "measured": name -> units
-#: (second moments per axis, in A: length^2 in units of sqrt(<A>_0))
-FOOTPRINT_VARIABLES = {"footprint_source": "A", "footprint_reading": "A"}
+#: measurements the lattice reads when a calibration has them (finite): name -> units. The T1's footprints
+#: (second moments per axis, in A: length^2 in units of sqrt(<A>_0)), read by elastic_interactions with
+#: footprint = "measured"; the smooth recovery r, read by the smooth_recovery effect
+MEASURED_VARIABLES = {"footprint_source": "A", "footprint_reading": "A", "smooth_recovery": "1"}
 #: the orientation laws; the index is the code the lattice kernels use
 ALPHA_LAWS = ("two_state", "halves")
 

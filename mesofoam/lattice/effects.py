@@ -83,6 +83,10 @@ class Effect:
     def length_coupling(self, params, state) -> float:
         return 0.0
 
+    def strain_recovery(self, params) -> float:
+        """The part of the events' box strain taken back between events (summed over the effects)."""
+        return 0.0
+
     def stress_model(self, L: int, params):
         return None
 
@@ -183,6 +187,21 @@ class FilmLengthStress(Effect):
             raise SceneError("film_length_stress needs a finite sigma_y (from the calibration or "
                              "[lattice.material] sigma_y)")
         return params.lambda_alpha_coupling / params.sigma_y
+
+
+@dataclass(kw_only=True)
+class SmoothRecovery(Effect):
+    """The coarsening between events takes back the part r = params.smooth_recovery of the box strain the
+    events make (the bubble scale's smooth strain, against σ: docs/multiscale.md). Applied to the box strain
+    at each event (the strain at a time is the same; the field and the steps are the events' own)."""
+
+    name: ClassVar[str] = "smooth_recovery"
+
+    def strain_recovery(self, params) -> float:
+        if params.smooth_recovery == 0:
+            raise SceneError("smooth_recovery needs the calibration's smooth_recovery (a calibration whose runs "
+                             "were pooled with their smooth strain) or [lattice.material] smooth_recovery")
+        return params.smooth_recovery
 
 
 @dataclass(kw_only=True)
@@ -407,7 +426,8 @@ class FieldSnapshots(Effect):
 
 
 EFFECTS = {cls.name: cls for cls in (
-    CoarseningEvents, CoarseningEventsFixedStep, StressBias, FilmLengthStress, Ageing, AgeingMaterial, MeanField, ElasticInteractions,
+    CoarseningEvents, CoarseningEventsFixedStep, StressBias, FilmLengthStress, SmoothRecovery, Ageing, AgeingMaterial,
+    MeanField, ElasticInteractions,
     ElasticInteractionsTruncated, ElasticInteractionsPerEventFFT, ElasticInteractionsPerEventAdd, Yielding,
     FieldSnapshots)}
 

@@ -170,6 +170,7 @@ class Engine:
         # strain step a T1 makes under load, and those steps already carry the foam's compliance growth
         # (docs/multiscale.md, "Softening is in the steps")
         self.elastic = config.sigma / self.state.G
+        self.kept = 1.0 - sum(e.strain_recovery(params) for e in self.effects)  # of each event's box strain
         self.plastic = 0.0
         self.gamma = self.elastic
         self.rng = streams(config.seed)
@@ -234,7 +235,7 @@ class Engine:
     def account(self, e, s2_start):
         """Box strain and mean stress after each event of a block, from its eigenstrains (q = 0 mode)."""
         if self.cfg.control == "stress":
-            plastic = self.plastic + np.cumsum(e[:, 1]) * ((2.0 / self.N) * (self.p.G / self.state.G))
+            plastic = self.plastic + np.cumsum(e[:, 1]) * ((2.0 / self.N) * (self.p.G / self.state.G) * self.kept)
             gamma = self.elastic + plastic
             sbar2 = np.full(e.shape[0], s2_start)
             self.plastic, self.gamma = float(plastic[-1]), float(gamma[-1])

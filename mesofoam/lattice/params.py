@@ -8,7 +8,8 @@ lattice spacings.
 **Calibration file** (``calibration.nc``, written by the calibration stage): the scalar variables of
 :data:`mesofoam.core.contract.CALIBRATION_VARIABLES`, each with its ``units``: G, sigma_y, c (or k and
 A_cal: c = 2 G A_cal k / T), chi, R, R_age_time, R_age_exponent, lambda_mean, T, lambda_alpha_coupling; optionally
-the footprints (:data:`~mesofoam.core.contract.FOOTPRINT_VARIABLES`, when finite), the 1-D
+the measurements of :data:`~mesofoam.core.contract.MEASURED_VARIABLES` (footprints, smooth recovery; when
+finite), the 1-D
 ``lambda_samples`` (measured λ of the T1s: λ is then resampled from them, ``lambda_law = "empirical"``)
 and the global attribute ``alpha_law``. Values given in ``[lattice.material]`` override the file's.
 """
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..core import schema as S
-from ..core.contract import ALPHA_LAWS, CALIBRATION_VARIABLES, FOOTPRINT_VARIABLES, check_variable, chi_coefficient
+from ..core.contract import ALPHA_LAWS, CALIBRATION_VARIABLES, MEASURED_VARIABLES, check_variable, chi_coefficient
 from ..core.errors import InputError, SceneError
 from ..core.io import read_dataset
 from ..core.schema import Choice, Num, Seq, param
@@ -56,6 +57,9 @@ class LatticeParams:
                                     "eigenstrain acts; elastic_interactions footprint = measured; 0: not measured)")
     footprint_reading: float = param(0.0, Num(0), "A", "second moment per axis of the ring of their neighbours "
                                      "(where the stress its orientation answers to is read; 0: not measured)")
+    smooth_recovery: float = param(0.0, Num(-1, 1, lo_open=True, hi_open=True), "1",
+                                   "r: the part of the events' strain the coarsening between events takes back "
+                                   "(smooth_recovery effect; the calibration's; 0: not measured)")
     lambda_samples: tuple = param((), Seq(_pos, allowed="a list of lengths > 0"), "sqrt(A)",
                                   "measured lambdas, resampled with lambda_law = empirical", shown_default="()")
     source: dict = field(default_factory=dict, compare=False)  # provenance of the values (not a scene key)
@@ -154,7 +158,7 @@ class Calibration:
             values["c"] = 2 * values["G"] * values["A_cal"] * values["k"] / values.get("T", 1.0)
         values.pop("k", None)
         values.pop("A_cal", None)
-        for name, unit in FOOTPRINT_VARIABLES.items():  # measured only by calibrations that recorded them
+        for name, unit in MEASURED_VARIABLES.items():  # only in calibrations whose runs recorded them
             if name in ds and math.isfinite(float(ds[name])):
                 values[name] = check_variable(ds, name, str(path), unit)
         if "lambda_samples" in ds:

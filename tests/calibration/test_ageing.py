@@ -54,3 +54,20 @@ def test_no_coupling_gives_zero(synth):
     p = pool_runs(*synth.ensemble(32, samples=8, R0=0.08, corrupt=0.0))
     est = ageing.lambda_alpha_coupling(p, n_boot=100)
     assert abs(est.value) < 3 * est.err
+
+
+def test_smooth_recovery_is_the_slope_of_the_smooth_strain_on_the_dipoles(pooled):
+    """r: smooth = −r · c Σ λ sin 2α/(2 G A) + b over the runs. Runs whose smooth strain is set to exactly
+    −0.06 of their dipole strain plus a drift give back r = 0.06; with noise r within 3 errors."""
+    c = 1.4
+    # (the synthetic runs have no series kinds: their dipole sums stand in as their strain over c)
+    pooled = pooled.assign(run_dipole_sum=("run", pooled.run_strain.values / c))
+    dip = c * pooled.run_dipole_sum.values
+    assert np.all(np.isfinite(dip)) and np.ptp(dip) > 0
+    exact = pooled.assign(run_smooth=("run", -0.06 * dip + 0.003))
+    est = ageing.smooth_recovery(exact, c, n_boot=50)
+    assert est.value == pytest.approx(0.06, rel=1e-10) and est.err < 1e-10
+    rng = np.random.default_rng(2)
+    noisy = pooled.assign(run_smooth=("run", -0.06 * dip + rng.normal(0, 0.002, dip.size)))
+    est = ageing.smooth_recovery(noisy, c, n_boot=200)
+    assert abs(est.value - 0.06) < 3 * est.err and est.err < 0.03

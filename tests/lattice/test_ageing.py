@@ -106,3 +106,22 @@ def test_a_calibration_without_the_laws_is_refused():
     with pytest.raises(SceneError, match="creep only"):
         Engine(RunConfig(L=8, n_events=10, sigma=SIGMA, control="strain"), LatticeParams(**P, ageing=LAW),
                build_effects(["coarsening_events", "mean_field", "ageing_material"]))
+
+
+def test_smooth_recovery_takes_back_its_part_of_every_events_strain():
+    """With smooth_recovery r the same events (same seed) make (1 − r) of the box strain beyond σ/G(0),
+    at every point of the series; the orientation and the events are unchanged. Without a measured r the
+    effect is refused in one line."""
+    from mesofoam.core.errors import SceneError
+
+    names = ["coarsening_events", "stress_bias", "mean_field", "ageing_material"]
+    base = _run(names)
+    params = LatticeParams(**P, ageing=LAW, smooth_recovery=0.064)
+    kept = Engine(RunConfig(L=64, n_events=3000, sigma=SIGMA, seed=3, series_points=200), params,
+                  build_effects(names + ["smooth_recovery"])).run()
+    g0 = SIGMA / LAW.state(0.0).G
+    np.testing.assert_array_equal(kept.time.values, base.time.values)
+    np.testing.assert_allclose(kept.strain.values - g0, (1 - 0.064) * (base.strain.values - g0), rtol=1e-12,
+                               atol=1e-15)
+    with pytest.raises(SceneError, match="smooth_recovery needs the calibration's smooth_recovery"):
+        _run(names + ["smooth_recovery"])
