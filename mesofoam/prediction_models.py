@@ -20,9 +20,10 @@ from __future__ import annotations
 #: ⟨A⟩(0) = ⟨A⟩₀
 REVISION = 3  # (a new model, as elastic_interactions_footprint, changes no other model's numbers)
 
-#: the default (docs/multiscale.md): for foams 4 and 16 times the calibration's, its odd creep response is
-#: within 9 % of the direct one at ±0.125 and ±0.25 σ_y (elastic_interactions: 8–13 % low)
-DEFAULT_MODEL = "mean_field"
+#: the default (docs/multiscale.md): its creep strain agrees with the direct runs' (10 % or 2 s.e.) in 10 of
+#: the 12 rows with |σ| ≤ 0.25 σ_y at 1, 4 and 16 times the calibration's size (mean_field: 8), its odd
+#: response within 8 % at 4 and 16 times
+DEFAULT_MODEL = "mean_field_recovery"
 
 MODELS = {
     "mean_field": ("mean_field", "film_length_stress"),
