@@ -66,6 +66,9 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
     L = max(2, int(round(math.sqrt(bubbles * sites_per_bubble))))
     params = LatticeParams.resolve({"site_area": bubbles / L**2}, cal)
     check_creep_stress(stress, params.sigma_y, where="predict", key="--stress")
+    if "smooth_recovery" in MODELS[model] and params.smooth_recovery == 0:
+        raise InputError(f"predict: {cal.path} has no smooth_recovery (a calibration made before it was "
+                         f"measured); make the calibration again (its runs are reused) or use --model mean_field")
     law = params.ageing
     t_end = duration(law, bubbles, until_bubbles)
     area = float(bubbles)

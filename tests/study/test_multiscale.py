@@ -127,3 +127,11 @@ def test_predict_command(study, tmp_path, capsys):
         assert code == 2 and not out.exists()
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) <= 2 and match in err[-1], err
+    # a calibration made before the smooth recovery was measured: the default model refuses it in one line
+    old = tmp_path / "old.nc"
+    xr.open_dataset(cal).drop_vars(["smooth_recovery", "smooth_recovery_err"]).to_netcdf(old)
+    out = tmp_path / "old_pred.nc"
+    assert main(["predict", str(old)] + args[2:-1] + ["--out", str(out)]) == 2 and not out.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "has no smooth_recovery" in err[-1] and "--model mean_field" in err[-1], err
+    assert main(["predict", str(old)] + args[2:-1] + ["--model", "mean_field", "--out", str(out)]) == 0
