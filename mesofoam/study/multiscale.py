@@ -15,6 +15,8 @@ strain steps per event, the memory of successive events at one place and Q(r) �
 ``mesofoam.estimators`` for both scales alike, positions in √⟨A⟩₀. The verdict per row: the lattice
 agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors). Beside it: the creep
 response odd in σ (:func:`odd_part`, paired over the shared foams and seeds), the lattice's resolution,
+the local stress at the events (:func:`local_stress`: the response of the orientation to the imposed and
+the local stress at both scales, and P+ − P− against the ring stress beside the rule, :func:`rule_shape`),
 the calibration's ageing laws and each size's strain budget (``calibrate.budget``, with the dipole law's
 share of the T1 steps).
 """
