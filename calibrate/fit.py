@@ -285,8 +285,7 @@ def footprints(area_core, area_ring, sample, *, n_boot: int = 400, seed=0) -> tu
     sample = np.asarray(sample)
     _need(len(core), "footprints", minimum=1)
     src, read = core / (4 * np.pi), (2 * core + ring) / (4 * np.pi)
-    e_src, m = bootstrap(lambda i: src[i].mean(), sample, n_boot, seed)
-    e_read, _ = bootstrap(lambda i: read[i].mean(), sample, n_boot, seed)
+    (e_src, e_read), m = bootstrap(lambda i: np.array([src[i].mean(), read[i].mean()]), sample, n_boot, seed)
     return (Estimate(float(src.mean()), float(e_src), len(src), m),
             Estimate(float(read.mean()), float(e_read), len(read), m))
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.errors import InputError
+from .core.stats import bootstrap_draws
 
 
 @dataclass(frozen=True)
@@ -205,9 +206,8 @@ def stress_response(sums, sigmas, *, n_boot: int = 400, seed: int = 0) -> dict:
     keys = ("chi_global", "chi_local", "intercept", "local_sd")
     S, g = np.asarray(sums, float).reshape(-1, 5), np.asarray(sigmas, float)
     best = stress_fit(S, g)
-    rng = np.random.default_rng(seed)
-    picks = (rng.integers(0, len(S), len(S)) for _ in range(n_boot))
-    draws = np.array([stress_fit(S[p], g[p]) for p in picks]) if len(S) > 1 else np.full((1, 4), np.nan)
+    draws = (np.array(bootstrap_draws(lambda pick: stress_fit(S[pick], g[pick]), len(S), n_boot, seed))
+             if len(S) > 1 else np.full((1, 4), np.nan))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         err = np.nanstd(draws, axis=0, ddof=1)

@@ -71,10 +71,15 @@ def mean_sin2alpha(alpha_law: str, chi_law: float, s1: float, s2: float) -> floa
     if law_code(alpha_law) == 1:
         p = min(max(0.5 * (1 + chi_law * s2), 0.0), 1.0)
         return (2 / math.pi) * (2 * p - 1)
+    a0, w, p = _two_state(chi_law, s1, s2)
+    return float(np.sum(w * (2 * p - 1) * np.sin(2 * a0)) / 2)
+
+
+def _two_state(chi_law: float, s1: float, s2: float):
+    """The two-state law on the Gauss–Legendre nodes of α0 ∈ [0, π/2): (α0, weights, clipped P)."""
     x, w = _nodes()
     a0 = (x + 1) * math.pi / 4
-    p = np.clip(0.5 * (1 + chi_law * (s1 * np.cos(2 * a0) + s2 * np.sin(2 * a0))), 0, 1)
-    return float(np.sum(w * (2 * p - 1) * np.sin(2 * a0)) / 2)
+    return a0, w, np.clip(0.5 * (1 + chi_law * (s1 * np.cos(2 * a0) + s2 * np.sin(2 * a0))), 0, 1)
 
 
 def p_plus_minus(alpha_law: str, chi_law: float, s1: float, s2: float) -> float:
@@ -82,9 +87,7 @@ def p_plus_minus(alpha_law: str, chi_law: float, s1: float, s2: float) -> float:
     two_state ⟨2P − 1⟩ over α0 (= 2χ̃ s2/π = χ s2 unclipped), halves 2P+ − 1."""
     if law_code(alpha_law) == 1:
         return 2 * min(max(0.5 * (1 + chi_law * s2), 0.0), 1.0) - 1
-    x, w = _nodes()
-    a0 = (x + 1) * math.pi / 4
-    p = np.clip(0.5 * (1 + chi_law * (s1 * np.cos(2 * a0) + s2 * np.sin(2 * a0))), 0, 1)
+    _, w, p = _two_state(chi_law, s1, s2)
     return float(np.sum(w * (2 * p - 1)) / 2)
 
 

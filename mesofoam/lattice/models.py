@@ -85,8 +85,10 @@ class ElasticModel:
         default_flush, self.sub_block, self.band = K.blocking(L)
         self.block_size = flush_every or default_flush
         # the event footprint (greens module docstring): one bubble's area, a point on one site, or measured
-        self.footprint = {"bubble": footprint_variance, "site": lambda a: 0.0,
-                          "measured": lambda a: measured_footprint(params)}[footprint](params.site_area)
+        if footprint == "measured":
+            self.footprint = measured_footprint(params)
+        else:
+            self.footprint = footprint_variance(params.site_area) if footprint == "bubble" else 0.0
         self.fk = fourier_kernel(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                  deviatoric_only=True, footprint=self.footprint)
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
