@@ -17,7 +17,7 @@ sensitive to the other processes on a loaded machine). ``--follow-t1`` measures 
 ``"follow_t1"`` in place of ``"fast"`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
 alone in each process, from its own start (its peak memory: the baseline path does not load numba). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
-the linear solver (SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
+the linear solver (the fast solvers: LDLᵀ by QDLDL; the baseline: SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
 """
 from __future__ import annotations
@@ -40,9 +40,9 @@ def _coarsen(c0, until_fraction, t1_events, solver):
     calls = {"n": 0}
     real = linsolve.factorize
 
-    def counting(A):
+    def counting(A, border=None):
         calls["n"] += 1
-        return real(A)
+        return real(A, border)
 
     linsolve.factorize = counting
     n = c.foam.n_bubbles
@@ -96,8 +96,11 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     start = time.perf_counter() - t
     c0.lin.anchor = None  # both runs start without a factorisation in hand
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
-    solver = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
+    general = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
+    from mesofoam.calibrate.foam import ldl
+    # the fast solvers factorise by bordered LDLᵀ (calibrate/foam/ldl.py), the baseline as before
+    solver = f"fast: LDLᵀ (QDLDL); baseline: {general}" if ldl._qdldl is not None else general
     if only:  # one solver alone in the process (its peak memory)
         _, r1 = _coarsen(c0, until_fraction, t1_events, only)
         return dict(n=n, start=start, solver=solver, only=only, fast=r1,

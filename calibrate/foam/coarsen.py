@@ -104,7 +104,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     if factor is not None and factor.A.shape == J.shape:
         sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
     if sol is None:
-        factor = linsolve.factorize(J)
+        factor = linsolve.factorize(J, prob.border if fast else None)
         sol = factor.solve(rhs[prob.keep])
     if sol is None:
         raise ConvergenceError("singular equilibrium Jacobian in the linear response")

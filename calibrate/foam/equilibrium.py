@@ -71,6 +71,9 @@ class EquilibriumProblem:
         V, F = foam.n_vertices, foam.n_bubbles
         self.V, self.F = V, F
         self.n = 2 * V + F + (1 if mode == "stress" else 0)
+        #: the reduced Jacobian is symmetric (the Hessian of the Lagrangian in x and p) but for its last
+        #: ``border`` rows and columns: the σ12 row and the γ column at imposed stress
+        self.border = 1 if mode == "stress" else 0
         self.eb = foam.edge_bubbles()
         self.loop_e, self.loop_s = loop_signs(foam)
         self.owner = foam.loop_owner()
@@ -455,7 +458,8 @@ class NewtonSolver:
         """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
         J = self._jacobian()
         self.factor = None  # free the old factors first: one factorisation alive at a time
-        self.factor = linsolve.factorize(J)
+        # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``)
+        self.factor = linsolve.factorize(J, self.prob.border if self.opt.fast else None)
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)

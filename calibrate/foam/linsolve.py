@@ -9,6 +9,11 @@ PARDISO (the optional ``pypardiso`` package, extra ``fast``) is used when instal
 0.4 s against 1.2 s with SuperLU for 10 000 bubbles. Above ``COLAMD_MIN_SIZE`` unknowns SuperLU orders with COLAMD instead, whose
 factorisation is faster there (10 000 bubbles: 1.2 s against 3.2 s, the same fill within 5 %).
 
+The creep runs' solver (``SolveOptions.fast``) knows more: the Jacobian is symmetric but for its stress
+row and strain column, so it is factorised by LDLᵀ with that border eliminated (:mod:`ldl`, QDLDL:
+2–2.5× cheaper factorisations and triangular solves than SuperLU at 400 bubbles), SuperLU where that
+fails (``Factor(A, border)``).
+
 Factorisations are the cost of a solve, and consecutive Newton iterates and coarsening steps have nearby
 Jacobians: :func:`krylov` solves with GMRES preconditioned by an earlier factorisation (Newton–Krylov,
 used by ``equilibrium.solve`` and ``coarsen.linear_response``). :func:`follow` carries a factorisation
@@ -22,6 +27,8 @@ import os
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+
+from .ldl import BorderedLDL
 
 #: systems with more unknowns than this use PARDISO when it is installed. With Newton–Krylov most solves
 #: are triangular solves, where SuperLU is quicker: a 5 000-bubble creep run (25 000 unknowns, 30 T1s)
@@ -57,21 +64,35 @@ def _pardiso_solver():
     os.environ.setdefault("PYPARDISO_MKL_RT", s.libmkl._name)
     return s
 
-_STATS = {"superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
+_STATS = {"ldl": 0, "superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
 
 
 class Factor:
     """A factorised matrix: ``solve(b)`` (verified against A on request, refactorised safely if the
     fast path lost accuracy). Reusable for several right-hand sides (and, in a simplified Newton
-    iteration, for nearby matrices: then unverified)."""
+    iteration, for nearby matrices: then unverified).
 
-    def __init__(self, A: sp.spmatrix):
+    ``border``: A is symmetric but for its last ``border`` rows and columns (the equilibrium Jacobian:
+    ``EquilibriumProblem.border``); then it is factorised as :class:`ldl.BorderedLDL` (LDLᵀ, 2–2.5×
+    cheaper to factorise and to solve than SuperLU at 400 bubbles), SuperLU where that fails. None: a
+    general matrix (SuperLU, or PARDISO above ``PARDISO_MIN_SIZE``), the baseline's path."""
+
+    def __init__(self, A: sp.spmatrix, border: int | None = None):
         self.A = A.tocsc()
+        self.border = border
         self._lu = None
         self._kind = None
         self._pardiso = None
+        self._ldl = None
         n = A.shape[0]
-        if _pypardiso is not None and n >= PARDISO_MIN_SIZE:
+        if border is not None:
+            try:
+                self.A.sort_indices()
+                self._ldl = BorderedLDL(self.A, border)
+                self._kind = "ldl"
+            except ValueError:
+                self._ldl = None
+        if self._kind is None and _pypardiso is not None and n >= PARDISO_MIN_SIZE:
             try:
                 self._pardiso = _pardiso_solver()
                 self._Acsr = A.tocsr()
@@ -89,12 +110,14 @@ class Factor:
 
     def __getstate__(self):
         """Pickled as its matrix: factorised again on loading (deterministically the same factors)."""
-        return {"A": self.A}
+        return {"A": self.A, "border": self.border}
 
     def __setstate__(self, state):
-        self.__init__(state["A"])
+        self.__init__(state["A"], state.get("border"))
 
     def __del__(self):
+        if getattr(self, "_ldl", None) is not None:  # its solver back to its pattern's spares
+            self._ldl.release()
         # MKL PARDISO keeps its factorisation until told: free it with the object (else it leaks)
         if getattr(self, "_pardiso", None) is not None:
             try:
@@ -115,6 +138,10 @@ class Factor:
             return None
         if self._kind == "pardiso":
             x = self._pardiso.solve(self._Acsr, b)
+        elif self._kind == "ldl":
+            x = self._ldl.solve(b)
+            if verify and np.all(np.isfinite(x)):  # one step of iterative refinement (no pivoting)
+                x = x + self._ldl.solve(b - self.A @ x)
         else:
             x = self._lu.solve(b)
         if not verify:
@@ -122,6 +149,9 @@ class Factor:
         if _ok(self.A, x, b, check):
             _STATS[self._kind] += 1
             return x
+        if self._kind == "ldl":
+            self._ldl.release()
+            self._ldl = None
         if self._kind != "superlu_safe":
             if self._pardiso is not None:
                 self._pardiso.free_memory(everything=True)
@@ -131,8 +161,9 @@ class Factor:
         return x if np.all(np.isfinite(x)) else None
 
 
-def factorize(A: sp.spmatrix) -> Factor:
-    return Factor(A)
+def factorize(A: sp.spmatrix, border: int | None = None) -> Factor:
+    """A :class:`Factor` of A (``border``: see there)."""
+    return Factor(A, border)
 
 
 #: largest rank of the correction :func:`follow` puts on a factorisation (beyond it: factorise afresh).

@@ -12,9 +12,9 @@ def _counting(monkeypatch):
     calls = {"n": 0}
     real = linsolve.factorize
 
-    def factorize(A):
+    def factorize(A, border=None):
         calls["n"] += 1
-        return real(A)
+        return real(A, border)
 
     monkeypatch.setattr(linsolve, "factorize", factorize)
     return calls

@@ -1,0 +1,130 @@
+"""LDLᵀ of a bordered symmetric matrix: the equilibrium Jacobian's symmetric block by QDLDL, its border by
+a Schur complement.
+
+The equilibrium Jacobian is the Hessian of the foam's Lagrangian (films' length − Σ p (A − A₀)) in the
+vertex positions and pressures, so its leading block K is symmetric (to round-off) for any state; at
+imposed stress the last row (σ12) and column (∂/∂γ) are not its mirror images. Written
+A = [[K, B], [C, D]] with a border of k rows and columns (k = 0 at imposed strain, 1 at imposed stress),
+A x = f is solved as z = K⁻¹ f₁, y = S⁻¹ (f₂ − C z), x₁ = z − W y, with W = K⁻¹ B and S = D − C W made
+once per factorisation: one LDLᵀ solve per solve.
+
+K = L D Lᵀ by QDLDL (the ``qdldl`` package: AMD ordering, no pivoting). That needs no zero pivot in the
+AMD order, which holds for the foams measured (a 400-bubble Jacobian: factorised in 4.2 ms against
+SuperLU's 9.8 ms, solved in 0.12 against 0.30 ms, relative residual 2e-10); where it fails or loses
+accuracy the caller falls back to SuperLU (``linsolve.Factor``). The ordering and elimination tree depend
+on the sparsity pattern only: a QDLDL solver whose factorisation is no longer in use is kept per pattern
+and refactorised numerically (``update``: 2.0 ms at 400 bubbles, bit-identical to a fresh solver), so a
+run that keeps its topology pays the ordering once.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+try:
+    import qdldl as _qdldl
+except Exception:  # pragma: no cover - a dependency; without it linsolve keeps SuperLU
+    _qdldl = None
+
+#: largest asymmetry |K_ij − K_ji| accepted, relative to max |K| (the Jacobian's is ≈ 1e-16)
+SYMMETRY_TOL = 1e-10
+#: sparsity patterns whose index maps (and spare solvers) are kept
+PATTERNS_KEPT = 4
+
+
+class Pattern:
+    """Index maps of one sparsity pattern (CSC, sorted indices) with a border of ``border`` rows/columns:
+    the entries of K's upper triangle, the mirror of each strictly upper entry (for the symmetry check),
+    and the border's entries; spare QDLDL solvers of this pattern in ``spare``."""
+
+    def __init__(self, A: sp.csc_matrix, border: int):
+        n = A.shape[0]
+        m = n - border
+        col = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
+        row = A.indices.astype(np.int64)
+        up = (row <= col) & (col < m)
+        self.upper = np.flatnonzero(up)
+        counts = np.bincount(col[up], minlength=m)
+        self.k_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        self.k_indices = A.indices[up].astype(np.int32)
+        # the mirror (j, i) of every strictly upper entry (i, j) of K, or −1 where the pattern has none
+        key = col * n + row  # increasing: CSC with sorted indices
+        strict = np.flatnonzero((row < col) & (col < m))
+        mirror = row[strict] * n + col[strict]
+        at = np.minimum(np.searchsorted(key, mirror), len(key) - 1)
+        found = key[at] == mirror
+        self.strict, self.mirror = strict, np.where(found, at, -1)
+        # lower entries of K without a mirror must be zero too: their mirror is an absent upper entry
+        lower = np.flatnonzero((row > col) & (row < m))
+        back = col[lower] * n + row[lower]
+        at = np.minimum(np.searchsorted(key, back), len(key) - 1)
+        self.lone_lower = lower[key[at] != back]
+        self.m, self.border = m, border
+        self.spare: list = []
+
+
+_PATTERNS: dict = {}
+
+
+def pattern(A: sp.csc_matrix, border: int) -> Pattern:
+    """The cached :class:`Pattern` of A (the last ``PATTERNS_KEPT`` patterns are kept)."""
+    key = (A.shape[0], border, A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
+    p = _PATTERNS.pop(key, None)
+    if p is None:
+        p = Pattern(A, border)
+        while len(_PATTERNS) >= PATTERNS_KEPT:
+            _PATTERNS.pop(next(iter(_PATTERNS)))
+    _PATTERNS[key] = p  # most recent last
+    return p
+
+
+class BorderedLDL:
+    """A x = f for A (CSC, sorted indices) symmetric but for its last ``border`` rows and columns; see the
+    module docstring. Raises ``ValueError`` if A is not symmetric there or K has a zero pivot (then
+    factorise otherwise). ``solve(f)`` returns x (unverified)."""
+
+    def __init__(self, A: sp.csc_matrix, border: int):
+        if _qdldl is None:
+            raise ValueError("qdldl is not installed")
+        p = pattern(A, border)
+        d = A.data
+        scale = float(np.abs(d).max()) if len(d) else 0.0
+        asym = np.abs(d[p.strict] - np.where(p.mirror >= 0, d[np.maximum(p.mirror, 0)], 0.0))
+        if (len(asym) and asym.max() > SYMMETRY_TOL * scale) or \
+                (len(p.lone_lower) and np.abs(d[p.lone_lower]).max() > SYMMETRY_TOL * scale):
+            raise ValueError("the matrix is not symmetric outside its border")
+        m = p.m
+        K = sp.csc_matrix((d[p.upper], p.k_indices, p.k_indptr), shape=(m, m))
+        solver = p.spare.pop() if p.spare else None
+        try:
+            if solver is None:
+                solver = _qdldl.Solver(K, upper=True)
+            else:
+                solver.update(K, upper=True)
+        except Exception as exc:  # a zero pivot in the AMD order
+            raise ValueError(f"LDLᵀ failed: {exc}") from None
+        self._p, self._solver = p, solver
+        self.m = m
+        if border:
+            B = A[:m, m:].toarray()
+            C = A[m:, :m].toarray()
+            W = np.column_stack([solver.solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
+            S = A[m:, m:].toarray() - C @ W
+            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(S))) or abs(np.linalg.det(S)) == 0.0:
+                self.release()
+                raise ValueError("singular border (Schur complement)")
+            self._W, self._C, self._Sinv = W, C, np.linalg.inv(S)
+
+    def solve(self, f: np.ndarray) -> np.ndarray:
+        m = self.m
+        z = self._solver.solve(np.ascontiguousarray(f[:m]))
+        if m == len(f):
+            return z
+        y = self._Sinv @ (f[m:] - self._C @ z)
+        return np.concatenate([z - self._W @ y, y])
+
+    def release(self) -> None:
+        """Give the QDLDL solver back to its pattern (its factorisation is not used any more)."""
+        s, self._solver = getattr(self, "_solver", None), None
+        if s is not None:
+            self._p.spare.append(s)

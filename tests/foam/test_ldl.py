@@ -1,0 +1,85 @@
+"""The bordered LDLᵀ of the equilibrium Jacobian: why it applies (the leading block is symmetric, the
+Hessian of the foam's Lagrangian, at any state), that it solves like a dense reference, that it refuses
+what it cannot do, and that reusing a pattern's solver changes nothing."""
+import pickle
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from mesofoam.calibrate.foam import ldl, linsolve
+from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
+from mesofoam.calibrate.foam.generate import voronoi_foam
+
+
+def _jacobian(mode, compiled, moved=0.0, n=60, seed=3):
+    """The reduced Jacobian of a raw Voronoi foam (far from equilibrium), its vertices moved by ``moved``."""
+    f = voronoi_foam(n, seed, areas="voronoi")
+    f.box.gamma = 0.07
+    prob = EquilibriumProblem(f, mode, 0.02, compiled)
+    X = prob.pack()
+    rng = np.random.default_rng(seed)
+    X[: 2 * prob.V] += moved * rng.normal(size=2 * prob.V)
+    X[2 * prob.V: 2 * prob.V + prob.F] += 0.3 * rng.normal(size=prob.F)  # curved films
+    R, J, *_ = prob.evaluate(X, jacobian=True)
+    return prob, J.tocsc(), -R[prob.keep]
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_jacobian_is_symmetric_but_for_its_border(mode, compiled):
+    prob, J, _ = _jacobian(mode, compiled, moved=0.01)
+    m = J.shape[0] - prob.border
+    K = J[:m, :m].toarray()
+    scale = np.abs(K).max()
+    assert np.abs(K - K.T).max() <= 1e-13 * scale
+    if prob.border:  # the σ12 row is not the γ column's mirror: the border is needed
+        assert np.abs(J[m, :m].toarray().ravel() - J[:m, m].toarray().ravel()).max() > 1e-3 * scale
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_bordered_ldl_solves_like_a_dense_reference(mode):
+    prob, J, b = _jacobian(mode, True, moved=0.01)
+    ref = np.linalg.solve(J.toarray(), b)
+    F = linsolve.factorize(J, prob.border)
+    assert F._kind == "ldl"
+    x = F.solve(b)
+    np.testing.assert_allclose(x, ref, rtol=1e-9, atol=1e-11 * np.abs(ref).max())
+    raw = F.solve(b, verify=False)  # unrefined, as GMRES uses it
+    assert np.abs(J @ raw - b).max() <= 1e-8 * np.abs(b).max()
+
+
+def test_asymmetric_or_indefinite_matrices_fall_back_to_superlu():
+    prob, J, b = _jacobian("stress", True)
+    with pytest.raises(ValueError, match="not symmetric"):
+        ldl.BorderedLDL(J, 0)  # the stress row counted in the symmetric block
+    F = linsolve.factorize(J, 0)
+    assert F._kind == "superlu_fast"
+    np.testing.assert_allclose(F.solve(b), np.linalg.solve(J.toarray(), b), rtol=1e-9,
+                               atol=1e-11 * np.abs(b).max())
+    swap = sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-300]]))  # a zero pivot without pivoting
+    with pytest.raises(ValueError):
+        ldl.BorderedLDL(swap, 0)
+
+
+def test_a_patterns_spare_solver_gives_the_same_bits_as_a_fresh_one():
+    prob, J, b = _jacobian("stress", True, moved=0.01)
+    _, J2, _ = _jacobian("stress", True, moved=0.02)  # same topology, other values
+    assert np.array_equal(J.indices, J2.indices)
+    fresh = ldl.BorderedLDL(J2, 1).solve(b)
+    first = ldl.BorderedLDL(J, 1)
+    first.release()
+    p = ldl.pattern(J, 1)
+    assert len(p.spare) >= 1
+    spare = p.spare[-1]
+    again = ldl.BorderedLDL(J2, 1)
+    assert again._solver is spare  # refactorised numerically, its ordering kept
+    assert np.array_equal(again.solve(b), fresh)
+
+
+def test_a_pickled_factor_is_factorised_again_the_same_way():
+    prob, J, b = _jacobian("stress", True, moved=0.01)
+    F = linsolve.factorize(J, prob.border)
+    G = pickle.loads(pickle.dumps(F))
+    assert G._kind == "ldl" and G.border == 1
+    assert np.array_equal(G.solve(b, verify=False), F.solve(b, verify=False))
