@@ -28,8 +28,9 @@ except Exception:  # pragma: no cover - a dependency; without it linsolve keeps 
 
 #: largest asymmetry |K_ij − K_ji| accepted, relative to max |K| (the Jacobian's is ≈ 1e-16)
 SYMMETRY_TOL = 1e-10
-#: sparsity patterns whose index maps (and spare solvers) are kept
+#: sparsity patterns whose index maps (and spare solvers) are kept, and spare solvers kept per pattern
 PATTERNS_KEPT = 4
+SPARES_KEPT = 2
 
 
 class Pattern:
@@ -126,5 +127,5 @@ class BorderedLDL:
     def release(self) -> None:
         """Give the QDLDL solver back to its pattern (its factorisation is not used any more)."""
         s, self._solver = getattr(self, "_solver", None), None
-        if s is not None:
+        if s is not None and len(self._p.spare) < SPARES_KEPT:
             self._p.spare.append(s)

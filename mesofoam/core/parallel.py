@@ -82,7 +82,16 @@ def client(workers: int = 2, scheduler: str = "", given=None):
         finally:
             cl.close()
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    import dask
+
+    # distributed starts its workers with MALLOC_TRIM_THRESHOLD_ set, which turns off glibc's adaptive mmap
+    # threshold: every array above 128 KiB (the solvers' Krylov bases) is then mapped and unmapped afresh,
+    # page faults and all (a 400-bubble calibration run: 12 % of its time in the kernel). Its workers run
+    # with the allocator of a plain process instead
+    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+               if k != "MALLOC_TRIM_THRESHOLD_"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
     cl = Client(cluster, set_as_default=False)
     try:
         yield cl
