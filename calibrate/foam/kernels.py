@@ -223,10 +223,15 @@ def csc_pattern(rr, cc, n):
                 mark[r] = j
                 indices[nnz] = r
                 nnz += 1
-        rows = np.sort(indices[start:nnz])
-        indices[start:nnz] = rows
-        for i in range(nnz - start):
-            local[rows[i]] = start + i
+        for i in range(start + 1, nnz):  # insertion sort in place: a column holds a few dozen rows
+            r = indices[i]
+            q = i - 1
+            while q >= start and indices[q] > r:
+                indices[q + 1] = indices[q]
+                q -= 1
+            indices[q + 1] = r
+        for i in range(start, nnz):
+            local[indices[i]] = i
         for q in range(count[j], count[j + 1]):
             slot[order[q]] = local[rr[order[q]]]
         indptr[j + 1] = nnz
