@@ -15,9 +15,12 @@ def _worker_view():
             **{k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}}
 
 
-def test_local_cluster_workers_keep_the_adaptive_allocator_and_one_blas_thread():
+def test_local_cluster_workers_keep_the_adaptive_allocator_and_one_blas_thread(monkeypatch):
+    # as an earlier cluster's Nanny leaves it in this process's environment
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     with parallel.client(1) as cl:
         env = cl.submit(_worker_view, pure=False).result()
+    assert os.environ["MALLOC_TRIM_THRESHOLD_"] == "65536"  # this process's own environment is left as it was
     assert env["pid"] != os.getpid(), env  # ran in a worker process
     assert env["MALLOC_TRIM_THRESHOLD_"] is None, env
     assert env["OPENBLAS_NUM_THREADS"] == "1" and env["OMP_NUM_THREADS"] == "1", env

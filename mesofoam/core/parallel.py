@@ -6,6 +6,8 @@ collect results by task, not by completion order.
 """
 from __future__ import annotations
 
+import os
+
 import contextlib
 
 from .errors import InputError
@@ -87,11 +89,17 @@ def client(workers: int = 2, scheduler: str = "", given=None):
     # distributed starts its workers with MALLOC_TRIM_THRESHOLD_ set, which turns off glibc's adaptive mmap
     # threshold: every array above 128 KiB (the solvers' Krylov bases) is then mapped and unmapped afresh,
     # page faults and all (a 400-bubble calibration run: 12 % of its time in the kernel). Its workers run
-    # with the allocator of a plain process instead
+    # with the allocator of a plain process instead. (A Nanny also copies its setting into this process's
+    # os.environ, so an earlier cluster's leaves it there: it is taken out while the workers start.)
     environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
                if k != "MALLOC_TRIM_THRESHOLD_"}
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    finally:
+        if saved is not None:
+            os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
     cl = Client(cluster, set_as_default=False)
     try:
         yield cl
