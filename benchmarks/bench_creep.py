@@ -98,9 +98,8 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
     general = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
-    from mesofoam.calibrate.foam import ldl
     # the fast solvers factorise by bordered LDLᵀ (calibrate/foam/ldl.py), the baseline as before
-    solver = f"fast: LDLᵀ (QDLDL); baseline: {general}" if ldl._qdldl is not None else general
+    solver = f"fast: LDLᵀ (QDLDL); baseline: {general}"
     if only:  # one solver alone in the process (its peak memory)
         _, r1 = _coarsen(c0, until_fraction, t1_events, only)
         return dict(n=n, start=start, solver=solver, only=only, fast=r1,

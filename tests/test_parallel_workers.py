@@ -3,14 +3,10 @@ thread: distributed's default MALLOC_TRIM_THRESHOLD_ turns glibc's adaptive mmap
 12 % of a calibration run in page faults (docs/benchmarks.md)."""
 import os
 
-import numpy as np
-
 from mesofoam.core import parallel
 
 
 def _worker_view():
-    # a large temporary array's allocation pattern is what the setting changes; the environment is the fact
-    np.empty(1 << 18).fill(1.0)
     return {"pid": os.getpid(),
             **{k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}}
 

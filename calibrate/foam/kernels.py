@@ -194,8 +194,8 @@ def scatter(slot, vals, n_entries, out):
 def csc_pattern(rr, cc, n):
     """CSC structure of the COO entries (rr, cc) of an n×n matrix, negative (gauge) indices dropped:
     (slot of every entry, −1 if dropped; row indices, sorted in each column; column pointers). Duplicates
-    share a slot. A counting sort by column, then the distinct rows of each column in order: O(entries + n)
-    (the numpy reference: ``equilibrium._csc_pattern``)."""
+    share a slot. A counting sort by column, then the distinct rows of each column sorted in place (an
+    insertion sort): O(entries + n + Σ rows per column²) (the numpy reference: ``equilibrium._csc_pattern``)."""
     m = len(rr)
     count = np.zeros(n + 1, np.int64)
     for k in range(m):

@@ -18,13 +18,11 @@ run that keeps its topology pays the ordering once.
 """
 from __future__ import annotations
 
-import numpy as np
-import scipy.sparse as sp
+import threading
 
-try:
-    import qdldl as _qdldl
-except Exception:  # pragma: no cover - a dependency; without it linsolve keeps SuperLU
-    _qdldl = None
+import numpy as np
+import qdldl as _qdldl
+import scipy.sparse as sp
 
 #: largest asymmetry |K_ij − K_ji| accepted, relative to max |K| (the Jacobian's is ≈ 1e-16)
 SYMMETRY_TOL = 1e-10
@@ -35,8 +33,10 @@ SPARES_KEPT = 2
 
 class Pattern:
     """Index maps of one sparsity pattern (CSC, sorted indices) with a border of ``border`` rows/columns:
-    the entries of K's upper triangle, the mirror of each strictly upper entry (for the symmetry check),
-    and the border's entries; spare QDLDL solvers of this pattern in ``spare``."""
+    the entries of K's upper triangle (``upper``, with K's own ``k_indptr``, ``k_indices``), the mirror of
+    each strictly upper entry of K (``mirror``, −1 where the pattern has none) and the lower entries of K
+    whose mirror is not in the pattern (``lone_lower``), for the symmetry check; spare QDLDL solvers of
+    this pattern in ``spare``."""
 
     def __init__(self, A: sp.csc_matrix, border: int):
         n = A.shape[0]
@@ -57,7 +57,7 @@ class Pattern:
         self.strict, self.mirror = strict, np.where(found, at, -1)
         # lower entries of K without a mirror must be zero too: their mirror is an absent upper entry
         lower = np.flatnonzero((row > col) & (row < m))
-        back = col[lower] * n + row[lower]
+        back = row[lower] * n + col[lower]  # the key of the mirror (col, row) of each lower entry
         at = np.minimum(np.searchsorted(key, back), len(key) - 1)
         self.lone_lower = lower[key[at] != back]
         self.m, self.border = m, border
@@ -65,17 +65,19 @@ class Pattern:
 
 
 _PATTERNS: dict = {}
+_LOCK = threading.Lock()
 
 
 def pattern(A: sp.csc_matrix, border: int) -> Pattern:
     """The cached :class:`Pattern` of A (the last ``PATTERNS_KEPT`` patterns are kept)."""
     key = (A.shape[0], border, A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
-    p = _PATTERNS.pop(key, None)
-    if p is None:
-        p = Pattern(A, border)
-        while len(_PATTERNS) >= PATTERNS_KEPT:
-            _PATTERNS.pop(next(iter(_PATTERNS)))
-    _PATTERNS[key] = p  # most recent last
+    with _LOCK:
+        p = _PATTERNS.pop(key, None)
+        if p is None:
+            p = Pattern(A, border)
+            while len(_PATTERNS) >= PATTERNS_KEPT:
+                _PATTERNS.pop(next(iter(_PATTERNS)))
+        _PATTERNS[key] = p  # most recent last
     return p
 
 
@@ -85,8 +87,8 @@ class BorderedLDL:
     factorise otherwise). ``solve(f)`` returns x (unverified)."""
 
     def __init__(self, A: sp.csc_matrix, border: int):
-        if _qdldl is None:
-            raise ValueError("qdldl is not installed")
+        if not 0 <= border < A.shape[0] or not A.has_sorted_indices:
+            raise ValueError("a border outside the matrix, or unsorted indices")
         p = pattern(A, border)
         d = A.data
         scale = float(np.abs(d).max()) if len(d) else 0.0
@@ -96,7 +98,10 @@ class BorderedLDL:
             raise ValueError("the matrix is not symmetric outside its border")
         m = p.m
         K = sp.csc_matrix((d[p.upper], p.k_indices, p.k_indptr), shape=(m, m))
-        solver = p.spare.pop() if p.spare else None
+        try:
+            solver = p.spare.pop()  # atomic: never handed to two factorisations
+        except IndexError:
+            solver = None
         try:
             if solver is None:
                 solver = _qdldl.Solver(K, upper=True)
@@ -110,13 +115,17 @@ class BorderedLDL:
             B = A[:m, m:].toarray()
             C = A[m:, :m].toarray()
             W = np.column_stack([solver.solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
-            S = A[m:, m:].toarray() - C @ W
-            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(S))) or abs(np.linalg.det(S)) == 0.0:
+            D = A[m:, m:].toarray()
+            S = D - C @ W
+            size = np.abs(D).max() + np.abs(C).max() * np.abs(W).max() if np.all(np.isfinite(W)) else np.inf
+            if not (np.isfinite(size) and np.all(np.isfinite(S))) or np.linalg.cond(S) > 1e12 or \
+                    np.abs(S).max() <= 1e-14 * size:
                 self.release()
                 raise ValueError("singular border (Schur complement)")
             self._W, self._C, self._Sinv = W, C, np.linalg.inv(S)
 
     def solve(self, f: np.ndarray) -> np.ndarray:
+        """x with A x = f (unverified; f of length n)."""
         m = self.m
         z = self._solver.solve(np.ascontiguousarray(f[:m]))
         if m == len(f):

@@ -10,9 +10,8 @@ PARDISO (the optional ``pypardiso`` package, extra ``fast``) is used when instal
 factorisation is faster there (10 000 bubbles: 1.2 s against 3.2 s, the same fill within 5 %).
 
 The creep runs' solver (``SolveOptions.fast``) knows more: the Jacobian is symmetric but for its stress
-row and strain column, so it is factorised by LDLᵀ with that border eliminated (:mod:`ldl`, QDLDL:
-2–2.5× cheaper factorisations and triangular solves than SuperLU at 400 bubbles), SuperLU where that
-fails (``Factor(A, border)``).
+row and strain column, so it is factorised by LDLᵀ with that border eliminated (:mod:`ldl`, QDLDL; its
+costs there), SuperLU where that fails (``Factor(A, border)``).
 
 Factorisations are the cost of a solve, and consecutive Newton iterates and coarsening steps have nearby
 Jacobians: :func:`krylov` solves with GMRES preconditioned by an earlier factorisation (Newton–Krylov,
@@ -73,9 +72,9 @@ class Factor:
     iteration, for nearby matrices: then unverified).
 
     ``border``: A is symmetric but for its last ``border`` rows and columns (the equilibrium Jacobian:
-    ``EquilibriumProblem.border``); then it is factorised as :class:`ldl.BorderedLDL` (LDLᵀ, 2–2.5×
-    cheaper to factorise and to solve than SuperLU at 400 bubbles), SuperLU where that fails. None: a
-    general matrix (SuperLU, or PARDISO above ``PARDISO_MIN_SIZE``), the baseline's path."""
+    ``EquilibriumProblem.border``); then it is factorised as :class:`ldl.BorderedLDL` (see there),
+    SuperLU where that fails. None: a general matrix (SuperLU, or PARDISO above ``PARDISO_MIN_SIZE``),
+    the baseline's path."""
 
     def __init__(self, A: sp.spmatrix, border: int | None = None):
         self.A = A.tocsc()
@@ -86,8 +85,9 @@ class Factor:
         self._ldl = None
         n = A.shape[0]
         if border is not None:
+            if not self.A.has_sorted_indices:
+                self.A = self.A.sorted_indices()  # a copy: the caller's matrix is left as it is
             try:
-                self.A.sort_indices()
                 self._ldl = BorderedLDL(self.A, border)
                 self._kind = "ldl"
             except ValueError:
@@ -109,11 +109,17 @@ class Factor:
                 self._safe()
 
     def __getstate__(self):
-        """Pickled as its matrix: factorised again on loading (deterministically the same factors)."""
-        return {"A": self.A, "border": self.border}
+        """Pickled as its matrix and kind: factorised again the same way on loading (deterministically the
+        same factors, also after a fall-back)."""
+        return {"A": self.A, "border": self.border, "kind": self._kind}
 
     def __setstate__(self, state):
-        self.__init__(state["A"], state.get("border"))
+        kind = state.get("kind")
+        self.__init__(state["A"], state.get("border") if kind in (None, "ldl") else None)
+        self.border = state.get("border")
+        if kind == "superlu_safe" and self._kind != kind:
+            self._lu = None
+            self._safe()
 
     def __del__(self):
         if getattr(self, "_ldl", None) is not None:  # its solver back to its pattern's spares

@@ -6,9 +6,8 @@ collect results by task, not by completion order.
 """
 from __future__ import annotations
 
-import os
-
 import contextlib
+import os
 
 from .errors import InputError
 
@@ -90,19 +89,19 @@ def client(workers: int = 2, scheduler: str = "", given=None):
     # threshold: every array above 128 KiB (the solvers' Krylov bases) is then mapped and unmapped afresh,
     # page faults and all (a 400-bubble calibration run: 12 % of its time in the kernel). Its workers run
     # with the allocator of a plain process instead. (A Nanny also copies its setting into this process's
-    # os.environ, so an earlier cluster's leaves it there: it is taken out while the workers start.)
+    # os.environ, so an earlier cluster's leaves it there: it is taken out while this cluster runs.)
     environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
                if k != "MALLOC_TRIM_THRESHOLD_"}
-    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)  # until the cluster closes (restarted workers)
     try:
         with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+        cl = Client(cluster, set_as_default=False)
+        try:
+            yield cl
+        finally:
+            cl.close()
+            cluster.close()
     finally:
         if saved is not None:
             os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
-    cl = Client(cluster, set_as_default=False)
-    try:
-        yield cl
-    finally:
-        cl.close()
-        cluster.close()

@@ -47,9 +47,12 @@ def test_bordered_ldl_solves_like_a_dense_reference(mode):
     np.testing.assert_allclose(x, ref, rtol=1e-9, atol=1e-11 * np.abs(ref).max())
     raw = F.solve(b, verify=False)  # unrefined, as GMRES uses it
     assert np.abs(J @ raw - b).max() <= 1e-8 * np.abs(b).max()
+    assert F._kind == "ldl"  # the verified solve did not need the SuperLU fall-back
+    np.testing.assert_allclose(ldl.BorderedLDL(J, prob.border).solve(b), ref, rtol=1e-7,
+                               atol=1e-9 * np.abs(ref).max())
 
 
-def test_asymmetric_or_indefinite_matrices_fall_back_to_superlu():
+def test_asymmetric_or_zero_pivot_matrices_fall_back_to_superlu():
     prob, J, b = _jacobian("stress", True)
     with pytest.raises(ValueError, match="not symmetric"):
         ldl.BorderedLDL(J, 0)  # the stress row counted in the symmetric block
@@ -57,12 +60,22 @@ def test_asymmetric_or_indefinite_matrices_fall_back_to_superlu():
     assert F._kind == "superlu_fast"
     np.testing.assert_allclose(F.solve(b), np.linalg.solve(J.toarray(), b), rtol=1e-9,
                                atol=1e-11 * np.abs(b).max())
-    swap = sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-300]]))  # a zero pivot without pivoting
+    # non-singular, but its first pivot is zero: LDLᵀ without pivoting cannot, SuperLU can
+    swap = sp.csc_matrix((np.array([0.0, 1.0, 1.0, 0.0]), np.array([0, 1, 0, 1]), np.array([0, 2, 4])),
+                         shape=(2, 2))
     with pytest.raises(ValueError):
         ldl.BorderedLDL(swap, 0)
+    F = linsolve.factorize(swap, 0)
+    assert F._kind.startswith("superlu")
+    np.testing.assert_allclose(F.solve(np.array([1.0, 2.0])), [2.0, 1.0])
+    # an entry below the diagonal whose mirror is absent from the pattern: not symmetric
+    lower = sp.csc_matrix(np.array([[4.0, 0.0, 0.0], [1.0, 4.0, 0.0], [0.0, 0.0, 4.0]]))
+    with pytest.raises(ValueError, match="not symmetric"):
+        ldl.BorderedLDL(lower, 0)
 
 
-def test_a_patterns_spare_solver_gives_the_same_bits_as_a_fresh_one():
+def test_a_patterns_spare_solver_gives_the_same_bits_as_a_fresh_one(monkeypatch):
+    monkeypatch.setattr(ldl, "_PATTERNS", {})  # no spares left by other tests
     prob, J, b = _jacobian("stress", True, moved=0.01)
     _, J2, _ = _jacobian("stress", True, moved=0.02)  # same topology, other values
     assert np.array_equal(J.indices, J2.indices)
@@ -75,6 +88,9 @@ def test_a_patterns_spare_solver_gives_the_same_bits_as_a_fresh_one():
     again = ldl.BorderedLDL(J2, 1)
     assert again._solver is spare  # refactorised numerically, its ordering kept
     assert np.array_equal(again.solve(b), fresh)
+    other = ldl.BorderedLDL(J2, 1)  # a second live factorisation of the pattern gets its own solver
+    assert other._solver is not again._solver
+    assert np.array_equal(other.solve(b), fresh)
 
 
 def test_a_pickled_factor_is_factorised_again_the_same_way():
@@ -83,3 +99,9 @@ def test_a_pickled_factor_is_factorised_again_the_same_way():
     G = pickle.loads(pickle.dumps(F))
     assert G._kind == "ldl" and G.border == 1
     assert np.array_equal(G.solve(b, verify=False), F.solve(b, verify=False))
+    F._ldl.release()  # as after a failed verification: the fall-back is what is restored
+    F._ldl = None
+    F._safe()
+    H = pickle.loads(pickle.dumps(F))
+    assert H._kind == "superlu_safe"
+    assert np.array_equal(H.solve(b, verify=False), F.solve(b, verify=False))
