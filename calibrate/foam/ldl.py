@@ -33,33 +33,29 @@ SPARES_KEPT = 2
 
 class Pattern:
     """Index maps of one sparsity pattern (CSC, sorted indices) with a border of ``border`` rows/columns:
-    the entries of K's upper triangle (``upper``, with K's own ``k_indptr``, ``k_indices``), the mirror of
-    each strictly upper entry of K (``mirror``, −1 where the pattern has none) and the lower entries of K
-    whose mirror is not in the pattern (``lone_lower``), for the symmetry check; spare QDLDL solvers of
-    this pattern in ``spare``."""
+    the entries of K's upper triangle (``upper``, with K's own ``k_indptr``, ``k_indices``); every
+    off-diagonal entry of K (``offdiag``) with the position of its mirror (``mirror``, −1 where the pattern
+    has none), for the symmetry check; the border's entries (``border_at``) and their places in
+    B | C | D (``border_row``, ``border_col``); spare QDLDL solvers of this pattern in ``spare``."""
 
     def __init__(self, A: sp.csc_matrix, border: int):
         n = A.shape[0]
         m = n - border
         col = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
         row = A.indices.astype(np.int64)
+        inside = (row < m) & (col < m)
         up = (row <= col) & (col < m)
         self.upper = np.flatnonzero(up)
         counts = np.bincount(col[up], minlength=m)
         self.k_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.k_indices = A.indices[up].astype(np.int32)
-        # the mirror (j, i) of every strictly upper entry (i, j) of K, or −1 where the pattern has none
         key = col * n + row  # increasing: CSC with sorted indices
-        strict = np.flatnonzero((row < col) & (col < m))
-        mirror = row[strict] * n + col[strict]
+        self.offdiag = np.flatnonzero(inside & (row != col))
+        mirror = row[self.offdiag] * n + col[self.offdiag]  # the key of (j, i) for each (i, j)
         at = np.minimum(np.searchsorted(key, mirror), len(key) - 1)
-        found = key[at] == mirror
-        self.strict, self.mirror = strict, np.where(found, at, -1)
-        # lower entries of K without a mirror must be zero too: their mirror is an absent upper entry
-        lower = np.flatnonzero((row > col) & (row < m))
-        back = row[lower] * n + col[lower]  # the key of the mirror (col, row) of each lower entry
-        at = np.minimum(np.searchsorted(key, back), len(key) - 1)
-        self.lone_lower = lower[key[at] != back]
+        self.mirror = np.where(key[at] == mirror, at, -1)
+        self.border_at = np.flatnonzero(~inside)
+        self.border_row, self.border_col = row[self.border_at], col[self.border_at]
         self.m, self.border = m, border
         self.spare: list = []
 
@@ -92,9 +88,8 @@ class BorderedLDL:
         p = pattern(A, border)
         d = A.data
         scale = float(np.abs(d).max()) if len(d) else 0.0
-        asym = np.abs(d[p.strict] - np.where(p.mirror >= 0, d[np.maximum(p.mirror, 0)], 0.0))
-        if (len(asym) and asym.max() > SYMMETRY_TOL * scale) or \
-                (len(p.lone_lower) and np.abs(d[p.lone_lower]).max() > SYMMETRY_TOL * scale):
+        asym = np.abs(d[p.offdiag] - np.where(p.mirror >= 0, d[np.maximum(p.mirror, 0)], 0.0))
+        if len(asym) and asym.max() > SYMMETRY_TOL * scale:
             raise ValueError("the matrix is not symmetric outside its border")
         m = p.m
         K = sp.csc_matrix((d[p.upper], p.k_indices, p.k_indptr), shape=(m, m))
@@ -112,10 +107,13 @@ class BorderedLDL:
         self._p, self._solver = p, solver
         self.m = m
         if border:
-            B = A[:m, m:].toarray()
-            C = A[m:, :m].toarray()
+            full = np.zeros((A.shape[0], border))  # the last border columns, and the last rows below
+            rows = np.zeros((border, m))
+            bc = p.border_col >= m
+            full[p.border_row[bc], p.border_col[bc] - m] = d[p.border_at[bc]]
+            rows[p.border_row[~bc] - m, p.border_col[~bc]] = d[p.border_at[~bc]]
+            B, C, D = full[:m], rows, full[m:]
             W = np.column_stack([solver.solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
-            D = A[m:, m:].toarray()
             S = D - C @ W
             size = np.abs(D).max() + np.abs(C).max() * np.abs(W).max() if np.all(np.isfinite(W)) else np.inf
             if not (np.isfinite(size) and np.all(np.isfinite(S))) or np.linalg.cond(S) > 1e12 or \
