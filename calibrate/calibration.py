@@ -106,11 +106,13 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
     return xr.merge([out, t1], combine_attrs="override")
 
 
-def pool_directory(runs_dir) -> xr.Dataset:
+def pool_directory(runs_dir, leave_out: int | None = None) -> xr.Dataset:
     """Pool the saved creep runs of a (possibly unfinished) ensemble: the samples with every stress done.
 
     Reads ``sample###_stress##.nc`` (``mesofoam.calibrate.ensemble``) and ``ramps.nc`` if present; without it
     σ_y of each sample is the ensemble's (imposed stress / fraction, error 0) and G the runs' own.
+    ``leave_out``: the index (among the complete samples) of one foam left out, e.g. for a jackknife; the
+    others are labelled 0..m−2 in their order.
     """
     from pathlib import Path
 
@@ -124,6 +126,10 @@ def pool_directory(runs_dir) -> xr.Dataset:
         by.setdefault(s, {})[j] = f
     nstress = max(len(v) for v in by.values())
     complete = sorted(s for s, v in by.items() if len(v) == nstress)
+    if leave_out is not None:
+        if not 0 <= leave_out < len(complete):
+            raise InputError(f"leave_out must be 0..{len(complete) - 1} (the complete samples), got {leave_out}")
+        complete.pop(leave_out)
     dss, smp, frac = [], [], []
     for new, s in enumerate(complete):
         for j in sorted(by[s]):

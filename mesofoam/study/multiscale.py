@@ -13,7 +13,10 @@ lattice model, at the time t_c all direct runs of (N, σ) reach (the earliest of
 creep strain γ(t_c) − γ(0) (mean ± standard error over samples), its sample-to-sample spread, P+ − P−, the
 strain steps per event, the memory of successive events at one place and Q(r) — the last three through
 ``mesofoam.estimators`` for both scales alike, positions in √⟨A⟩₀. The verdict per row: the lattice
-agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors). Beside it: the creep
+agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors). For the models of
+``jackknife_models`` a second verdict adds the calibration's own error to the lattice's: the calibration
+made again without each of its foams (``calibrate.jackknife``, cached in ``OUT/calibration/jackknife/``),
+each one predicting again (``OUT/predict/jackknife/``). Beside it: the creep
 response odd in σ (:func:`odd_part`, paired over the shared foams and seeds), the lattice's resolution,
 the local stress at the events (:func:`local_stress`: the response of the orientation to the imposed and
 the local stress at both scales, and P+ − P− against the ring stress beside the rule, :func:`rule_shape`),
@@ -33,6 +36,7 @@ import numpy as np
 import xarray as xr
 
 from .. import estimators as est
+from ..calibrate import jackknife
 from ..calibrate.budget import DIPOLE_PARTS, PARTS, budget_table
 from ..calibrate.config import CalibrateConfig
 from ..calibrate.ensemble import CreepTask, spec_key
@@ -41,7 +45,7 @@ from ..core.contract import chi_coefficient, p_plus_minus
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
 from ..core.lock import lock
 from ..lattice.params import Calibration
-from ..pipeline import run_calibration
+from ..pipeline import calibration_runs_dir, run_calibration
 from ..predict import predict
 from ..prediction_models import REVISION, effect_names, effect_options
 
@@ -105,23 +109,30 @@ def run_direct(specs, folder: Path, client, log) -> dict:
     return done
 
 
-def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: float = 1.0):
-    """A lattice prediction and the statistics of its events (cached in ``folder``)."""
+def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: float = 1.0, events: bool = True,
+                seed: int | None = None):
+    """A lattice prediction and (with ``events``) the statistics of its events (cached in ``folder``);
+    ``seed``: the lattice's (default: the study's)."""
+    seed = cfg.seed if seed is None else seed
     name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
     key = {"cal": cal.sha256, "N": N, "f": f, "model": model, "effects": effect_names(model), "revision": REVISION,
-           "samples": cfg.lattice_samples, "seed": cfg.seed, "until": cfg.until_fraction, "spb": sites_per_bubble}
+           "samples": cfg.lattice_samples, "seed": seed, "until": cfg.until_fraction, "spb": sites_per_bubble}
     if effect_options(model):  # (only then: the keys of the other models' cached predictions stay)
         key["options"] = effect_options(model)
+    if not events:
+        key["events"] = False
     key = json.dumps(key)
     if path.is_file():
         ds = read_dataset(path)
-        if ds.attrs.get("task") == key and "stress_sums" in ds:  # (made before the local stresses: again)
+        if ds.attrs.get("task") == key and ("stress_sums" in ds or not events):  # (made before the local stresses: again)
             return ds
-    pred, tables = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
-                           samples=cfg.lattice_samples, model=model, seed=cfg.seed, events=True,
-                           sites_per_bubble=sites_per_bubble)
-    pred = pred.assign(**_event_statistics(tables, "sample", f * sigma_y))
+    pred = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
+                   samples=cfg.lattice_samples, model=model, seed=seed, events=events,
+                   sites_per_bubble=sites_per_bubble)
+    if events:
+        pred, tables = pred
+        pred = pred.assign(**_event_statistics(tables, "sample", f * sigma_y))
     pred.attrs["task"] = key
     write_dataset(pred, path)
     return pred
@@ -169,8 +180,24 @@ def verdict(direct: float, direct_err: float, lattice: float, lattice_err: float
     return comb, abs(lattice - direct) <= max(0.1 * abs(direct), 2 * comb)
 
 
-def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, log) -> xr.Dataset:
-    """The comparison Dataset over (size, stress, model) — see the module docstring."""
+def _creep_at(pred: xr.Dataset, t: float) -> np.ndarray:
+    """The creep strain γ(t) − γ(0) of each lattice sample of a prediction."""
+    return np.array([np.interp(t, pred.time.values, s) - s[0] for s in pred.sample_strain.values])
+
+
+def _left_out(cfg, left_out: list, N, f, sigma_y, model, folder: Path) -> tuple[list, list]:
+    """The prediction of (N, f, model) from each left-out calibration (``calibrate.jackknife``), twice: with
+    the study's lattice seeds and with independent ones (their cross product takes the lattice's own noise
+    out of the jackknife, ``jackknife.standard_error``)."""
+    other = int(np.random.SeedSequence([cfg.seed, 2]).generate_state(1)[0])
+    return tuple([_prediction(c, cfg, N, f, sigma_y, model, folder / "jackknife" / f"seed{s}" / f"without-{j:03d}",
+                              events=False, seed=s) for j, c in enumerate(left_out)] for s in (cfg.seed, other))
+
+
+def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, log, left_out=()) -> xr.Dataset:
+    """The comparison Dataset over (size, stress, model) — see the module docstring. ``left_out``: the
+    calibrations without each of its foams (``calibrate.jackknife``), for the models of
+    ``cfg.jackknife_models``: their rows carry the calibration's own error too."""
     rows = []
     curves = {}
     for size in cfg.sizes:
@@ -185,19 +212,25 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
             curves[(N, f, "direct")] = (grid, d_curves.mean(0), d_curves.std(0, ddof=1) / math.sqrt(len(runs)))
             for model in cfg.models:
                 pred = _prediction(cal, cfg, N, f, sigma_y, model, folder)
-                samples = pred.sample_strain.values
-                l_strain = np.array([np.interp(t_c, pred.time.values, s) - s[0] for s in samples])
+                l_strain = _creep_at(pred, t_c)
                 curves[(N, f, model)] = (pred.time.values, pred.creep_strain.values, pred.strain_err.values)
                 dm, dse = d_strain.mean(), d_strain.std(ddof=1) / math.sqrt(len(d_strain))
                 lm, lse = l_strain.mean(), l_strain.std(ddof=1) / math.sqrt(len(l_strain))
                 comb, ok = verdict(dm, dse, lm, lse)
+                cal_err, total, ok_total = math.nan, math.nan, -1
+                if model in cfg.jackknife_models and left_out:
+                    cal_err = jackknife.standard_error(*([_creep_at(p, t_c).mean() for p in preds]
+                                                         for preds in _left_out(cfg, left_out, N, f, sigma_y, model, folder)))
+                    comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))
+                    total, ok_total = (lm - dm) / comb_total, int(ok_total)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
                 # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
                 spread_err = spread * math.sqrt(1 / (2 * (len(l_strain) - 1)) + 1 / (2 * (len(d_strain) - 1)))
                 rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
                              "direct_sd": d_strain.std(ddof=1), "direct_runs": len(runs), "lattice": lm,
                              "lattice_err": lse, "lattice_sd": l_strain.std(ddof=1), "ratio": lm / dm,
-                             "sigmas": (lm - dm) / comb, "agrees": ok, "spread_ratio": spread,
+                             "sigmas": (lm - dm) / comb, "agrees": ok, "calibration_err": cal_err,
+                             "sigmas_total": total, "agrees_total": ok_total, "spread_ratio": spread,
                              "spread_ratio_err": spread_err,
                              "spread_ok": abs(spread - 1) <= 0.3,
                              "pm_direct": float(np.mean(d_stats["p_plus_minus"][1])),
@@ -236,6 +269,9 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "lattice": ("1", "creep strain at t_c, lattice prediction (mean over lattice samples)"),
             "lattice_err": ("1", "its standard error"), "lattice_sd": ("1", "sample-to-sample sd of the lattice"),
             "ratio": ("1", "lattice / direct"), "sigmas": ("1", "(lattice - direct) / combined standard error"),
+            "calibration_err": ("1", "standard error of the lattice's creep strain from the calibration's own "
+                                "sampling (delete-one jackknife over its foams; NaN: not computed)"),
+            "sigmas_total": ("1", "(lattice - direct) / the standard error combined with calibration_err"),
             "spread_ratio": ("1", "lattice sd / direct sd"),
             "spread_ratio_err": ("1", "its standard error (normal samples: each sd to 1/sqrt(2(n-1)))"),
             "pm_direct": ("1", "P+ - P- of the direct runs' T1s"), "pm_direct_err": ("1", "its standard error"),
@@ -245,6 +281,9 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice")}
     data = {k: (dims, grid(k), {"units": u, "long_name": ln}) for k, (u, ln) in spec.items()}
     data["agrees"] = (dims, grid("agrees", np.int8), {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.)"})
+    data["agrees_total"] = (dims, grid("agrees_total", np.int8),
+                            {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.) with calibration_err in the "
+                             "s.e., 0 if not, -1 not computed"})
     data["spread_ok"] = (dims, grid("spread_ok", np.int8), {"units": "1", "long_name": "1 if spread within 30 %"})
     data["direct_runs"] = (dims, grid("direct_runs", np.int32), {"units": "1", "long_name": "direct samples"})
     sd = np.empty(shape + (len(STEP_EDGES) - 1,))
@@ -279,14 +318,16 @@ def ageing_markdown(cal_ds: xr.Dataset) -> str:
     return "\n".join(lines)
 
 
-def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
+def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
     """The creep response, odd in σ: (γ(+σ) − γ(−σ)) / 2 per sample, at the earliest end of the direct
     runs at ±σ. The direct runs use the same foams at every stress and the lattice the same seeds, so the
     part of each sample's strain that does not change sign with σ (a foam's own drift at rest, the
-    lattice's unbiased noise) cancels; the standard errors are those of the paired differences. A
-    markdown table (size, |σ|, model)."""
+    lattice's unbiased noise) cancels; the standard errors are those of the paired differences. For the
+    models of ``cfg.jackknife_models``, also the calibration's own error (``left_out``, as in
+    :func:`compare`). A markdown table (size, |σ|, model)."""
     lines = ["| bubbles | σ/σ_y | model | t | direct odd creep | lattice odd creep | lattice/direct | s.e. apart "
-             "| agrees |", "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+             "| agrees | calibration s.e. | s.e. apart with it | agrees with it |",
+             "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- |"]
     for size in cfg.sizes:
         N = size * cfg.bubbles
         for f in sorted(x for x in cfg.stresses if x > 0 and -x in cfg.stresses):
@@ -302,12 +343,18 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
             dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
             for model in cfg.models:
                 pp, pm = (_prediction(cal, cfg, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
-                lat = np.array([(np.interp(t, pp.time.values, a) - a[0] - np.interp(t, pm.time.values, b) + b[0]) / 2
-                                for a, b in zip(pp.sample_strain.values, pm.sample_strain.values)])
+                lat = (_creep_at(pp, t) - _creep_at(pm, t)) / 2
                 lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
                 comb, ok = verdict(dm, dse, lm, lse)
+                extra = "— | — | —"
+                if model in cfg.jackknife_models and left_out:
+                    plus, minus = (_left_out(cfg, left_out, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
+                    cal_err = jackknife.standard_error(*([(_creep_at(a, t).mean() - _creep_at(b, t).mean()) / 2
+                                                          for a, b in zip(p, q)] for p, q in zip(plus, minus)))
+                    comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))
+                    extra = f"{cal_err:.4f} | {(lm - dm) / comb_total:+.1f} | {'yes' if ok_total else 'no'}"
                 lines.append(f"| {N} | ±{f:.3g} | {model} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | {lm:+.4f} ± {lse:.4f} | "
-                             f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} |")
+                             f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} | {extra} |")
     return "\n".join(lines)
 
 
@@ -324,7 +371,7 @@ def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     for model in cfg.models:
         for spb in cfg.resolutions:
             pred = _prediction(cal, cfg, N, f, sigma_y, model, folder, sites_per_bubble=spb)
-            v = np.array([np.interp(t_c, pred.time.values, s) - s[0] for s in pred.sample_strain.values])
+            v = _creep_at(pred, t_c)
             lines.append(f"| {model} | {spb:g} | {v.mean():+.4f} ± {v.std(ddof=1) / math.sqrt(v.size):.4f} |")
     return "\n".join(lines)
 
@@ -439,10 +486,15 @@ def _rows(ds: xr.Dataset, columns: list[str], cells) -> str:
 
 def table(ds: xr.Dataset) -> str:
     """The comparison: creep strain at t_c of both scales, how far apart, spread, P+ − P−."""
-    return _rows(ds, ["direct creep strain", "lattice", "lattice/direct", "s.e. apart", "agrees", "spread ratio",
-                      "P+−P− direct", "P+−P− lattice"], lambda d: [
+    def total(d):
+        if int(d.agrees_total) < 0:
+            return ["—", "—", "—"]
+        return [f"{float(d.calibration_err):.4f}", f"{float(d.sigmas_total):+.1f}", "yes" if int(d.agrees_total) else "no"]
+
+    return _rows(ds, ["direct creep strain", "lattice", "lattice/direct", "s.e. apart", "agrees", "calibration s.e.",
+                      "s.e. apart with it", "agrees with it", "spread ratio", "P+−P− direct", "P+−P− lattice"], lambda d: [
         f"{float(d.direct):+.4f} ± {float(d.direct_err):.4f}", f"{float(d.lattice):+.4f} ± {float(d.lattice_err):.4f}",
-        f"{float(d.ratio):.3f}", f"{float(d.sigmas):+.1f}", "yes" if int(d.agrees) else "no",
+        f"{float(d.ratio):.3f}", f"{float(d.sigmas):+.1f}", "yes" if int(d.agrees) else "no", *total(d),
         f"{float(d.spread_ratio):.2f} ± {float(d.spread_ratio_err):.2f}",
         f"{float(d.pm_direct):+.3f} ± {float(d.pm_direct_err):.3f}", f"{float(d.pm_lattice):+.3f} ± {float(d.pm_lattice_err):.3f}"])
 
@@ -501,14 +553,21 @@ def _run_study(cfg, out, client, log, scene_text):
         log(f"multiscale: calibration on {cfg.samples} x {cfg.bubbles} bubbles: sigma_y = {sigma_y:.4g}, "
             f"c_plastic = {c_plastic:.4g} [{time.perf_counter() - t0:.0f} s]")
         direct = run_direct(direct_specs(cfg, sigma_y), out / "direct", cl, log)
-    ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log)
+    left_out = []
+    if cfg.jackknife_models:
+        paths = jackknife.left_out_calibrations(calibration_runs_dir(out / "calibration", cal_cfg),
+                                                out / "calibration" / "jackknife", key=cal_cfg.key(),
+                                                n_boot=cal_cfg.n_boot, seed=cal_cfg.seed, log=log)
+        left_out = [Calibration.read(p) for p in paths]
+        log(f"multiscale: {len(left_out)} calibrations with one foam left out [{time.perf_counter() - t0:.0f} s]")
+    ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log, left_out)
     ds.attrs.update(provenance(scene=scene_text, calibration_file=str(cal_path), calibration_sha256=cal.sha256,
                                sigma_y=sigma_y, settings=json.dumps(dataclasses.asdict(cfg), default=str),
                                wall_time_s=round(time.perf_counter() - t0, 1)))
     write_dataset(ds, out / "multiscale.nc")
     figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
     text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## The creep response, odd in σ\n\n"
-            + odd_part(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
+            + odd_part(cfg, cal, sigma_y, direct, out / "predict", left_out) + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
             + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")

@@ -110,10 +110,17 @@ class MultiscaleConfig:
                       shown_default="the top-level seed")
     workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes for the bubble-scale runs")
     n_boot: int = param(200, Int(50), "draws", "bootstrap draws of the calibration")
+    jackknife_models: tuple = param((), Seq(Choice(*MODELS), 0, True), "",
+                                    "models whose predictions also carry the calibration's own error: the "
+                                    "calibration made again without each of its foams, one more prediction "
+                                    "per foam (calibrate.jackknife); each one of models")
 
     def __post_init__(self):
         if len(self.direct_samples) != len(self.sizes):
             raise SceneError(f"direct_samples gives {len(self.direct_samples)} numbers for {len(self.sizes)} sizes")
+        if set(self.jackknife_models) - set(self.models):
+            extra = ", ".join(sorted(set(self.jackknife_models) - set(self.models)))
+            raise SceneError(f"jackknife_models must be among models; not in models: {extra}")
 
 
 @dataclass(frozen=True)

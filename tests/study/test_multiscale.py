@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from mesofoam.calibrate import jackknife
 from mesofoam.calibrate.budget import budget
 from mesofoam.cli import main
 
@@ -21,6 +22,7 @@ stresses = [0.25]
 lattice_samples = 6
 workers = 2
 n_boot = 50
+jackknife_models = ["mean_field"]
 """
 
 
@@ -62,6 +64,22 @@ def test_files_and_the_comparison(study):
     lat = np.mean([np.interp(t_c, p.time.values, s) - s[0] for s in p.sample_strain.values])
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(lat, rel=1e-12)
     assert p.attrs["calibration_sha256"] and p.attrs["model"] == "mean_field"
+    # the calibration's own error (mean_field only): the jackknife of the left-out calibrations' predictions
+    m = int(xr.open_dataset(out / "calibration" / "calibration.nc").sizes["foam"])
+    jk = sorted((out / "calibration" / "jackknife").glob("without-*.nc"))
+    assert len(jk) == m == 3
+    reps = [[np.mean([np.interp(t_c, q.time.values, s) - s[0] for s in q.sample_strain.values])
+             for q in (xr.open_dataset(f) for f in sorted(seed.glob("without-*/N40_*mean_field.nc")))]
+            for seed in sorted((out / "predict" / "jackknife").iterdir())]
+    assert len(reps) == 2 and len(reps[0]) == len(reps[1]) == m
+    row = ds.sel(size=40, stress=0.25, model="mean_field")
+    assert float(row.calibration_err) == pytest.approx(jackknife.standard_error(*reps), rel=1e-12)
+    assert reps[0] != reps[1] and len(set(reps[0])) == m  # other seeds, other calibrations: other numbers
+    comb = np.sqrt(float(row.direct_err) ** 2 + float(row.lattice_err) ** 2 + float(row.calibration_err) ** 2)
+    assert float(row.sigmas_total) == pytest.approx((float(row.lattice) - float(row.direct)) / comb, rel=1e-12)
+    assert abs(float(row.sigmas_total)) <= abs(float(row.sigmas))
+    other = ds.sel(size=40, stress=0.25, model="elastic_interactions")
+    assert np.isnan(float(other.calibration_err)) and int(other.agrees_total) == -1
     # a creep under positive stress: both scales strain forward
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
