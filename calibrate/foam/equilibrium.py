@@ -337,7 +337,9 @@ class SolveOptions:
     factorisation (False, the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
     equilibrium both reach the same one; from a raw start the damped path, and so the T1s on the way and
     the local minimum reached, can differ: relaxations of raw starts keep the default;
-    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``).
+    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``);
+    ldl: fresh factorisations by bordered LDLᵀ (``linsolve.Factor``'s ``border``: SuperLU's solution to
+    round-off, about half its cost) on the default path too; the fast path always has it.
     """
 
     tol: float = 1e-12
@@ -348,6 +350,7 @@ class SolveOptions:
     raise_on_fail: bool = True
     fast: bool = False
     compiled: bool = False
+    ldl: bool = False
 
 
 @dataclass
@@ -459,7 +462,7 @@ class NewtonSolver:
         J = self._jacobian()
         self.factor = None  # free the old factors first: one factorisation alive at a time
         # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``)
-        self.factor = linsolve.factorize(J, self.prob.border if self.opt.fast else None)
+        self.factor = linsolve.factorize(J, self.prob.border if (self.opt.fast or self.opt.ldl) else None)
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)

@@ -37,6 +37,7 @@ def relax(
     continuation: bool = True,
     max_area_step: float = 0.1,
     check_saddle: bool = True,
+    ldl: bool = True,
     **kw,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium with T1s (see :func:`relax_topology` for the options).
@@ -53,7 +54,11 @@ def relax(
     With ``check_saddle`` (imposed strain, foams small enough for the dense check, and only where it
     matters: a film shorter than 2 ``lc`` is left, i.e. near a T1) the result is checked to be a minimum, not a saddle (``equilibrium.is_stable``); a saddle is left by a tiny
     seeded nudge of the vertices and a new relaxation (``res.saddle_escapes`` counts them).
+
+    ``ldl``: factorise by bordered LDLᵀ (``SolveOptions.ldl``; the same relaxation to round-off, 1.2–1.3×
+    faster at 100–400 bubbles). ``relax_topology``'s own default stays SuperLU: the creep baseline.
     """
+    kw["ldl"] = ldl
     t1s: list[T1Result] = []
     if continuation:
         A_now = bubble_areas(foam)
@@ -159,11 +164,13 @@ def relax_topology(
     compiled: bool = False,
     fast: bool = False,
     factor=None,
+    ldl: bool = False,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
     ``on_t1(foam, T1Result)``, if given, is called right after every T1 (e.g. to check invariants).
-    ``compiled``, ``fast``: the numba residual and Jacobian, the fast Newton–Krylov (``SolveOptions``).
+    ``compiled``, ``fast``, ``ldl``: the numba residual and Jacobian, the fast Newton–Krylov, LDLᵀ
+    factorisations (``SolveOptions``).
     ``factor``: a factorisation of an earlier Jacobian with the same unknowns (e.g. from before a T1), the
     first solve's preconditioner; then each round's last one preconditions the next, across the round's
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
@@ -184,7 +191,7 @@ def relax_topology(
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast, factor=factor)
+                     compiled=compiled, fast=fast, factor=factor, ldl=ldl)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
@@ -228,7 +235,7 @@ def relax_topology(
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
-                         fast=fast, factor=None if factor is None else info.factor)
+                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")

@@ -358,6 +358,41 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
     return "\n".join(lines)
 
 
+def own_foams(cfg, cal, sigma_y, runs_dir: Path, folder: Path) -> str:
+    """The lattice against the very foams it was calibrated on (the calibration's own creep runs, at the
+    stresses it shares with the predictions): no sampling of other foams between the two, so what is
+    left is the model's. Per stress, then odd in σ (paired over the foams), at the earliest end of the
+    runs compared. A markdown table."""
+    runs = {}
+    for path in sorted(Path(runs_dir).glob("sample*_stress*.nc")):
+        ds = read_dataset(path)
+        runs.setdefault(round(float(ds.attrs["stress_fraction"]), 6), {})[int(path.name[6:9])] = ds
+    lines = ["| σ/σ_y | model | t | calibration foams | lattice | lattice/foams | s.e. apart | agrees |",
+             "| ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    N = cfg.bubbles
+
+    def at(ds, t):
+        return np.interp(t, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
+
+    shared = [f for f in cfg.stresses if round(f, 6) in runs]
+    cases = [((f,), f"{f:+.3g}") for f in shared] + [((f, -f), f"±{f:.3g} (odd)") for f in shared
+                                                      if f > 0 and -f in shared]
+    for fs, label in cases:
+        foams = sorted(set.intersection(*(set(runs[round(f, 6)]) for f in fs)))
+        t = min(float(runs[round(f, 6)][j].time.values[-1]) for f in fs for j in foams)
+        per = [[at(runs[round(f, 6)][j], t) for j in foams] for f in fs]
+        d = np.array(per[0]) if len(fs) == 1 else (np.array(per[0]) - np.array(per[1])) / 2
+        dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+        for model in cfg.models:
+            preds = [_prediction(cal, cfg, N, f, sigma_y, model, folder) for f in fs]
+            lat = _creep_at(preds[0], t) if len(fs) == 1 else (_creep_at(preds[0], t) - _creep_at(preds[1], t)) / 2
+            lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+            comb, ok = verdict(dm, dse, lm, lse)
+            lines.append(f"| {label} | {model} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | {lm:+.4f} ± {lse:.4f} | "
+                         f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} |")
+    return "\n".join(lines)
+
+
 def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     """The prediction against the lattice's resolution (sites per bubble) at the largest size and the
     largest stress within 0.25 σ_y, at the comparison time t_c, each model: a markdown table."""
@@ -567,7 +602,9 @@ def _run_study(cfg, out, client, log, scene_text):
     write_dataset(ds, out / "multiscale.nc")
     figure(cfg, curves, sigma_y, out / "figures" / "compliance.png")
     text = ("# Multiscale validation\n\n" + table(ds) + "\n\n## The creep response, odd in σ\n\n"
-            + odd_part(cfg, cal, sigma_y, direct, out / "predict", left_out) + "\n\n## Events, one estimator for both scales\n\n"
+            + odd_part(cfg, cal, sigma_y, direct, out / "predict", left_out)
+            + "\n\n## The lattice against its own calibration foams\n\n"
+            + own_foams(cfg, cal, sigma_y, calibration_runs_dir(out / "calibration", cal_cfg), out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
             + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")

@@ -105,3 +105,31 @@ def test_a_pickled_factor_is_factorised_again_the_same_way():
     H = pickle.loads(pickle.dumps(F))
     assert H._kind == "superlu_safe"
     assert np.array_equal(H.solve(b, verify=False), F.solve(b, verify=False))
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_relax_with_ldl_is_the_superlu_relaxation(mode, monkeypatch):
+    """relax() factorises by LDLᵀ by default: from the same raw Voronoi start (areas far from their
+    targets, T1s on the way) it reaches SuperLU's state — the same T1s, the same energy and pressures to
+    round-off — and it really took the LDLᵀ path."""
+    from mesofoam.calibrate.foam.geometry import energy
+    from mesofoam.calibrate.foam.relax import relax
+
+    real = linsolve.Factor.__init__
+    out = {}
+    for flag in (False, True):
+        made = []
+
+        def spy(self, A, border=None):
+            made.append(border)
+            real(self, A, border)
+
+        monkeypatch.setattr(linsolve.Factor, "__init__", spy)
+        f = voronoi_foam(80, 11, areas="equal")
+        r = relax(f, mode, 0.03 if mode == "stress" else 0.0, ldl=flag)
+        assert made and all((b is not None) == flag for b in made)
+        out[flag] = (len(r.t1s), energy(f), f.pressure.copy(), f.box.gamma)
+    assert out[True][0] == out[False][0] > 0
+    assert out[True][1] == pytest.approx(out[False][1], rel=1e-12)
+    np.testing.assert_allclose(out[True][2], out[False][2], atol=1e-9)
+    assert out[True][3] == pytest.approx(out[False][3], abs=1e-9)

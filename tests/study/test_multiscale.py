@@ -80,6 +80,15 @@ def test_files_and_the_comparison(study):
     assert abs(float(row.sigmas_total)) <= abs(float(row.sigmas))
     other = ds.sel(size=40, stress=0.25, model="elastic_interactions")
     assert np.isnan(float(other.calibration_err)) and int(other.agrees_total) == -1
+    # the lattice against its own calibration foams: their creep at the earliest end of their runs
+    cal_runs = [xr.open_dataset(f) for f in sorted((out / "calibration" / "calibrate_runs").glob("*/sample*_stress*.nc"))]
+    at_025 = [r for r in cal_runs if r.attrs["stress_fraction"] == 0.25]
+    assert len(at_025) == 3
+    t_own = min(float(r.time[-1]) for r in at_025)
+    own = np.mean([np.interp(t_own, r.time.values, r.strain.values) - float(r.strain[0]) for r in at_025])
+    md = (out / "multiscale.md").read_text()
+    line = next(x for x in md.splitlines() if x.startswith("| +0.25 | mean_field |"))
+    assert f"| {own:+.4f} ± " in line and f"| {t_own:.3g} |" in line
     # a creep under positive stress: both scales strain forward
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
