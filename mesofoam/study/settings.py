@@ -112,8 +112,8 @@ class MultiscaleConfig:
     n_boot: int = param(200, Int(50), "draws", "bootstrap draws of the calibration")
     jackknife_models: tuple = param((), Seq(Choice(*MODELS), 0, True), "",
                                     "models whose predictions also carry the calibration's own error: the "
-                                    "calibration made again without each of its foams, one more prediction "
-                                    "per foam (calibrate.jackknife); each one of models")
+                                    "calibration made again without each of its foams, two more predictions "
+                                    "per foam and point, two lattice seed sets (calibrate.jackknife); each one of models")
 
     def __post_init__(self):
         if len(self.direct_samples) != len(self.sizes):
