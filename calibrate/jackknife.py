@@ -34,8 +34,8 @@ def left_out_calibrations(runs_dir, out_dir, *, key: str, n_boot: int, seed: int
     paths = []
     for j in range(m):
         path = out_dir / f"without-{j:03d}.nc"
-        if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == key
-                and int(read_dataset(path).attrs.get("left_out", -1)) == j):
+        attrs = read_dataset(path).attrs if path.is_file() else {}
+        if not (attrs.get("calibration_key") == key and int(attrs.get("left_out", -1)) == j):
             ds = build_calibration(pool_directory(runs_dir, leave_out=j), n_boot=n_boot, seed=seed,
                                    attrs={"calibration_key": key, "left_out": j, "samples_of_full": m})
             write_calibration(ds, path)
@@ -43,6 +43,25 @@ def left_out_calibrations(runs_dir, out_dir, *, key: str, n_boot: int, seed: int
                 log(f"  jackknife: calibration without foam {j} ({j + 1}/{m})")
         paths.append(path)
     return paths
+
+
+def beside(calibration_path) -> list[Path]:
+    """The left-out calibrations made for the calibration file ``calibration_path`` (its folder's
+    ``jackknife/without-###.nc`` with its ``calibration_key``), foam 0 first; [] if there are none."""
+    path = Path(calibration_path)
+    key = read_dataset(path).attrs.get("calibration_key")
+    found = []
+    for p in sorted((path.parent / "jackknife").glob("without-*.nc")):
+        attrs = read_dataset(p).attrs
+        if key is not None and attrs.get("calibration_key") == key:
+            found.append(p)
+    m = int(read_dataset(found[0]).attrs.get("samples_of_full", -1)) if found else 0
+    return found if len(found) == m else []
+
+
+def repeat_seed(seed: int) -> int:
+    """The lattice seed of the repetition that takes the noise out (:func:`standard_error`'s ``repeat``)."""
+    return int(np.random.SeedSequence([int(seed), 2]).generate_state(1)[0])
 
 
 def standard_error(values, repeat=None) -> float:

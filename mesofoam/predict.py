@@ -16,11 +16,13 @@ SHA-256, the seed. Samples are seeded from ``SeedSequence(seed).spawn(K)``.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from . import estimators as est
+from .calibrate import jackknife
 from .core.errors import InputError
 from .core.io import provenance
 from .lattice.config import RunConfig, check_creep_stress
@@ -46,11 +48,19 @@ def duration(law, bubbles: int, until_bubbles: int) -> float:
 
 def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, samples: int = 24,
             model: str = DEFAULT_MODEL, seed: int = 0, progress=None, events: bool = False,
-            sites_per_bubble: float = 1.0):
+            sites_per_bubble: float = 1.0, calibration_error: bool = False, t_end: float | None = None):
     """K lattice samples of the creep of an N-bubble foam (module docstring); ``calibration``: a path or a
     :class:`~mesofoam.lattice.params.Calibration`. With ``events``: also the events of each sample up to
-    t_end (``mesofoam.estimators.Events``, positions in √⟨A⟩₀), returned as (Dataset, [Events])."""
+    t_end (``mesofoam.estimators.Events``, positions in √⟨A⟩₀), returned as (Dataset, [Events]).
+
+    ``calibration_error``: also the error the calibration's own sampling puts on the mean (its left-out
+    calibrations beside it, ``calibrate.jackknife``: ``mesofoam calibrate --jackknife``), each predicting
+    again with these seeds and with :func:`~mesofoam.calibrate.jackknife.repeat_seed`'s:
+    ``strain_calibration_err``, ``creep_strain_calibration_err`` and ``strain_total_err`` (the sampling
+    and calibration errors combined). 2 m + 1 predictions for a calibration of m foams, all to the same
+    times. ``t_end``: run to this time (1/(κT)) instead of the calibrated law's time to ``until_bubbles``."""
     cal = calibration if isinstance(calibration, Calibration) else Calibration.read(calibration)
+    left_out = _left_out(cal) if calibration_error else []
     if isinstance(cal.ageing, str):
         raise InputError(f"predict: {cal.ageing}")
     if model not in MODELS:
@@ -70,7 +80,7 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
         raise InputError(f"predict: {cal.path} has no smooth_recovery (a calibration made before it was "
                          f"measured); make the calibration again (its runs are reused) or use --model mean_field")
     law = params.ageing
-    t_end = duration(law, bubbles, until_bubbles)
+    t_end = duration(law, bubbles, until_bubbles) if t_end is None else float(t_end)
     area = float(bubbles)
     expected = law.events_by(area, t_end)
     # past t_end in every sample, but no more than the box can ever make (its bubbles coarsen away)
@@ -117,4 +127,43 @@ def predict(calibration, *, bubbles: int, stress: float, until_bubbles: int, sam
         stress_over_sigma_y=float(stress / params.sigma_y), samples=int(samples), seed=int(seed), lattice_L=L,
         site_area=float(params.site_area), t_end=float(t_end), n_events=n_events, samples_short=int(short),
         seeds_note="sample k uses SeedSequence(seed).spawn(samples)[k]"))
+    if left_out:
+        out = out.assign(**_calibration_error(left_out, bubbles=bubbles, stress=stress, until_bubbles=until_bubbles,
+                                              samples=samples, model=model, seed=seed,
+                                              sites_per_bubble=sites_per_bubble, t_end=t_end, times=times,
+                                              sampling=out.strain_err))
+        out.attrs.update(calibration_error=f"delete-one jackknife over the calibration's {len(left_out)} foams, "
+                                           "two seed sets (mesofoam.calibrate.jackknife)")
     return (out, tables) if events else out
+
+
+def _left_out(cal: Calibration) -> list:
+    """The left-out calibrations beside ``cal``'s file, or a one-line InputError saying how to make them."""
+    paths = jackknife.beside(cal.path)
+    if not paths:
+        raise InputError(f"--calibration-error needs the calibration made again without each of its foams, in "
+                         f"{Path(cal.path).parent / 'jackknife'}: make them with `mesofoam calibrate SCENE --out "
+                         f"{Path(cal.path).parent} --jackknife` (its runs are reused)")
+    return [Calibration.read(p) for p in paths]
+
+
+def _calibration_error(left_out: list, *, times, sampling, **kw) -> dict:
+    """Per time: the jackknife standard error of the mean strain and creep strain over the left-out
+    calibrations (two seed sets, ``jackknife.standard_error``), and the total with the sampling error."""
+    reps = {}
+    for s in (kw["seed"], jackknife.repeat_seed(kw["seed"])):
+        curves = np.array([np.interp(times, p.time.values, p.strain.values)
+                           for p in (predict(c, **{**kw, "seed": s}) for c in left_out)])
+        reps[s] = curves
+    a, b = reps.values()
+    strain = np.array([jackknife.standard_error(a[:, i], b[:, i]) for i in range(times.size)])
+    creep = np.array([jackknife.standard_error(a[:, i] - a[:, 0], b[:, i] - b[:, 0]) for i in range(times.size)])
+
+    def v(data, long_name):
+        return ("time", data, {"units": "1", "long_name": long_name})
+
+    return {"strain_calibration_err": v(strain, "standard error of the mean strain from the calibration's own "
+                                                "sampling (jackknife over its foams)"),
+            "creep_strain_calibration_err": v(creep, "the same for the creep strain gamma(t) - gamma(0)"),
+            "strain_total_err": v(np.hypot(sampling.values, strain), "sampling and calibration errors of the mean "
+                                                                     "strain combined")}

@@ -22,6 +22,9 @@ def register(sub):
     p.add_argument("--seed", type=whole(0, name="--seed"), default=0, help="SeedSequence entropy of the samples")
     p.add_argument("--sites-per-bubble", type=finite, default=1.0,
                    help="lattice resolution (default 1: the model's definition, docs/multiscale.md)")
+    p.add_argument("--calibration-error", action="store_true",
+                   help="also the error from the calibration's own sampling: its left-out calibrations (mesofoam "
+                        "calibrate --jackknife) each predict again, 2 m + 1 predictions for m foams")
     p.add_argument("--out", required=True, help="output netCDF file (written atomically)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=_predict)
@@ -40,9 +43,11 @@ def _predict(args) -> int:
     with P.bar("predict", args.samples, "samples", enabled=not args.no_progress) as bar:
         ds = predict(args.calibration, bubbles=args.bubbles, stress=args.stress, until_bubbles=args.until_bubbles,
                      samples=args.samples, model=args.model, seed=args.seed, sites_per_bubble=args.sites_per_bubble,
-                     progress=lambda k: bar.update(k - bar.n))
+                     progress=lambda k: bar.update(k - bar.n), calibration_error=args.calibration_error)
     write_dataset(ds, args.out)
     c = ds.creep_strain
+    cal = (f", +- {float(ds.creep_strain_calibration_err[-1]):.2g} from the calibration"
+           if "creep_strain_calibration_err" in ds else "")
     print(f"predict: creep strain at t = {float(ds.time[-1]):.4g}: {float(c[-1]):+.4g} +- {float(ds.strain_err[-1]):.2g} "
-          f"(sample sd {float(ds.strain_sd[-1]):.2g}) [{time.perf_counter() - t0:.1f} s] -> {args.out}")
+          f"(sample sd {float(ds.strain_sd[-1]):.2g}){cal} [{time.perf_counter() - t0:.1f} s] -> {args.out}")
     return 0

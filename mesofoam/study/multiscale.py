@@ -110,9 +110,9 @@ def run_direct(specs, folder: Path, client, log) -> dict:
 
 
 def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: float = 1.0, events: bool = True,
-                seed: int | None = None):
+                seed: int | None = None, t_end: float | None = None):
     """A lattice prediction and (with ``events``) the statistics of its events (cached in ``folder``);
-    ``seed``: the lattice's (default: the study's)."""
+    ``seed``: the lattice's (default: the study's); ``t_end``: its end time (default: the calibrated law's)."""
     seed = cfg.seed if seed is None else seed
     name = f"N{N}_f{f:+.3f}_{model}" + ("" if sites_per_bubble == 1.0 else f"_spb{sites_per_bubble:g}") + ".nc"
     path = folder / name
@@ -122,6 +122,8 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
         key["options"] = effect_options(model)
     if not events:
         key["events"] = False
+    if t_end is not None:
+        key["t_end"] = t_end
     key = json.dumps(key)
     if path.is_file():
         ds = read_dataset(path)
@@ -129,7 +131,7 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
             return ds
     pred = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
                    samples=cfg.lattice_samples, model=model, seed=seed, events=events,
-                   sites_per_bubble=sites_per_bubble)
+                   sites_per_bubble=sites_per_bubble, t_end=t_end)
     if events:
         pred, tables = pred
         pred = pred.assign(**_event_statistics(tables, "sample", f * sigma_y))
@@ -185,13 +187,15 @@ def _creep_at(pred: xr.Dataset, t: float) -> np.ndarray:
     return np.array([np.interp(t, pred.time.values, s) - s[0] for s in pred.sample_strain.values])
 
 
-def _left_out(cfg, left_out: list, N, f, sigma_y, model, folder: Path) -> tuple[list, list]:
-    """The prediction of (N, f, model) from each left-out calibration (``calibrate.jackknife``), twice: with
-    the study's lattice seeds and with independent ones (their cross product takes the lattice's own noise
-    out of the jackknife, ``jackknife.standard_error``)."""
-    other = int(np.random.SeedSequence([cfg.seed, 2]).generate_state(1)[0])
+def _left_out(cfg, left_out: list, N, f, sigma_y, model, folder: Path, t_end: float) -> tuple[list, list]:
+    """The prediction of (N, f, model) from each left-out calibration (``calibrate.jackknife``) to the
+    full calibration's ``t_end`` (the same times), twice: with the study's lattice seeds and with
+    independent ones (their cross product takes the lattice's own noise out of the jackknife,
+    ``jackknife.standard_error``)."""
+    other = jackknife.repeat_seed(cfg.seed)
     return tuple([_prediction(c, cfg, N, f, sigma_y, model, folder / "jackknife" / f"seed{s}" / f"without-{j:03d}",
-                              events=False, seed=s) for j, c in enumerate(left_out)] for s in (cfg.seed, other))
+                              events=False, seed=s, t_end=t_end) for j, c in enumerate(left_out)]
+                 for s in (cfg.seed, other))
 
 
 def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, log, left_out=()) -> xr.Dataset:
@@ -220,7 +224,8 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                 cal_err, total, ok_total = math.nan, math.nan, -1
                 if model in cfg.jackknife_models and left_out:
                     cal_err = jackknife.standard_error(*([_creep_at(p, t_c).mean() for p in preds]
-                                                         for preds in _left_out(cfg, left_out, N, f, sigma_y, model, folder)))
+                                                         for preds in _left_out(cfg, left_out, N, f, sigma_y, model, folder,
+                                                                                float(pred.attrs["t_end"]))))
                     comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))
                     total, ok_total = (lm - dm) / comb_total, int(ok_total)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
@@ -348,7 +353,8 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
                 comb, ok = verdict(dm, dse, lm, lse)
                 extra = "— | — | —"
                 if model in cfg.jackknife_models and left_out:
-                    plus, minus = (_left_out(cfg, left_out, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
+                    plus, minus = (_left_out(cfg, left_out, N, sgn * f, sigma_y, model, folder, float(q.attrs["t_end"]))
+                                   for sgn, q in ((1, pp), (-1, pm)))
                     cal_err = jackknife.standard_error(*([(_creep_at(a, t).mean() - _creep_at(b, t).mean()) / 2
                                                           for a, b in zip(p, q)] for p, q in zip(plus, minus)))
                     comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))

@@ -162,3 +162,45 @@ def test_predict_command(study, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert "has no smooth_recovery" in err[-1] and "--model mean_field" in err[-1], err
     assert main(["predict", str(old)] + args[2:-1] + ["--model", "mean_field", "--out", str(out)]) == 0
+
+
+def test_predict_with_the_calibration_error(study, tmp_path, capsys):
+    """predict --calibration-error: the left-out calibrations beside the file each predict again (the
+    study's seeds and the repetition's), and the jackknife per time is the study's own numbers — the
+    study's cached left-out predictions of the same point give the same s_J at every time; without the
+    left-out calibrations, one line that says how to make them, exit 2, nothing written."""
+    d, _ = study
+    out = d / "out"
+    cal = out / "calibration" / "calibration.nc"
+    sy = float(xr.open_dataset(cal).sigma_y)
+    f = 0.25
+    path = tmp_path / "p.nc"
+    assert main(["predict", str(cal), "--bubbles", "40", "--stress", f"{f * sy}", "--until-bubbles", "20",
+                 "--samples", "6", "--model", "mean_field", "--seed", "5", "--calibration-error", "--no-progress",
+                 "--out", str(path)]) == 0
+    assert "from the calibration" in capsys.readouterr().out
+    p = xr.open_dataset(path)
+    np.testing.assert_allclose(p.strain_total_err.values, np.hypot(p.strain_err.values, p.strain_calibration_err.values),
+                               rtol=1e-12)
+    seeds = (5, jackknife.repeat_seed(5))
+    assert sorted(x.name for x in (out / "predict" / "jackknife").iterdir()) == sorted(f"seed{s}" for s in seeds)
+    a, b = (np.array([xr.open_dataset(g).strain.values
+                      for g in sorted((out / "predict" / "jackknife" / f"seed{s}").glob("without-*/N40_*mean_field.nc"))])
+            for s in seeds)
+    assert a.shape == b.shape == (3, p.sizes["time"])
+    for s in seeds:  # the same times as the full calibration's prediction
+        for g in (out / "predict" / "jackknife" / f"seed{s}").glob("without-*/N40_*mean_field.nc"):
+            np.testing.assert_array_equal(xr.open_dataset(g).time.values, p.time.values)
+    for i in (50, 120, 199):
+        assert float(p.strain_calibration_err[i]) == pytest.approx(jackknife.standard_error(a[:, i], b[:, i]), rel=1e-12)
+        assert float(p.creep_strain_calibration_err[i]) == pytest.approx(
+            jackknife.standard_error(a[:, i] - a[:, 0], b[:, i] - b[:, 0]), rel=1e-12)
+    # a calibration without its left-out calibrations
+    lone = tmp_path / "lone" / "calibration.nc"
+    lone.parent.mkdir()
+    lone.write_bytes(cal.read_bytes())
+    bad = tmp_path / "bad.nc"
+    assert main(["predict", str(lone), "--bubbles", "40", "--stress", f"{f * sy}", "--until-bubbles", "20",
+                 "--calibration-error", "--no-progress", "--out", str(bad)]) == 2 and not bad.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--jackknife" in err[0] and "jackknife" in err[0], err
