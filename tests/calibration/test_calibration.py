@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from mesofoam.calibrate import jackknife
 from mesofoam.calibrate.config import CalibrateConfig
 from mesofoam.core import schema
 from mesofoam.scene import load as load_scene
@@ -229,3 +230,12 @@ def test_small_scene_end_to_end(tmp_path, capsys):
     assert p.c == pytest.approx(float(ds.c)) and p.c > 0
     assert len(list((out / "figures").glob("*.png"))) >= 7
     assert "wrote" in capsys.readouterr().out
+    # --jackknife: the same calibration (its runs reused), and beside it one per foam left out
+    capsys.readouterr()
+    assert main(["calibrate", str(ROOT / "runs" / "calibration-small.toml"), "--out", str(out), "--jackknife",
+                 "--no-progress"]) == 0
+    assert "calibrations with one foam left out" in capsys.readouterr().out
+    left = jackknife.beside(out / "calibration.nc")
+    assert len(left) == ds.sizes["foam"] == 3
+    assert all(read_calibration(f).sizes["foam"] == 2 for f in left)
+    xr.testing.assert_identical(read_calibration(out / "calibration.nc").drop_attrs(), ds.drop_attrs())
