@@ -14,6 +14,8 @@ the T1; lattice: 2 e2 / N, its share of Eq. 3).
 * :func:`quadrupole` — Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at
   distance r: > 0 means later events follow the quadrupolar field of earlier ones;
 * :func:`step_histogram` — the distribution of strain steps;
+* :func:`bias_shape` — the shape of the orientation's answer to a stress: maximum-likelihood fits of the
+  linear two-state rule and of a saturating one (tanh) with the same slope at zero;
 * :func:`stress_response` — how the orientation answers to the stress, global and local: the linear fit
   of sign(sin 2α) (whose mean is P+ − P−) to the imposed stress σ and to the local stress's departure from
   it, s − σ, over the events of many runs (each run summed by :func:`stress_sums`, so cached runs keep
@@ -212,6 +214,46 @@ def stress_response(sums, sigmas, *, n_boot: int = 400, seed: int = 0) -> dict:
         warnings.simplefilter("ignore", RuntimeWarning)
         err = np.nanstd(draws, axis=0, ddof=1)
     return {k: float(v) for k, v in zip(keys, best)} | {f"{k}_err": float(e) for k, e in zip(keys, err)}
+
+
+BIAS_SHAPES = ("linear", "tanh")
+
+
+def bias_curve(shape: str, m):
+    """P+ − P− of a shape at χ s = ``m``: the lattice's rule clip(m, ±1), or tanh(m)."""
+    return np.clip(m, -1.0, 1.0) if shape == "linear" else np.tanh(m)
+
+
+def _bias_loglik(shape: str, chi: float, y, s) -> float:
+    """log-likelihood of orientations y = ±1 at stresses s when P(y) = (1 + y · P+−P−) / 2 (a probability
+    the rule makes 0, where it clips against an event, counts as 1e-12)."""
+    return float(np.log(np.maximum((1 + y * bias_curve(shape, chi * s)) / 2, 1e-12)).sum())
+
+
+def bias_shape(alpha, stress, *, chi_max: float = 40.0) -> dict:
+    """Which shape of P+ − P− against the stress an orientation answered to the events support:
+    maximum-likelihood fits of P+ − P− = clip(χ s, ±1) (the lattice's two-state rule, s1 = 0) and of the
+    saturating tanh(χ s), which has the same slope χ at s = 0 and turns over before it reaches 1 (events:
+    angles ``alpha``, stresses ``stress`` in T/√⟨A⟩₀, NaN = none, skipped). {shape: {"chi", "chi_err",
+    "loglik"}} for both shapes (χ in √⟨A⟩₀/T, its error from the log-likelihood's curvature; one
+    parameter each, so the log-likelihoods compare directly: a difference of 2 is odds of e² ≈ 7.4)."""
+    from scipy.optimize import minimize_scalar
+
+    s = np.asarray(stress, float)
+    ok = np.isfinite(s)
+    s, y = s[ok], np.sign(np.sin(2 * np.asarray(alpha, float)[ok]))
+    out = {}
+    for shape in BIAS_SHAPES:
+        grid = np.linspace(-chi_max, chi_max, 161)
+        k = int(np.argmax([_bias_loglik(shape, c, y, s) for c in grid]))
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        r = minimize_scalar(lambda c: -_bias_loglik(shape, c, y, s), bounds=(lo, hi), method="bounded",
+                            options={"xatol": 1e-7})
+        chi, best = float(r.x), -float(r.fun)
+        h = 1e-3 * max(abs(chi), 1.0)
+        curv = (2 * best - _bias_loglik(shape, chi + h, y, s) - _bias_loglik(shape, chi - h, y, s)) / h**2
+        out[shape] = {"chi": chi, "chi_err": 1 / math.sqrt(curv) if curv > 0 else math.nan, "loglik": best}
+    return out
 
 
 def step_histogram(ev: Events, edges) -> np.ndarray:

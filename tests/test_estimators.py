@@ -154,3 +154,37 @@ def test_stress_response_of_mean_field_has_no_local_departure():
                             n_boot=100)
     assert r["local_sd"] == 0 and math.isnan(r["chi_local"])
     assert abs(r["chi_global"] - 5.0) < 3 * r["chi_global_err"] and r["chi_global_err"] < 0.5
+
+
+def _shaped(rng, pm_of_s, n=20000, s_max=0.15):
+    """Orientations drawn with P+ − P− = ``pm_of_s``(s) at stresses s uniform in (−s_max, s_max)."""
+    s = rng.uniform(-s_max, s_max, n)
+    plus = rng.random(n) < 0.5 * (1 + pm_of_s(s))
+    return np.where(plus, 1.0, -1.0) * rng.uniform(0.05, np.pi / 2 - 0.05, n), s
+
+
+def test_bias_shape_recovers_the_shape_and_slope_it_was_drawn_with():
+    """Drawn from tanh(6 s) the tanh fit finds χ = 6 within 3 errors and is the likelier shape; drawn from
+    the linear rule 5 s it is the other way round; the errors are the scatter of repeated draws."""
+    rng = np.random.default_rng(21)
+    r = est.bias_shape(*_shaped(rng, lambda s: np.tanh(6 * s)))
+    assert abs(r["tanh"]["chi"] - 6.0) < 3 * r["tanh"]["chi_err"] and r["tanh"]["chi_err"] < 0.3
+    assert r["tanh"]["loglik"] > r["linear"]["loglik"] + 5
+    assert r["linear"]["chi"] < r["tanh"]["chi"]  # a straight line through a curve that turns over is flatter
+    r = est.bias_shape(*_shaped(rng, lambda s: 5 * s))
+    assert abs(r["linear"]["chi"] - 5.0) < 3 * r["linear"]["chi_err"]
+    assert r["linear"]["loglik"] > r["tanh"]["loglik"] + 5
+    chis = [est.bias_shape(*_shaped(rng, lambda s: 5 * s, n=5000))["linear"] for _ in range(12)]
+    sd = np.std([c["chi"] for c in chis], ddof=1)
+    assert 0.6 < np.mean([c["chi_err"] for c in chis]) / sd < 1.6
+
+
+def test_bias_shape_skips_events_without_a_stress_and_finds_no_bias_in_unbiased_ones():
+    rng = np.random.default_rng(5)
+    alpha, s = _shaped(rng, lambda s: 0 * s, n=8000)
+    s[:100] = np.nan
+    r = est.bias_shape(alpha, s)
+    for shape in est.BIAS_SHAPES:
+        assert abs(r[shape]["chi"]) < 3 * r[shape]["chi_err"]
+    # NaN stresses are skipped: the same as the events that have one
+    assert est.bias_shape(alpha[100:], s[100:])["tanh"]["loglik"] == pytest.approx(r["tanh"]["loglik"], abs=1e-9)

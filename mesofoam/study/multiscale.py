@@ -478,6 +478,24 @@ def rule_shape(cal_ds: xr.Dataset, cal, sigma_y: float, bins: int = 8) -> str:
         rule = p_plus_minus(law, chi_coefficient(law, chi), 0.0, float(s_ring[m].mean()))
         lines.append(f"| {a / sigma_y:+.2f} to {b / sigma_y:+.2f} | {int(m.sum())} | {s_ring[m].mean() / sigma_y:+.3f} | "
                      f"{pm:+.3f} ± {se:.3f} | {rule:+.3f} | {(pm - rule) / se:+.1f} |")
+    return "\n".join(lines) + "\n\n" + bias_shapes(cal_ds, sigma_y)
+
+
+def bias_shapes(cal_ds: xr.Dataset, sigma_y: float) -> str:
+    """The linear two-state rule against a saturating one (tanh, the same slope at zero), each fitted by
+    maximum likelihood to the calibration's T1s (``estimators.bias_shape``) against the imposed stress of
+    their run and against the ring stress: a markdown table with what each says at 0.25 and 0.4 σ_y."""
+    alpha = cal_ds.alpha.values
+    stresses = {"imposed σ": cal_ds.run_stress.values[cal_ds.t1_run.values.astype(int)],
+                "ring s": cal_ds.t1_stress_ring.values}
+    lines = ["| stress | shape | χ (√A/T) | log-likelihood − the linear's | P+ − P− at 0.25 σ_y | at 0.4 σ_y |",
+             "| --- | --- | ---: | ---: | ---: | ---: |"]
+    for name, stress in stresses.items():
+        fits = est.bias_shape(alpha, stress)
+        for shape, r in fits.items():
+            at = [float(est.bias_curve(shape, r["chi"] * f * sigma_y)) for f in (0.25, 0.4)]
+            lines.append(f"| {name} | {shape} | {r['chi']:.2f} ± {r['chi_err']:.2f} | "
+                         f"{r['loglik'] - fits['linear']['loglik']:+.2f} | {at[0]:+.3f} | {at[1]:+.3f} |")
     return "\n".join(lines)
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from mesofoam import estimators as est
 from mesofoam.calibrate import jackknife
 from mesofoam.calibrate.budget import budget
 from mesofoam.cli import main
@@ -102,6 +103,11 @@ def test_files_and_the_comparison(study):
     # the local stress at the events, one estimator for the calibration's runs and the lattice's
     md = (out / "multiscale.md").read_text()
     assert "| bubble (calibration runs) | 20 | 9 |" in md and "| lattice `elastic_interactions` | 40 | 6 |" in md
+    # the shape of the rule: both shapes fitted to the calibration's T1s against their run's imposed stress
+    fits = est.bias_shape(cal.alpha.values, cal.run_stress.values[cal.t1_run.values.astype(int)])
+    line = next(x for x in md.splitlines() if x.startswith("| imposed σ | tanh |"))
+    assert f"| {fits['tanh']['chi']:.2f} ± " in line
+    assert f"| {fits['tanh']['loglik'] - fits['linear']['loglik']:+.2f} |" in line
     # the film-length coupling moves the mean-field creep the way the calibrated beta says
     beta = float(xr.open_dataset(out / "calibration" / "calibration.nc").lambda_alpha_coupling)
     fixed = float(ds.lattice.sel(size=40, stress=0.25, model="mean_field_constant_length"))
