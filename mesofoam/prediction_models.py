@@ -20,7 +20,7 @@ from __future__ import annotations
 #: ⟨A⟩(0) = ⟨A⟩₀
 REVISION = 3  # (a new model, as elastic_interactions_footprint, changes no other model's numbers)
 
-#: the default (docs/multiscale.md): its creep strain agrees with the direct runs' (10 % or 2 s.e.) in 10 of
+#: the default (docs/multiscale.md): its creep strain agrees with the direct runs' (10 % or 2 s.e.) in 11 of
 #: the 12 rows with |σ| ≤ 0.25 σ_y at 1, 4 and 16 times the calibration's size (mean_field: 8), in all 12
 #: with the calibration's own error in the prediction's (calibrate.jackknife), its odd response within 8 %
 #: at 4 and 16 times
