@@ -220,7 +220,9 @@ BIAS_SHAPES = ("linear", "tanh")
 
 
 def bias_curve(shape: str, m):
-    """P+ − P− of a shape at χ s = ``m``: the lattice's rule clip(m, ±1), or tanh(m)."""
+    """P+ − P− of a shape at χ s = ``m``, vectorised: clip(m, ±1), or tanh(m). "linear" is
+    ``contract.p_plus_minus`` of the halves law everywhere and of the two-state law where it does not clip
+    (that one, a scalar quadrature, is too slow for a likelihood over thousands of events)."""
     return np.clip(m, -1.0, 1.0) if shape == "linear" else np.tanh(m)
 
 
@@ -242,9 +244,8 @@ def bias_shape(alpha, stress, *, chi_max: float = 40.0) -> dict:
     s = np.asarray(stress, float)
     ok = np.isfinite(s)
     s, y = s[ok], np.sign(np.sin(2 * np.asarray(alpha, float)[ok]))
-    out = {}
+    out, grid = {}, np.linspace(-chi_max, chi_max, 161)
     for shape in BIAS_SHAPES:
-        grid = np.linspace(-chi_max, chi_max, 161)
         k = int(np.argmax([_bias_loglik(shape, c, y, s) for c in grid]))
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
         r = minimize_scalar(lambda c: -_bias_loglik(shape, c, y, s), bounds=(lo, hi), method="bounded",

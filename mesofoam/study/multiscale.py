@@ -443,7 +443,7 @@ def local_stress(cfg, cal, cal_ds: xr.Dataset, sigma_y: float, direct: dict, fol
         sums = [est.stress_sums(cal_ds.alpha.values[run == k], cal_ds.t1_stress_ring.values[run == k], sig)
                 for k, sig in enumerate(cal_ds.run_stress.values)]
         row("bubble (calibration runs)", cfg.bubbles, sums, cal_ds.run_stress.values)
-        shape = rule_shape(cal_ds, cal, sigma_y)
+        shape = rule_shape(cal_ds, cal, sigma_y) + "\n\n" + bias_shapes(cal_ds, sigma_y)
     for size in cfg.sizes:
         N = size * cfg.bubbles
         sums, sig = [], []
@@ -478,7 +478,7 @@ def rule_shape(cal_ds: xr.Dataset, cal, sigma_y: float, bins: int = 8) -> str:
         rule = p_plus_minus(law, chi_coefficient(law, chi), 0.0, float(s_ring[m].mean()))
         lines.append(f"| {a / sigma_y:+.2f} to {b / sigma_y:+.2f} | {int(m.sum())} | {s_ring[m].mean() / sigma_y:+.3f} | "
                      f"{pm:+.3f} ± {se:.3f} | {rule:+.3f} | {(pm - rule) / se:+.1f} |")
-    return "\n".join(lines) + "\n\n" + bias_shapes(cal_ds, sigma_y)
+    return "\n".join(lines)
 
 
 def bias_shapes(cal_ds: xr.Dataset, sigma_y: float) -> str:
