@@ -51,3 +51,41 @@ def test_bad_input_one_line_exit_2(tmp_path, monkeypatch, args, message):
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert message in lines[0]
     assert (tmp_path / "x.nc").read_bytes() == b"keep me"  # nothing already written is damaged
+
+
+def test_relax_writes_the_file_xarrays_writer_would(tmp_path):
+    """`foam relax` writes its file without xarray (core.io.write_variables); it is the file
+    write_dataset makes of the same foam: same variables, dimensions, types, attributes (the floats'
+    _FillValue NaN among them) and values, and xarray reads both as identical Datasets."""
+    import netCDF4
+
+    from mesofoam.calibrate.foam.dataset import foam_attrs, foam_dataset, foam_variables
+    from mesofoam.calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.foam.relax import relax
+    from mesofoam.core.io import write_dataset, write_variables
+
+    foam = voronoi_foam(40, seed=5)
+    relax(foam)
+    attrs = {"source": "x.fe", "imposed_stress": 0.0, "t1_count": 3, "tol": 1e-10}
+    a = write_dataset(foam_dataset(foam, **attrs), tmp_path / "xarray.nc")
+    b = write_variables(tmp_path / "plain.nc", foam_variables(foam), foam_attrs(foam, **attrs))
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        xr.testing.assert_identical(da.load(), db.load())
+    with netCDF4.Dataset(a) as na, netCDF4.Dataset(b) as nb:
+        assert {k: len(d) for k, d in na.dimensions.items()} == {k: len(d) for k, d in nb.dimensions.items()}
+        assert na.__dict__ == nb.__dict__
+        assert set(na.variables) == set(nb.variables)
+        for name, va in na.variables.items():
+            vb = nb.variables[name]
+            assert (va.dtype, va.dimensions) == (vb.dtype, vb.dimensions), name
+            assert set(va.ncattrs()) == set(vb.ncattrs()), name
+            assert "_FillValue" in va.ncattrs() if va.dtype.kind == "f" else "_FillValue" not in va.ncattrs()
+            np.testing.assert_array_equal(va[...], vb[...])
+
+
+def test_write_variables_refuses_a_dimension_of_two_sizes(tmp_path):
+    from mesofoam.core.io import write_variables
+
+    with pytest.raises(ValueError, match="dimension bubble has 3, not 4"):
+        write_variables(tmp_path / "x.nc", {"a": ("bubble", np.zeros(3), {}), "b": ("bubble", np.zeros(4), {})})
+    assert not list(tmp_path.iterdir())

@@ -21,3 +21,14 @@ def test_nothing_heavy_before_the_first_line(code):
     probe = code + f"; import sys; print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip() == "[]", out
+
+
+def test_foam_relax_runs_without_xarray(tmp_path):
+    """The whole `foam relax` command (read, relax, write) imports neither xarray nor pandas: 0.3 s of
+    its 1 s (benchmarks/bench_foam.py times the command against Surface Evolver)."""
+    code = (f"from mesofoam.cli import main; main(['foam', 'relax', "
+            f"{str(ROOT / 'tests/data/evolver/voronoi_N400_s777.fe')!r}, '--out', {str(tmp_path / 'r.nc')!r}]); "
+            "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]", out
+    assert (tmp_path / "r.nc").stat().st_size > 0

@@ -28,9 +28,9 @@ sum of the counts of the frames before it.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from mesofoam.core.errors import InputError
 from mesofoam.core.io import read_dataset
@@ -38,6 +38,9 @@ from mesofoam.core.io import read_dataset
 from .evolver_io import read_evolver
 from .geometry import film_curvatures
 from .network import Box, Foam
+
+if TYPE_CHECKING:  # xarray is imported where a Dataset is made: not on `foam relax`'s start-up
+    import xarray as xr
 
 #: (dimension, count variable) of the ragged dimensions of a trajectory
 RAGGED = {"vertex": "frame_vertices", "film": "frame_films", "bubble": "frame_bubbles",
@@ -101,6 +104,8 @@ def trajectory_dataset(states: list[dict], **frame_vars) -> xr.Dataset:
 
     ``frame_vars``: extra ``{name: (data, units, long_name)}`` over ``frame`` (times, strains, ...).
     """
+    import xarray as xr
+
     if not states:
         raise ValueError("a trajectory needs at least one frame")
     data = {}
@@ -219,6 +224,6 @@ def as_foam(source, frame: int | None = None) -> Foam:
     """A Foam from a Foam, a foam-state Dataset (frame ``frame``) or a foam file (:func:`read_foam`)."""
     if isinstance(source, Foam):
         return source
-    if isinstance(source, xr.Dataset):
+    if hasattr(source, "data_vars"):  # an xarray Dataset
         return foam_from_dataset(source, frame)
     return read_foam(source, frame)

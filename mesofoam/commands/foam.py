@@ -100,10 +100,10 @@ def _relax(args) -> int:
     print(f"relax {args.file}: {foam.n_bubbles} bubbles at imposed {mode}"
           f" {sigma if mode == 'stress' else foam.box.gamma:g}", flush=True)
 
-    from ..calibrate.foam.dataset import foam_dataset
+    from ..calibrate.foam.dataset import foam_attrs, foam_variables
     from ..calibrate.foam.relax import relax
     from ..core.errors import ConvergenceError
-    from ..core.io import provenance, write_dataset
+    from ..core.io import provenance, write_variables
 
     try:
         res = relax(foam, mode=mode, sigma=sigma, lc=args.lc, tol=args.tol)
@@ -112,11 +112,11 @@ def _relax(args) -> int:
             raise YieldError(f"no quasistatic state at imposed stress {sigma}: {exc}; "
                              "the stress must stay below the foam's yield stress") from None
         raise
-    ds = foam_dataset(foam, **provenance(source=str(args.file), mode=mode, imposed_stress=sigma,
-                                         t1_count=len(res.t1s), lc=args.lc, tol=args.tol))
-    write_dataset(ds, args.out)
-    print(f"relaxed {foam.n_bubbles} bubbles ({len(res.t1s)} T1s): E/N = {float(ds.energy) / foam.n_bubbles:.10f}, "
-          f"sigma12 = {float(ds.stress[0, 1]):.3e}; wrote {args.out}")
+    out = foam_variables(foam)
+    write_variables(args.out, out, foam_attrs(foam, **provenance(
+        source=str(args.file), mode=mode, imposed_stress=sigma, t1_count=len(res.t1s), lc=args.lc, tol=args.tol)))
+    print(f"relaxed {foam.n_bubbles} bubbles ({len(res.t1s)} T1s): E/N = {float(out['energy'][1]) / foam.n_bubbles:.10f}, "
+          f"sigma12 = {float(out['stress'][1][0, 1]):.3e}; wrote {args.out}")
     return 0
 
 

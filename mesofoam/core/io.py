@@ -115,6 +115,41 @@ def _dump_netcdf4(ds, path) -> None:
         store.close()
 
 
+def write_variables(path: str | os.PathLike, variables: dict, attrs: dict | None = None) -> Path:
+    """Write plain arrays ``{name: (dims, data, attrs)}`` (dimension coordinates among them) to netCDF4
+    atomically, without importing xarray: the file :func:`write_dataset` makes of
+    ``xr.Dataset(variables, attrs=attrs)`` (floats carry xarray's default ``_FillValue`` NaN, integers
+    none), for the short commands whose start-up xarray's import (0.3 s, pandas) would dominate."""
+    with atomic_path(path) as tmp:
+        try:
+            _dump_variables(variables, attrs or {}, tmp)
+        except RuntimeError as exc:
+            raise OSError(errno.EIO, f"{' '.join(str(exc).split())} (is the disk full?)") from None
+    return Path(path)
+
+
+def _dump_variables(variables: dict, attrs: dict, path) -> None:
+    import netCDF4
+    import numpy as np
+
+    with netCDF4.Dataset(str(path), mode="w", format="NETCDF4") as nc:
+        for name, (dims, data, var_attrs) in variables.items():
+            dims = (dims,) if isinstance(dims, str) else tuple(dims)
+            data = np.asarray(data)
+            if data.ndim != len(dims):
+                raise ValueError(f"variable {name}: {data.ndim} axes but dimensions {dims}")
+            for dim, n in zip(dims, data.shape):
+                if dim not in nc.dimensions:
+                    nc.createDimension(dim, n)
+                elif len(nc.dimensions[dim]) != n:
+                    raise ValueError(f"variable {name}: dimension {dim} has {len(nc.dimensions[dim])}, not {n}")
+            fill = np.nan if data.dtype.kind == "f" else None
+            var = nc.createVariable(name, data.dtype, dims, fill_value=fill)
+            var.setncatts(var_attrs)
+            var[...] = data
+        nc.setncatts(attrs)
+
+
 def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
     """Save a matplotlib figure atomically (format from the name of ``path``)."""
     path = Path(path)
@@ -139,15 +174,16 @@ def read_dataset(path: str | os.PathLike):
 
 def provenance(**extra) -> dict:
     """Attributes that let a file explain itself: package versions and whatever the caller adds."""
+    from importlib.metadata import version
+
     import numpy as np
     import scipy
-    import xarray as xr
 
     attrs = {
         "mesofoam_version": __version__,
         "numpy_version": np.__version__,
         "scipy_version": scipy.__version__,
-        "xarray_version": xr.__version__,
+        "xarray_version": version("xarray"),  # without importing it (0.3 s of a short command)
         "python_version": platform.python_version(),
     }
     for k, v in extra.items():
