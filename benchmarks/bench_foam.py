@@ -99,10 +99,10 @@ def main(argv=None):
     te, ee = evolver_relax(fe)
     tm, em = mesofoam_relax(fe)
     print(f"N=400 reference from raw datafile: Evolver {te:.2f} s (E = {ee:.6f}), mesofoam {tm:.3f} s "
-          f"(E = {em:.6f}); mesofoam/Evolver time ratio {tm / te:.4f} (speed-up {te / tm:.0f}x)")
+          f"(E = {em:.6f}); mesofoam/Evolver time ratio {tm / te:.4f} (speed-up {te / tm:.1f}x)")
     tc = mesofoam_command(fe)
     print(f"N=400, the whole command `mesofoam foam relax` (best of 3, fresh processes): {tc:.3f} s; "
-          f"speed-up over the Evolver process {te / tc:.0f}x")
+          f"speed-up over the Evolver process {te / tc:.1f}x")
     scaling([int(s) for s in a.sizes.split(",")])
 
 

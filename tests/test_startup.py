@@ -32,3 +32,27 @@ def test_foam_relax_runs_without_xarray(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", out
     assert (tmp_path / "r.nc").stat().st_size > 0
+
+
+def test_a_named_command_parses_as_with_every_command():
+    """build_parser(argv) registers only the named command's module: each module registers exactly the
+    command of its own name, and the narrowed parser reads the same arguments the full one does."""
+    import argparse
+    import importlib
+    import pkgutil
+
+    from mesofoam import commands
+    from mesofoam.cli import build_parser
+
+    for mod in pkgutil.iter_modules(commands.__path__):
+        if mod.name.startswith("_"):
+            continue
+        sub = argparse.ArgumentParser().add_subparsers()
+        importlib.import_module(f"mesofoam.commands.{mod.name}").register(sub)
+        assert list(sub.choices) == [mod.name]
+    for argv in (["foam", "relax", "x.fe", "--out", "r.nc", "--stress", "0.01"],
+                 ["lattice", "scene.toml", "--out", "x.nc", "--seed", "2"],
+                 ["predict", "cal.nc", "--bubbles", "1600", "--stress", "0.05", "--until-bubbles", "800", "--out", "p.nc"],
+                 ["study", "multiscale", "s.toml", "--out", "d"], ["run"]):
+        narrow, full = build_parser(argv).parse_args(argv), build_parser().parse_args(argv)
+        assert vars(narrow) == vars(full), argv
