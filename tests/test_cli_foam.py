@@ -89,3 +89,6 @@ def test_write_variables_refuses_a_dimension_of_two_sizes(tmp_path):
     with pytest.raises(ValueError, match="dimension bubble has 3, not 4"):
         write_variables(tmp_path / "x.nc", {"a": ("bubble", np.zeros(3), {}), "b": ("bubble", np.zeros(4), {})})
     assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match="bool data; write_variables takes floats and integers"):
+        write_variables(tmp_path / "x.nc", {"a": ("bubble", np.zeros(3, bool), {})})
+    assert not list(tmp_path.iterdir())

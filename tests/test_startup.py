@@ -56,3 +56,10 @@ def test_a_named_command_parses_as_with_every_command():
                  ["study", "multiscale", "s.toml", "--out", "d"], ["run"]):
         narrow, full = build_parser(argv).parse_args(argv), build_parser().parse_args(argv)
         assert vars(narrow) == vars(full), argv
+
+
+def test_a_named_command_imports_no_other_command():
+    code = ("import sys; from mesofoam.cli import build_parser; build_parser(['foam', 'relax', 'x.fe']); "
+            "print(sorted(m for m in sys.modules if m.startswith('mesofoam.commands.') and m != 'mesofoam.commands._args'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert out.strip() == "['mesofoam.commands.foam']", out

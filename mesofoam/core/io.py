@@ -116,10 +116,11 @@ def _dump_netcdf4(ds, path) -> None:
 
 
 def write_variables(path: str | os.PathLike, variables: dict, attrs: dict | None = None) -> Path:
-    """Write plain arrays ``{name: (dims, data, attrs)}`` (dimension coordinates among them) to netCDF4
-    atomically, without importing xarray: the file :func:`write_dataset` makes of
-    ``xr.Dataset(variables, attrs=attrs)`` (floats carry xarray's default ``_FillValue`` NaN, integers
-    none), for the short commands whose start-up xarray's import (0.3 s, pandas) would dominate."""
+    """Write numeric arrays ``{name: (dims, data, attrs)}`` (floats and integers; dimension coordinates
+    among them) with string or number attributes to netCDF4 atomically, without importing xarray: the
+    file :func:`write_dataset` makes of ``xr.Dataset(variables, attrs=attrs)`` (floats carry xarray's
+    default ``_FillValue`` NaN, integers none), for the short commands whose start-up xarray's import
+    (0.3 s, pandas) would dominate. Other data (bool, strings, times: xarray encodes them) is refused."""
     with atomic_path(path) as tmp:
         try:
             _dump_variables(variables, attrs or {}, tmp)
@@ -136,6 +137,8 @@ def _dump_variables(variables: dict, attrs: dict, path) -> None:
         for name, (dims, data, var_attrs) in variables.items():
             dims = (dims,) if isinstance(dims, str) else tuple(dims)
             data = np.asarray(data)
+            if data.dtype.kind not in "fiu":
+                raise ValueError(f"variable {name}: {data.dtype} data; write_variables takes floats and integers")
             if data.ndim != len(dims):
                 raise ValueError(f"variable {name}: {data.ndim} axes but dimensions {dims}")
             for dim, n in zip(dims, data.shape):

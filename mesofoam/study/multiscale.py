@@ -16,7 +16,9 @@ strain steps per event, the memory of successive events at one place and Q(r) �
 agrees when |lattice − direct| ≤ max(10 % of direct, 2 combined standard errors). For the models of
 ``jackknife_models`` a second verdict adds the calibration's own error to the lattice's: the calibration
 made again without each of its foams (``calibrate.jackknife``, cached in ``OUT/calibration/jackknife/``),
-each one predicting again (``OUT/predict/jackknife/``). Beside it: the creep
+each one predicting again (``OUT/predict/jackknife/``). With ``replicate_seeds`` the calibration is made
+again on other foams (``OUT/calibration-seed<S>/``) and its predictions by those models are held against
+the same direct runs (:func:`replication`, ``OUT/replication.nc``). Beside it: the creep
 response odd in σ (:func:`odd_part`, paired over the shared foams and seeds), the lattice's resolution,
 the local stress at the events (:func:`local_stress`: the response of the orientation to the imposed and
 the local stress at both scales, and P+ − P− against the ring stress beside the rule, :func:`rule_shape`),
@@ -305,6 +307,79 @@ def _dataset(cfg, rows) -> xr.Dataset:
               "model": ("model", list(cfg.models)),
               "step_bin": ("step_bin", 0.5 * (STEP_EDGES[1:] + STEP_EDGES[:-1]), {"units": "1"})}
     return xr.Dataset(data, coords=coords)
+
+
+def replica_calibrations(cfg, out: Path, client, log) -> list[tuple[int, Calibration]]:
+    """The calibrations of ``cfg.replicate_seeds``: the study's calibration settings with another seed,
+    i.e. other foams (``OUT/calibration-seed<S>/``, resumed like the study's own)."""
+    cals = []
+    for s in cfg.replicate_seeds:
+        rc = dataclasses.replace(calibration_config(cfg), seed=s)
+        path = out / f"calibration-seed{s}" / "calibration.nc"
+        if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == rc.key()):
+            run_calibration(rc, path.parent, client=client, progress=False, quiet=True, command="study multiscale")
+        cals.append((s, Calibration.read(path)))
+        log(f"multiscale: replica calibration, seed {s}: sigma_y = {cals[-1][1].values['sigma_y']:.4g}")
+    return cals
+
+
+def replication(cfg, ds: xr.Dataset, replicas, sigma_y: float, folder: Path) -> xr.Dataset:
+    """Each replica calibration's prediction (models of ``jackknife_models``) of every (size, stress) of
+    the comparison ``ds``, at its t_c and stresses (σ in the study's σ_y), against the same direct runs;
+    and the replica's departure from the study's own prediction over √(2 s_J² + both sampling errors²):
+    two calibrations of the same design on other foams differ by √2 s_J if the jackknife error s_J
+    (``calibration_err``) is right. Over (seed, size, stress, model)."""
+    models = [m for m in ds.model.values if m in cfg.jackknife_models]
+    shape = (len(replicas), ds.sizes["size"], ds.sizes["stress"], len(models))
+    out = {k: np.full(shape, np.nan) for k in ("lattice", "lattice_err", "sigmas", "sigmas_total", "departure")}
+    agrees, agrees_total = np.zeros(shape, np.int8), np.zeros(shape, np.int8)
+    for a, (seed, rcal) in enumerate(replicas):
+        for i, N in enumerate(ds["size"].values):
+            for j, f in enumerate(ds.stress.values):
+                for k, m in enumerate(models):
+                    d = ds.sel(size=N, stress=f, model=m)
+                    pred = _prediction(rcal, cfg, int(N), float(f), sigma_y, m, folder / f"seed{seed}", events=False)
+                    lat = _creep_at(pred, float(d.t_c))
+                    lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                    dm, dse, cal_err = float(d.direct), float(d.direct_err), float(d.calibration_err)
+                    comb, ok = verdict(dm, dse, lm, lse)
+                    comb_t, ok_t = verdict(dm, dse, lm, math.hypot(lse, cal_err))
+                    spread = math.sqrt(2 * cal_err ** 2 + lse ** 2 + float(d.lattice_err) ** 2)
+                    for key, v in (("lattice", lm), ("lattice_err", lse), ("sigmas", (lm - dm) / comb),
+                                   ("sigmas_total", (lm - dm) / comb_t), ("departure", (lm - float(d.lattice)) / spread)):
+                        out[key][a, i, j, k] = v
+                    agrees[a, i, j, k], agrees_total[a, i, j, k] = ok, ok_t
+    dims = ("seed", "size", "stress", "model")
+    spec = {"lattice": "creep strain at t_c predicted from the replica calibration (mean over lattice samples)",
+            "lattice_err": "its standard error", "sigmas": "(lattice - direct) / combined standard error",
+            "sigmas_total": "(lattice - direct) / the standard error with the study's calibration_err added",
+            "departure": "(replica - the study's prediction) / sqrt(2 calibration_err^2 + both sampling errors^2)"}
+    data = {k: (dims, out[k], {"units": "1", "long_name": ln}) for k, ln in spec.items()}
+    data["agrees"] = (dims, agrees, {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.) of the direct runs"})
+    data["agrees_total"] = (dims, agrees_total, {"units": "1", "long_name": "the same with calibration_err in the s.e."})
+    data["sigma_y"] = (("seed",), [r.values["sigma_y"] for _, r in replicas],
+                       {"units": "T/sqrt(A)", "long_name": "the replica calibration's yield stress"})
+    coords = {"seed": ("seed", [s for s, _ in replicas]), "size": ds["size"], "stress": ds.stress,
+              "model": ("model", models)}
+    return xr.Dataset(data, coords=coords)
+
+
+def replication_markdown(rep: xr.Dataset, ds: xr.Dataset) -> str:
+    """The replica rows beside the study's own prediction and the direct runs; a markdown table."""
+    lines = ["| seed | bubbles | σ/σ_y | model | direct | study's calibration | replica | replica/direct | s.e. apart | "
+             "with calibration s.e. | agrees with it | replica − study, in √2 s_J |",
+             "| ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
+    for seed in rep.seed.values:
+        for N in rep["size"].values:
+            for f in rep.stress.values:
+                for m in rep.model.values:
+                    r, d = rep.sel(seed=seed, size=N, stress=f, model=m), ds.sel(size=N, stress=f, model=m)
+                    lines.append(f"| {seed} | {N} | {f:+.3g} | {m} | {float(d.direct):+.4f} ± {float(d.direct_err):.4f} | "
+                                 f"{float(d.lattice):+.4f} | {float(r.lattice):+.4f} ± {float(r.lattice_err):.4f} | "
+                                 f"{float(r.lattice) / float(d.direct):.3f} | {float(r.sigmas):+.1f} | "
+                                 f"{float(r.sigmas_total):+.1f} | {'yes' if int(r.agrees_total) else 'no'} | "
+                                 f"{float(r.departure):+.1f} |")
+    return "\n".join(lines)
 
 
 def ageing_markdown(cal_ds: xr.Dataset) -> str:
@@ -612,6 +687,7 @@ def _run_study(cfg, out, client, log, scene_text):
         log(f"multiscale: calibration on {cfg.samples} x {cfg.bubbles} bubbles: sigma_y = {sigma_y:.4g}, "
             f"c_plastic = {c_plastic:.4g} [{time.perf_counter() - t0:.0f} s]")
         direct = run_direct(direct_specs(cfg, sigma_y), out / "direct", cl, log)
+        replicas = replica_calibrations(cfg, out, cl, log)
     left_out = []
     if cfg.jackknife_models:
         paths = jackknife.left_out_calibrations(calibration_runs_dir(out / "calibration", cal_cfg),
@@ -620,6 +696,11 @@ def _run_study(cfg, out, client, log, scene_text):
         left_out = [Calibration.read(p) for p in paths]
         log(f"multiscale: {len(left_out)} calibrations with one foam left out [{time.perf_counter() - t0:.0f} s]")
     ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log, left_out)
+    rep_text = ""
+    if replicas:
+        rep = replication(cfg, ds, replicas, sigma_y, out / "predict" / "replica")
+        write_dataset(rep, out / "replication.nc")
+        rep_text = "\n\n## Independent calibrations\n\n" + replication_markdown(rep, ds)
     ds.attrs.update(provenance(scene=scene_text, calibration_file=str(cal_path), calibration_sha256=cal.sha256,
                                sigma_y=sigma_y, settings=json.dumps(dataclasses.asdict(cfg), default=str),
                                wall_time_s=round(time.perf_counter() - t0, 1)))
@@ -633,7 +714,7 @@ def _run_study(cfg, out, client, log, scene_text):
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
             + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")
             + "\n\n## The calibration's ageing laws\n\n"
-            + ageing_markdown(read_dataset(cal_path)) + "\n\n## Where the direct runs' creep comes from\n")
+            + ageing_markdown(read_dataset(cal_path)) + rep_text + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
         text += (f"\n{size * cfg.bubbles} bubbles:\n\n"

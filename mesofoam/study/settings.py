@@ -114,6 +114,9 @@ class MultiscaleConfig:
                                     "models whose predictions also carry the calibration's own error: the "
                                     "calibration made again without each of its foams, two more predictions "
                                     "per foam and point, two lattice seed sets (calibrate.jackknife); each one of models")
+    replicate_seeds: tuple = param((), Seq(Int(0), 0, True), "",
+                                   "seeds of independent calibrations (other foams, the same settings) whose "
+                                   "predictions by the jackknife_models are held against the same direct runs")
 
     def __post_init__(self):
         if len(self.direct_samples) != len(self.sizes):
@@ -121,6 +124,10 @@ class MultiscaleConfig:
         if set(self.jackknife_models) - set(self.models):
             extra = ", ".join(sorted(set(self.jackknife_models) - set(self.models)))
             raise SceneError(f"jackknife_models must be among models; not in models: {extra}")
+        if self.replicate_seeds and not self.jackknife_models:
+            raise SceneError("replicate_seeds needs jackknife_models: the models whose predictions are replicated")
+        if self.seed in self.replicate_seeds:
+            raise SceneError(f"replicate_seeds must differ from the study's seed {self.seed}: other foams")
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ lattice_samples = 6
 workers = 2
 n_boot = 50
 jackknife_models = ["mean_field"]
+replicate_seeds = [6]
 """
 
 
@@ -112,6 +113,51 @@ def test_files_and_the_comparison(study):
     beta = float(xr.open_dataset(out / "calibration" / "calibration.nc").lambda_alpha_coupling)
     fixed = float(ds.lattice.sel(size=40, stress=0.25, model="mean_field_constant_length"))
     assert (float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) - fixed) * beta > 0
+
+
+def test_an_independent_calibration_predicts_the_same_rows(study):
+    """replicate_seeds: the calibration made again on other foams (seed 6), its predictions held against
+    the same direct runs at the same t_c, and its departure from the study's own prediction in units of
+    the jackknife's sqrt(2) s_J."""
+    d, _ = study
+    out = d / "out"
+    ds, rep = xr.open_dataset(out / "multiscale.nc"), xr.open_dataset(out / "replication.nc")
+    assert list(rep.seed.values) == [6] and list(rep.model.values) == ["mean_field"]
+    main_cal = xr.open_dataset(out / "calibration" / "calibration.nc")
+    other = xr.open_dataset(out / "calibration-seed6" / "calibration.nc")
+    assert other.attrs["calibration_key"] != main_cal.attrs["calibration_key"]
+    assert other.sizes["foam"] == main_cal.sizes["foam"] == 3
+    assert float(other.sigma_y) != float(main_cal.sigma_y)  # other foams, other numbers
+    assert float(rep.sigma_y.sel(seed=6)) == pytest.approx(float(other.sigma_y), rel=1e-12)
+    row, r = ds.sel(size=40, stress=0.25, model="mean_field"), rep.sel(seed=6, size=40, stress=0.25, model="mean_field")
+    p = xr.open_dataset(next((out / "predict" / "replica" / "seed6").glob("N40_*mean_field.nc")))
+    assert p.attrs["calibration_sha256"] != xr.open_dataset(next((out / "predict").glob("N40_*mean_field.nc"))).attrs[
+        "calibration_sha256"]
+    t_c = float(row.t_c)
+    lat = np.array([np.interp(t_c, p.time.values, s) - s[0] for s in p.sample_strain.values])
+    assert float(r.lattice) == pytest.approx(lat.mean(), rel=1e-12)
+    lse = lat.std(ddof=1) / np.sqrt(lat.size)
+    assert float(r.lattice_err) == pytest.approx(lse, rel=1e-12)
+    dm, dse, cal_err = float(row.direct), float(row.direct_err), float(row.calibration_err)
+    assert float(r.sigmas) == pytest.approx((lat.mean() - dm) / np.hypot(dse, lse), rel=1e-12)
+    assert float(r.sigmas_total) == pytest.approx((lat.mean() - dm) / np.sqrt(dse**2 + lse**2 + cal_err**2), rel=1e-12)
+    spread = np.sqrt(2 * cal_err**2 + lse**2 + float(row.lattice_err) ** 2)
+    assert float(r.departure) == pytest.approx((lat.mean() - float(row.lattice)) / spread, rel=1e-12)
+    ok = abs(lat.mean() - dm) <= max(0.1 * abs(dm), 2 * np.hypot(dse, lse))
+    assert int(r.agrees) == int(ok)
+    md = (out / "multiscale.md").read_text()
+    assert "## Independent calibrations" in md
+    assert f"| 6 | 40 | +0.25 | mean_field | {dm:+.4f} ± {dse:.4f} | {float(row.lattice):+.4f} | {lat.mean():+.4f} ± " in md
+
+
+def test_replicate_seeds_need_jackknife_models_and_other_seeds(tmp_path):
+    from mesofoam.core.errors import SceneError
+    from mesofoam.study.settings import MultiscaleConfig
+
+    with pytest.raises(SceneError, match="replicate_seeds needs jackknife_models"):
+        MultiscaleConfig(replicate_seeds=(6,))
+    with pytest.raises(SceneError, match="must differ from the study's seed 13"):
+        MultiscaleConfig(replicate_seeds=(13,), models=("mean_field",), jackknife_models=("mean_field",))
 
 
 def test_a_rerun_only_reads(study, capsys):
