@@ -357,6 +357,16 @@ def replication(cfg, ds: xr.Dataset, replicas, sigma_y: float, folder: Path) -> 
     data = {k: (dims, out[k], {"units": "1", "long_name": ln}) for k, ln in spec.items()}
     data["agrees"] = (dims, agrees, {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.) of the direct runs"})
     data["agrees_total"] = (dims, agrees_total, {"units": "1", "long_name": "the same with calibration_err in the s.e."})
+    # the spread of all the calibrations' predictions (the study's and the replicas'), its lattice sampling
+    # noise taken out, against the jackknife's s_J: 1 if s_J is the calibration's sampling error
+    main = ds.sel(model=models)
+    allp = np.concatenate([main.lattice.values[None], out["lattice"]])
+    noise = np.concatenate([main.lattice_err.values[None], out["lattice_err"]]) ** 2
+    sd = np.sqrt(np.clip(allp.var(axis=0, ddof=1) - noise.mean(axis=0), 0.0, None))
+    data["calibration_sd"] = (dims[1:], sd, {"units": "1", "long_name": "sd of the creep strain at t_c over the "
+                              "study's and the replica calibrations, their lattice sampling noise taken out"})
+    data["calibration_sd_ratio"] = (dims[1:], sd / main.calibration_err.values,
+                                    {"units": "1", "long_name": "calibration_sd / the jackknife's calibration_err"})
     data["sigma_y"] = (("seed",), [r.values["sigma_y"] for _, r in replicas],
                        {"units": "T/sqrt(A)", "long_name": "the replica calibration's yield stress"})
     coords = {"seed": ("seed", [s for s, _ in replicas]), "size": ds["size"], "stress": ds.stress,
@@ -379,6 +389,15 @@ def replication_markdown(rep: xr.Dataset, ds: xr.Dataset) -> str:
                                  f"{float(r.lattice) / float(d.direct):.3f} | {float(r.sigmas):+.1f} | "
                                  f"{float(r.sigmas_total):+.1f} | {'yes' if int(r.agrees_total) else 'no'} | "
                                  f"{float(r.departure):+.1f} |")
+    lines += ["", f"Over the {rep.sizes['seed'] + 1} calibrations (the study's and {rep.sizes['seed']} more): the sd of "
+              "their predictions, lattice sampling noise taken out, against the jackknife's s_J.", "",
+              "| bubbles | σ/σ_y | model | s_J | sd over the calibrations | sd / s_J |", "| ---: | ---: | --- | ---: | ---: | ---: |"]
+    for N in rep["size"].values:
+        for f in rep.stress.values:
+            for m in rep.model.values:
+                r, d = rep.sel(size=N, stress=f, model=m), ds.sel(size=N, stress=f, model=m)
+                lines.append(f"| {N} | {f:+.3g} | {m} | {float(d.calibration_err):.4f} | {float(r.calibration_sd):.4f} | "
+                             f"{float(r.calibration_sd_ratio):.2f} |")
     return "\n".join(lines)
 
 

@@ -145,6 +145,11 @@ def test_an_independent_calibration_predicts_the_same_rows(study):
     assert float(r.departure) == pytest.approx((lat.mean() - float(row.lattice)) / spread, rel=1e-12)
     ok = abs(lat.mean() - dm) <= max(0.1 * abs(dm), 2 * np.hypot(dse, lse))
     assert int(r.agrees) == int(ok)
+    # two calibrations: the sd of their two predictions, less the mean lattice variance, over s_J
+    sd = np.sqrt(max(0.0, np.var([float(row.lattice), lat.mean()], ddof=1) - (float(row.lattice_err) ** 2 + lse**2) / 2))
+    assert float(rep.calibration_sd.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(sd, rel=1e-12, abs=1e-15)
+    assert float(rep.calibration_sd_ratio.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(
+        sd / cal_err, rel=1e-12, abs=1e-15)
     md = (out / "multiscale.md").read_text()
     assert "## Independent calibrations" in md
     assert f"| 6 | 40 | +0.25 | mean_field | {dm:+.4f} ± {dse:.4f} | {float(row.lattice):+.4f} | {lat.mean():+.4f} ± " in md
