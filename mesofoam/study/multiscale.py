@@ -367,6 +367,10 @@ def replication(cfg, ds: xr.Dataset, replicas, sigma_y: float, folder: Path) -> 
                               "study's and the replica calibrations, their lattice sampling noise taken out"})
     data["calibration_sd_ratio"] = (dims[1:], sd / main.calibration_err.values,
                                     {"units": "1", "long_name": "calibration_sd / the jackknife's calibration_err"})
+    data["mean_prediction"] = (dims[1:], allp.mean(axis=0), {"units": "1", "long_name": "creep strain at t_c, "
+                               "mean of the study's and the replica calibrations' predictions"})
+    data["mean_prediction_err"] = (dims[1:], allp.std(axis=0, ddof=1) / math.sqrt(len(allp)),
+                                   {"units": "1", "long_name": "its standard error over the calibrations"})
     data["sigma_y"] = (("seed",), [r.values["sigma_y"] for _, r in replicas],
                        {"units": "T/sqrt(A)", "long_name": "the replica calibration's yield stress"})
     coords = {"seed": ("seed", [s for s, _ in replicas]), "size": ds["size"], "stress": ds.stress,

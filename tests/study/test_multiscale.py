@@ -150,6 +150,10 @@ def test_an_independent_calibration_predicts_the_same_rows(study):
     assert float(rep.calibration_sd.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(sd, rel=1e-12, abs=1e-15)
     assert float(rep.calibration_sd_ratio.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(
         sd / cal_err, rel=1e-12, abs=1e-15)
+    two = [float(row.lattice), lat.mean()]
+    assert float(rep.mean_prediction.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(np.mean(two), rel=1e-12)
+    assert float(rep.mean_prediction_err.sel(size=40, stress=0.25, model="mean_field")) == pytest.approx(
+        np.std(two, ddof=1) / np.sqrt(2), rel=1e-12)
     md = (out / "multiscale.md").read_text()
     assert "## Independent calibrations" in md
     assert f"| 6 | 40 | +0.25 | mean_field | {dm:+.4f} ± {dse:.4f} | {float(row.lattice):+.4f} | {lat.mean():+.4f} ± " in md
