@@ -177,6 +177,13 @@ def _direct_stats(runs, t_c, sigma: float):
     return strain, _event_statistics(tables, "direct_sample", sigma)
 
 
+def _nan_se(values) -> float:
+    """Standard error of the mean of the finite values (NaN below 2)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v.std(ddof=1) / math.sqrt(v.size)) if v.size >= 2 else math.nan
+
+
 def verdict(direct: float, direct_err: float, lattice: float, lattice_err: float) -> tuple[float, bool]:
     """The combined standard error, and whether the lattice agrees: |lattice − direct| ≤ max(10 % of
     direct, 2 combined standard errors)."""
@@ -246,7 +253,9 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                              "pm_lattice_err": float(np.std(pred.p_plus_minus.values, ddof=1)
                                                      / math.sqrt(pred.sizes["sample"])),
                              "memory_direct": float(np.nanmean(d_stats["memory"][1])),
+                             "memory_direct_err": _nan_se(d_stats["memory"][1]),
                              "memory_lattice": float(np.nanmean(pred.memory.values)),
+                             "memory_lattice_err": _nan_se(pred.memory.values),
                              "Q1_direct": float(d_stats["Q"][1][0]), "Q1_lattice": float(pred.Q.values[0]),
                              "step_density_direct": d_stats["step_density"][1],
                              "step_density_lattice": pred.step_density.values})
@@ -285,6 +294,8 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "pm_lattice": ("1", "P+ - P- of the lattice events"), "pm_lattice_err": ("1", "its standard error"),
             "memory_direct": ("1", "memory of successive T1s at one place"),
             "memory_lattice": ("1", "memory of successive events at one site"),
+            "memory_direct_err": ("1", "standard error of memory_direct over the runs"),
+            "memory_lattice_err": ("1", "standard error of memory_lattice over the lattice samples"),
             "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice")}
     data = {k: (dims, grid(k), {"units": u, "long_name": ln}) for k, (u, ln) in spec.items()}
     data["agrees"] = (dims, grid("agrees", np.int8), {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.)"})

@@ -91,6 +91,16 @@ def test_files_and_the_comparison(study):
     md = (out / "multiscale.md").read_text()
     line = next(x for x in md.splitlines() if x.startswith("| +0.25 | mean_field |"))
     assert f"| {own:+.4f} ± " in line and f"| {t_own:.3g} |" in line
+    # the memory's standard error: over the runs (direct) and the lattice samples
+    mem = [est.memory(est.from_bubble(r).select(est.from_bubble(r).time <= t_c), 0.5)[0]
+           for r in (xr.open_dataset(f) for f in runs)]
+    mem = np.array([m for m in mem if np.isfinite(m)])
+    row = ds.sel(size=40, stress=0.25, model="mean_field")
+    assert float(row.memory_direct) == pytest.approx(mem.mean(), rel=1e-12)
+    if mem.size >= 2:
+        assert float(row.memory_direct_err) == pytest.approx(mem.std(ddof=1) / np.sqrt(mem.size), rel=1e-12)
+    lm = p.memory.values[np.isfinite(p.memory.values)]
+    assert float(row.memory_lattice_err) == pytest.approx(lm.std(ddof=1) / np.sqrt(lm.size), rel=1e-12)
     # a creep under positive stress: both scales strain forward
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
