@@ -46,6 +46,7 @@ from ..core import parallel
 from ..core.contract import chi_coefficient, p_plus_minus
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
 from ..core.lock import lock
+from ..lattice.ageing import AgeingLaw
 from ..lattice.params import Calibration
 from ..pipeline import calibration_runs_dir, run_calibration
 from ..predict import predict
@@ -416,6 +417,40 @@ def replication_markdown(rep: xr.Dataset, ds: xr.Dataset) -> str:
     return "\n".join(lines)
 
 
+EARLY_WINDOWS = (0.0, 0.2, 0.4, 0.7)  # 1/(κT): the age windows of :func:`early_times` (the last runs to t_c)
+
+
+def early_times(cfg, cal_ds: xr.Dataset, direct: dict) -> str:
+    """The start of the runs, per size and the largest |σ| ≤ 0.25 σ_y of each sign: the direct foams' T1s
+    per bubble by the end of each age window against the lattice's expected events (the calibrated rate
+    law, ``lattice.ageing``), and P+ − P− of the direct T1s in the window (mean ± s.e. over runs). A
+    markdown table."""
+    law = AgeingLaw.from_calibration(cal_ds, "the calibration")
+    lines = ["| bubbles | σ/σ_y | ages | T1s per bubble by its end, direct | lattice | P+ − P−, direct |",
+             "| ---: | ---: | --- | ---: | ---: | ---: |"]
+    inside = [f for f in cfg.stresses if abs(f) <= 0.25]
+    picks = sorted({max((f for f in inside if f < 0), key=abs, default=None),
+                    max((f for f in inside if f > 0), key=abs, default=None)} - {None})
+    for size in cfg.sizes:
+        N = size * cfg.bubbles
+        for f in picks:
+            runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
+            t_c = min(float(ds.time.values[-1]) for ds in runs)
+            edges = [t for t in EARLY_WINDOWS if t < t_c] + [t_c]
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                count = np.mean([(ds.t1_time.values < hi).sum() for ds in runs]) / N
+                pm = []
+                for ds in runs:
+                    ev = est.from_bubble(ds)
+                    ev = ev.select((ev.time >= lo) & (ev.time < hi))
+                    if len(ev):
+                        pm.append(2 * est.p_plus(ev)[0] - 1)
+                pm_se = np.std(pm, ddof=1) / math.sqrt(len(pm)) if len(pm) > 1 else math.nan
+                lines.append(f"| {N} | {f:+.3g} | {lo:.2g}–{hi:.3g} | {count:.3f} | {law.events_by(N, hi) / N:.3f} | "
+                             f"{np.mean(pm):+.3f} ± {pm_se:.3f} |")
+    return "\n".join(lines)
+
+
 def ageing_markdown(cal_ds: xr.Dataset) -> str:
     """The calibration's ageing laws per age bin (``calibrate.ageing.age_table``) and the combinations a
     self-similar coarsening keeps constant: G √⟨A⟩, ⟨λ⟩/√⟨A⟩, r ⟨A⟩ (r: T1s per bubble per unit time)."""
@@ -748,7 +783,9 @@ def _run_study(cfg, out, client, log, scene_text):
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
             + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")
             + "\n\n## The calibration's ageing laws\n\n"
-            + ageing_markdown(read_dataset(cal_path)) + rep_text + "\n\n## Where the direct runs' creep comes from\n")
+            + ageing_markdown(read_dataset(cal_path)) + "\n\n## Early times\n\n"
+            + early_times(cfg, read_dataset(cal_path), direct)
+            + rep_text + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
         text += (f"\n{size * cfg.bubbles} bubbles:\n\n"

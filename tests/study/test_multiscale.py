@@ -91,9 +91,10 @@ def test_files_and_the_comparison(study):
     md = (out / "multiscale.md").read_text()
     line = next(x for x in md.splitlines() if x.startswith("| +0.25 | mean_field |"))
     assert f"| {own:+.4f} ± " in line and f"| {t_own:.3g} |" in line
+    cal_ds = xr.load_dataset(out / "calibration" / "calibration.nc")
     # the memory's standard error: over the runs (direct) and the lattice samples
-    mem = [est.memory(est.from_bubble(r).select(est.from_bubble(r).time <= t_c), 0.5)[0]
-           for r in (xr.open_dataset(f) for f in runs)]
+    loaded = [xr.load_dataset(f) for f in runs]  # (read once, closed: HDF5 dislikes a file opened many times)
+    mem = [est.memory(est.from_bubble(r).select(est.from_bubble(r).time <= t_c), 0.5)[0] for r in loaded]
     mem = np.array([m for m in mem if np.isfinite(m)])
     row = ds.sel(size=40, stress=0.25, model="mean_field")
     assert float(row.memory_direct) == pytest.approx(mem.mean(), rel=1e-12)
@@ -101,6 +102,11 @@ def test_files_and_the_comparison(study):
         assert float(row.memory_direct_err) == pytest.approx(mem.std(ddof=1) / np.sqrt(mem.size), rel=1e-12)
     lm = p.memory.values[np.isfinite(p.memory.values)]
     assert float(row.memory_lattice_err) == pytest.approx(lm.std(ddof=1) / np.sqrt(lm.size), rel=1e-12)
+    # early times: the direct T1s per bubble by the end of the first age window, and the lattice's expected
+    from mesofoam.lattice.ageing import AgeingLaw
+    law = AgeingLaw.from_calibration(cal_ds, "cal")
+    by = np.mean([(r.t1_time.values < 0.2).sum() for r in loaded]) / 40
+    assert f"| 40 | +0.25 | 0–0.2 | {by:.3f} | {law.events_by(40, 0.2) / 40:.3f} | " in (out / "multiscale.md").read_text()
     # a creep under positive stress: both scales strain forward
     assert float(ds.direct.sel(size=40, stress=0.25, model="mean_field")) > 0
     assert float(ds.lattice.sel(size=40, stress=0.25, model="mean_field")) > 0
