@@ -84,16 +84,17 @@ def write_dataset(ds, path: str | os.PathLike) -> Path:
     directly: ``to_netcdf`` first asks Dask which scheduler is active (importing dask.distributed, 0.3 s
     of every short command) and may then route the write through a distributed client left as the
     process default; a local file of arrays in memory needs neither."""
-    with atomic_path(path) as tmp:
-        _to_netcdf4(ds, tmp)
+    with atomic_path(path) as tmp, _netcdf_errors():
+        _dump_netcdf4(ds, tmp)
     return Path(path)
 
 
-def _to_netcdf4(ds, path) -> None:
-    """Write ``ds`` to ``path``; a write the netCDF library cannot make (a full disk or a file size limit:
-    it says only ``NetCDF: HDF error``, a RuntimeError) is an OSError, one line for :func:`atomic_path`."""
+@contextlib.contextmanager
+def _netcdf_errors():
+    """A write the netCDF library cannot make (a full disk or a file size limit: it says only ``NetCDF: HDF
+    error``, a RuntimeError) becomes an OSError, one line for :func:`atomic_path`."""
     try:
-        _dump_netcdf4(ds, path)
+        yield
     except RuntimeError as exc:
         raise OSError(errno.EIO, f"{' '.join(str(exc).split())} (is the disk full?)") from None
 
@@ -121,11 +122,8 @@ def write_variables(path: str | os.PathLike, variables: dict, attrs: dict | None
     file :func:`write_dataset` makes of ``xr.Dataset(variables, attrs=attrs)`` (floats carry xarray's
     default ``_FillValue`` NaN, integers none), for the short commands whose start-up xarray's import
     (0.3 s, pandas) would dominate. Other data (bool, strings, times: xarray encodes them) is refused."""
-    with atomic_path(path) as tmp:
-        try:
-            _dump_variables(variables, attrs or {}, tmp)
-        except RuntimeError as exc:
-            raise OSError(errno.EIO, f"{' '.join(str(exc).split())} (is the disk full?)") from None
+    with atomic_path(path) as tmp, _netcdf_errors():
+        _dump_variables(variables, attrs or {}, tmp)
     return Path(path)
 
 

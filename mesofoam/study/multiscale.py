@@ -178,6 +178,12 @@ def _direct_stats(runs, t_c, sigma: float):
     return strain, _event_statistics(tables, "direct_sample", sigma)
 
 
+def _runs_of(direct: dict, N: int, f: float) -> tuple[list, float]:
+    """The direct runs of N bubbles at stress f (σ_y), in name order, and t_c: the earliest of their ends."""
+    runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
+    return runs, min(float(ds.time.values[-1]) for ds in runs)
+
+
 def _nan_se(values) -> float:
     """Standard error of the mean of the finite values (NaN below 2)."""
     v = np.asarray(values, float)
@@ -217,8 +223,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
     for size in cfg.sizes:
         N = size * cfg.bubbles
         for f in cfg.stresses:
-            runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
-            t_c = min(float(ds.time.values[-1]) for ds in runs)
+            runs, t_c = _runs_of(direct, N, f)
             d_strain, d_stats = _direct_stats(runs, t_c, f * sigma_y)
             grid = np.linspace(0, t_c, 100)
             d_curves = np.array([np.interp(grid, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
@@ -321,15 +326,20 @@ def _dataset(cfg, rows) -> xr.Dataset:
     return xr.Dataset(data, coords=coords)
 
 
+def _calibrated(cal_cfg: CalibrateConfig, folder: Path, client) -> Path:
+    """``folder/calibration.nc`` of ``cal_cfg``: made (resumed from its runs) unless the file there is it."""
+    path = folder / "calibration.nc"
+    if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == cal_cfg.key()):
+        run_calibration(cal_cfg, folder, client=client, progress=False, quiet=True, command="study multiscale")
+    return path
+
+
 def replica_calibrations(cfg, out: Path, client, log) -> list[tuple[int, Calibration]]:
     """The calibrations of ``cfg.replicate_seeds``: the study's calibration settings with another seed,
     i.e. other foams (``OUT/calibration-seed<S>/``, resumed like the study's own)."""
     cals = []
     for s in cfg.replicate_seeds:
-        rc = dataclasses.replace(calibration_config(cfg), seed=s)
-        path = out / f"calibration-seed{s}" / "calibration.nc"
-        if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == rc.key()):
-            run_calibration(rc, path.parent, client=client, progress=False, quiet=True, command="study multiscale")
+        path = _calibrated(dataclasses.replace(calibration_config(cfg), seed=s), out / f"calibration-seed{s}", client)
         cals.append((s, Calibration.read(path)))
         log(f"multiscale: replica calibration, seed {s}: sigma_y = {cals[-1][1].values['sigma_y']:.4g}")
     return cals
@@ -434,17 +444,13 @@ def early_times(cfg, cal_ds: xr.Dataset, direct: dict) -> str:
     for size in cfg.sizes:
         N = size * cfg.bubbles
         for f in picks:
-            runs = [ds for name, ds in sorted(direct.items()) if name.startswith(f"N{N}_f{f:+.3f}_")]
-            t_c = min(float(ds.time.values[-1]) for ds in runs)
+            runs, t_c = _runs_of(direct, N, f)
             edges = [t for t in EARLY_WINDOWS if t < t_c] + [t_c]
+            events = [est.from_bubble(ds) for ds in runs]
             for lo, hi in zip(edges[:-1], edges[1:]):
-                count = np.mean([(ds.t1_time.values < hi).sum() for ds in runs]) / N
-                pm = []
-                for ds in runs:
-                    ev = est.from_bubble(ds)
-                    ev = ev.select((ev.time >= lo) & (ev.time < hi))
-                    if len(ev):
-                        pm.append(2 * est.p_plus(ev)[0] - 1)
+                count = np.mean([(ev.time < hi).sum() for ev in events]) / N
+                window = [ev.select((ev.time >= lo) & (ev.time < hi)) for ev in events]
+                pm = [2 * est.p_plus(w)[0] - 1 for w in window if len(w)]
                 pm_se = np.std(pm, ddof=1) / math.sqrt(len(pm)) if len(pm) > 1 else math.nan
                 lines.append(f"| {N} | {f:+.3g} | {lo:.2g}–{hi:.3g} | {count:.3f} | {law.events_by(N, hi) / N:.3f} | "
                              f"{np.mean(pm):+.3f} ± {pm_se:.3f} |")
@@ -548,8 +554,7 @@ def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     largest stress within 0.25 σ_y, at the comparison time t_c, each model: a markdown table."""
     N = max(cfg.sizes) * cfg.bubbles
     f = max((x for x in cfg.stresses if abs(x) <= 0.25), key=abs, default=cfg.stresses[0])
-    runs = [ds for name, ds in direct.items() if name.startswith(f"N{N}_f{f:+.3f}_")]
-    t_c = min(float(ds.time.values[-1]) for ds in runs)
+    _, t_c = _runs_of(direct, N, f)
     lines = [f"Creep strain at t_c = {t_c:.4g} of {N} bubbles at {f:+.3g} σ_y against the lattice's resolution "
              f"({cfg.lattice_samples} lattice samples each):", "",
              "| model | sites per bubble | lattice creep strain |", "| --- | ---: | ---: |"]
@@ -746,13 +751,10 @@ def _run_study(cfg, out, client, log, scene_text):
     t0 = time.perf_counter()
     with parallel.client(cfg.workers, "", given=client) as cl:
         cal_cfg = calibration_config(cfg)
-        cal_path = out / "calibration" / "calibration.nc"
-        if not (cal_path.is_file() and read_dataset(cal_path).attrs.get("calibration_key") == cal_cfg.key()):
-            run_calibration(cal_cfg, out / "calibration", client=cl, progress=False, quiet=True,
-                            command="study multiscale")
-        cal = Calibration.read(cal_path)
+        cal_path = _calibrated(cal_cfg, out / "calibration", cl)
+        cal, cal_ds = Calibration.read(cal_path), read_dataset(cal_path)
         sigma_y = cal.values["sigma_y"]
-        c_plastic = float(read_dataset(cal_path).c_plastic)
+        c_plastic = float(cal_ds.c_plastic)
         log(f"multiscale: calibration on {cfg.samples} x {cfg.bubbles} bubbles: sigma_y = {sigma_y:.4g}, "
             f"c_plastic = {c_plastic:.4g} [{time.perf_counter() - t0:.0f} s]")
         direct = run_direct(direct_specs(cfg, sigma_y), out / "direct", cl, log)
@@ -781,10 +783,10 @@ def _run_study(cfg, out, client, log, scene_text):
             + own_foams(cfg, cal, sigma_y, calibration_runs_dir(out / "calibration", cal_cfg), out / "predict") + "\n\n## Events, one estimator for both scales\n\n"
             + events_table(ds) + "\n\n## Resolution of the lattice\n\n"
             + resolution(cfg, cal, sigma_y, direct, out / "predict") + "\n\n## The local stress at the events\n\n"
-            + local_stress(cfg, cal, read_dataset(cal_path), sigma_y, direct, out / "predict")
+            + local_stress(cfg, cal, cal_ds, sigma_y, direct, out / "predict")
             + "\n\n## The calibration's ageing laws\n\n"
-            + ageing_markdown(read_dataset(cal_path)) + "\n\n## Early times\n\n"
-            + early_times(cfg, read_dataset(cal_path), direct)
+            + ageing_markdown(cal_ds) + "\n\n## Early times\n\n"
+            + early_times(cfg, cal_ds, direct)
             + rep_text + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]
