@@ -150,6 +150,58 @@ def smooth_recovery(pooled, c: float, n_boot: int = 200, seed=0) -> fit.Estimate
     return fit.Estimate(float(value), float(err), len(smooth), m)
 
 
+def _recovery_parts(pooled, c: float, edges):
+    """Per run and age bin: (smooth, dipoles) — the strain of the run's coarsening steps ending in the bin
+    (``step_kind``, calibrate.budget.KINDS) and c Σ λ sin 2α / (2 G A) of its T1s in the bin; (runs, bins)."""
+    from .budget import KINDS
+
+    nb, nrun = len(edges) - 1, pooled.sizes["run"]
+    sr, t, kind = pooled.step_run.values, pooled.time.values, pooled.step_kind.values
+    dg = np.diff(pooled.strain.values)
+    step = (kind[1:] == KINDS.index("step")) & (sr[1:] == sr[:-1])  # increments within a run
+    smooth = np.zeros((nrun, nb))
+    j = np.clip(np.searchsorted(edges, t[1:], side="right") - 1, 0, nb - 1)
+    inside = step & (t[1:] >= edges[0]) & (t[1:] < edges[-1])
+    np.add.at(smooth, (sr[1:][inside], j[inside]), dg[inside])
+    tr, tt = pooled.t1_run.values, pooled.t1_time.values
+    x = c * pooled["lambda"].values * np.sin(2 * pooled.alpha.values) / (
+        2 * pooled.t1_shear_modulus.values * pooled.run_area.values[tr])
+    dip = np.zeros((nrun, nb))
+    k = np.clip(np.searchsorted(edges, tt, side="right") - 1, 0, nb - 1)
+    ok = (tt >= edges[0]) & (tt < edges[-1])
+    np.add.at(dip, (tr[ok], k[ok]), x[ok])
+    return smooth, dip
+
+
+def age_recovery(pooled, c: float, edges, n_boot: int = 200, seed=0) -> tuple[np.ndarray, np.ndarray]:
+    """r_k (1) per age bin of ``edges`` (time): the smooth strain the imposed stress makes in the bin per
+    unit of the dipole strain it makes there, r_k = −cov(smooth_k, σ) / cov(dipoles_k, σ) over the runs
+    (the two from each run's coarsening steps and T1s in the bin, :func:`_recovery_parts`), with bootstrap-
+    over-samples errors; NaN where the dipoles do not answer to σ. Against σ and not run by run as
+    :func:`smooth_recovery`: within one stress a short bin's dipole sum varies by its few T1s' orientations,
+    noise the smooth strain does not follow, which would bias a run-by-run slope towards 0. Needs the
+    series' ``step_kind``."""
+    if "step_kind" not in pooled:
+        raise InputError("calibration: the age-resolved recovery needs the kinds of the series points "
+                         "(step_kind: runs recorded with their point_kind)")
+    smooth, dip = _recovery_parts(pooled, c, np.asarray(edges, float))
+    sigma, run_sample = pooled.run_stress.values, pooled.run_sample.values
+
+    def stat(idx):
+        s = sigma[idx] - sigma[idx].mean()
+        num, den = s @ smooth[idx], s @ dip[idx]
+        with np.errstate(all="ignore"):
+            return np.where(den != 0, -num / den, np.nan)
+
+    value = stat(np.arange(len(run_sample)))
+    labels, rows = groups(run_sample)
+    draws = np.array(bootstrap_draws(lambda pick: stat(np.concatenate([rows[i] for i in pick])), len(labels),
+                                     n_boot, seed))
+    with np.errstate(all="ignore"):
+        err = np.nanstd(draws, axis=0, ddof=1)
+    return value, err
+
+
 def lambda_alpha_coupling(pooled, area=None, n_boot: int = 200, seed=0) -> fit.Estimate:
     """β (1): λ / (l √⟨A⟩) = 1 + β σ sin 2α / σ_y over all T1s, l = ⟨λ/√⟨A⟩⟩ (the film length in units
     of the current bubble size, against the stress resolved on the film's orientation)."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES, MEASURED_VARIABLES
+from ..core.contract import AGEING_OPTIONAL, AGEING_SCALARS, AGEING_VARIABLES, CALIBRATION_VARIABLES, MEASURED_VARIABLES
 from ..core.errors import InputError
 from ..core.io import read_dataset, write_dataset
 from . import ageing, fit
@@ -48,7 +48,8 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
     # the T1 variables every run has (runs written before a variable was added lack it)
     t1_vars = [v for v in datasets[0].data_vars if datasets[0][v].dims[:1] == ("t1",)
                and all(v in ds for ds in datasets)]
-    parts, run_rows, series = [], [], {k: [] for k in _RUN_KEYS + ("step_run",)}
+    kinds = all("point_kind" in ds for ds in datasets)  # (runs written before the kinds were: none)
+    parts, run_rows, series = [], [], {k: [] for k in _RUN_KEYS + ("step_run", "step_kind")}
     for r, (ds, s, f) in enumerate(zip(datasets, samples, stress_fractions)):
         t = ds[t1_vars]
         n = t.sizes.get("t1", 0)
@@ -65,6 +66,8 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
         for k in _RUN_KEYS:
             series[k].append(time if k == "time" else ds[k].values)
         series["step_run"].append(np.full(ds.sizes["step"], r, np.int32))
+        if kinds:
+            series["step_kind"].append(ds.point_kind.values.astype(np.int8))
     t1 = xr.concat(parts, dim="t1", data_vars="all", coords="minimal", compat="override", join="override")
     t1["sample"].attrs = {"units": "1", "long_name": "sample (independent foam) of the T1"}
     t1["t1_run"].attrs = {"units": "1", "long_name": "run (index along run) of the T1"}
@@ -101,6 +104,9 @@ def pool_runs(datasets, samples, stress_fractions, foam_G, foam_sigma_y, foam_si
         "foam_sigma_y_err": _var("foam", np.asarray(foam_sigma_y_err, float), "T/sqrt(A)",
                                  "standard error of the plateau mean"),
     })
+    if kinds:
+        out["step_kind"] = _var("step", np.concatenate(series["step_kind"]), "1",
+                                "what ended at the series point (calibrate.budget.KINDS: start, step, t1, t2)")
     if set(col("sample", int)) - set(range(m)):
         raise InputError(f"calibration: sample labels must be 0..{m - 1}")
     return xr.merge([out, t1], combine_attrs="override")
@@ -234,6 +240,9 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
     nan = fit.Estimate(np.nan, np.nan, 0, 0)
     rec = (ageing.smooth_recovery(pooled, cp.value, n_boot=min(n_boot, 200), seed=seed)
            if cp is not None and np.all(np.isfinite(pooled.run_smooth.values)) else nan)
+    if age is not None and cp is not None and "step_kind" in pooled:  # r per age bin (smooth_recovery law = "age")
+        age["smooth_recovery"], age["smooth_recovery_err"] = ageing.age_recovery(
+            pooled, cp.value, age["edges"], n_boot=min(n_boot, 200), seed=seed)
     # runs recorded before the T1 neighbourhoods were: no footprints (the lattice's "measured" one refuses)
     src, read = (fit.footprints(pooled.t1_area_core.values, pooled.t1_area_ring.values, sample,
                                 n_boot=min(n_boot, 200), seed=seed)
@@ -324,6 +333,10 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
             unit, long_name = AGEING_VARIABLES[f"age_{name}"]
             data[f"age_{name}"] = _var("age", age[name], unit, long_name)
             data[f"age_{name}_err"] = _var("age", age[f"{name}_err"], unit, "its bootstrap uncertainty")
+        if "smooth_recovery" in age:
+            unit, long_name = AGEING_OPTIONAL["age_smooth_recovery"]
+            data["age_smooth_recovery"] = _var("age", age["smooth_recovery"], unit, long_name)
+            data["age_smooth_recovery_err"] = _var("age", age["smooth_recovery_err"], unit, "its bootstrap uncertainty")
     coords = {
         "stress_level": _var("stress_level", pm["stress"], "T/sqrt(A)", "imposed shear stress"),
         "alpha_bin": _var("alpha_bin", hist["centres"], "rad", "alpha bin centre"),

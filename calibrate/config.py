@@ -34,6 +34,9 @@ def run_bytes(bubbles: int) -> float:
 
 #: settings that do not change a calibration's numbers (left out of its key)
 NOT_IN_KEY = ("workers", "scheduler", "figures")
+#: revision of the fits (calibrate.calibration) in the key of calibration files. 2: the smooth recovery per
+#: age bin (age_smooth_recovery) from the series' point kinds
+FIT_REVISION = 2
 
 
 @dataclass(frozen=True)
@@ -84,3 +87,8 @@ class CalibrateConfig:
             table["effect_options"] = {n: c for n, c in changed.items() if c}
         blob = json.dumps(table, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def fitted_key(self) -> str:
+        """The key of a calibration file: :meth:`key` and the fits' revision (:data:`FIT_REVISION`). A file
+        of other fits is fitted again from the same runs (the runs are resumed under :meth:`key`)."""
+        return f"{self.key()}-fit{FIT_REVISION}"

@@ -11,7 +11,9 @@ ageing_material). Light on purpose: the CLI and the scene schema read it before 
   event acts over its T1's four bubbles, and the stress its orientation answers to is read over the ring of
   their neighbours (``[lattice.elastic_interactions] footprint = "measured"``, docs/multiscale.md);
 * ``mean_field_recovery``: ``mean_field`` with the strain the coarsening takes back between events
-  (``smooth_recovery``, the calibration's r).
+  (``smooth_recovery``, the calibration's r);
+* ``mean_field_age_recovery``: the same with r(t), the recovery per age bin of the calibration
+  (``[lattice.smooth_recovery] law = "age"``: a fresh foam takes back more, docs/multiscale.md).
 """
 from __future__ import annotations
 
@@ -32,9 +34,11 @@ MODELS = {
     "elastic_interactions": ("elastic_interactions", "film_length_stress"),
     "elastic_interactions_footprint": ("elastic_interactions", "film_length_stress"),
     "mean_field_recovery": ("mean_field", "film_length_stress", "smooth_recovery"),
+    "mean_field_age_recovery": ("mean_field", "film_length_stress", "smooth_recovery"),
 }
 #: effect options of a model (``[lattice.EFFECT]`` tables), beyond the effects' defaults
-MODEL_OPTIONS = {"elastic_interactions_footprint": {"elastic_interactions": {"footprint": "measured"}}}
+MODEL_OPTIONS = {"elastic_interactions_footprint": {"elastic_interactions": {"footprint": "measured"}},
+                 "mean_field_age_recovery": {"smooth_recovery": {"law": "age"}}}
 
 
 def effect_names(model: str) -> list[str]:

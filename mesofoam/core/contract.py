@@ -35,6 +35,11 @@ AGEING_VARIABLES = {
     "age_lambda_mean": ("sqrt(A)", "mean length of the new films of the age bin"),
     "age_chi": ("sqrt(A)/T", "susceptibility P+ - P- = chi sigma fitted in the age bin"),
 }
+#: a law over the same age bins that only smooth_recovery with law = "age" reads: name -> (units, long name)
+AGEING_OPTIONAL = {
+    "age_smooth_recovery": ("1", "r in the age bin: the part of its T1 steps' dipole strain its coarsening "
+                                 "steps take back (smooth = -r dipoles + b over the runs)"),
+}
 #: scalars the ageing_material effect reads besides the laws: name -> units
 AGEING_SCALARS = {"c_plastic": "1"}
 #: measurements the lattice reads when a calibration has them (finite): name -> units. The T1's footprints

@@ -3,10 +3,13 @@
 
 The calibration gives, per age bin (centres t_k, time 1/(κT), A = ⟨A⟩₀): the mean bubble area ⟨A⟩_k,
 the T1s per bubble per unit time r_k, the tangent shear modulus G_k, the mean new-film length ⟨λ⟩_k,
-the susceptibility χ_k; and the plastic dipole strength c_plastic. Between bin centres the laws are
+the susceptibility χ_k; and the plastic dipole strength c_plastic; where the calibration measured it, the
+smooth recovery r_k (the part of the bin's T1 strain its coarsening takes back, ``smooth_recovery`` with
+law = "age"). Between bin centres the laws are
 interpolated linearly in t; before the first centre they hold the first bin's value; beyond the last,
 the foam is taken as self-similar: ⟨A⟩ grows at the last bins' rate, and G ∝ ⟨A⟩^−1/2,
-⟨λ⟩ ∝ ⟨A⟩^1/2, r ∝ 1/⟨A⟩, χ constant (the hypotheses docs/multiscale.md tests).
+⟨λ⟩ ∝ ⟨A⟩^1/2, r ∝ 1/⟨A⟩, χ constant (the hypotheses docs/multiscale.md tests), the recovery at its last
+value.
 
 The lattice's event rate per area is R(t) = r(t)/⟨A⟩(t) (events per bubble per time, over the area of a
 bubble); it is integrated exactly on a fine grid of piecewise-constant steps (:class:`TabulatedRate`).
@@ -18,19 +21,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.contract import AGEING_SCALARS, AGEING_VARIABLES
+from ..core.contract import AGEING_OPTIONAL, AGEING_SCALARS, AGEING_VARIABLES
 from ..core.errors import InputError
 
 
 @dataclass(frozen=True)
 class State:
-    """The material at one moment: modulus (T/√A), dipole strength (1), mean λ (√A), χ (√A/T), ⟨A⟩ (A)."""
+    """The material at one moment: modulus (T/√A), dipole strength (1), mean λ (√A), χ (√A/T), ⟨A⟩ (A),
+    smooth recovery r (1; NaN where not measured)."""
 
     G: float
     c: float
     lambda_mean: float
     chi: float
     mean_area: float
+    smooth_recovery: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -44,10 +49,12 @@ class AgeingLaw:
     lambda_mean: tuple
     chi: tuple
     c_plastic: float
+    smooth_recovery: tuple | None = None  # r_k; None: not measured
 
     def __post_init__(self):
         n = len(self.time)
-        arrays = (self.mean_area, self.t1_rate_per_bubble, self.G, self.lambda_mean, self.chi)
+        arrays = (self.mean_area, self.t1_rate_per_bubble, self.G, self.lambda_mean, self.chi) + (
+            () if self.smooth_recovery is None else (self.smooth_recovery,))
         if n < 2 or any(len(a) != n for a in arrays):
             raise InputError("ageing laws need two or more age bins, every law on the same bins")
         if not all(math.isfinite(x) for a in (self.time,) + arrays for x in a):
@@ -71,10 +78,16 @@ class AgeingLaw:
         for name, unit in AGEING_SCALARS.items():
             if ds[name].attrs.get("units") != unit:
                 raise InputError(f"{where}: {name} must have units {unit!r}")
-        col = {n: tuple(float(x) for x in ds[n].values) for n in AGEING_VARIABLES}
+        optional = [n for n in AGEING_OPTIONAL if n in ds]
+        for name in optional:
+            if ds[name].attrs.get("units") != AGEING_OPTIONAL[name][0] or ds[name].dims != ("age",):
+                raise InputError(f"{where}: {name} must be over the dimension age with units "
+                                 f"{AGEING_OPTIONAL[name][0]!r}")
+        col = {n: tuple(float(x) for x in ds[n].values) for n in list(AGEING_VARIABLES) + optional}
         return cls(time=tuple(float(x) for x in ds["age"].values), mean_area=col["age_mean_area"],
                    t1_rate_per_bubble=col["age_t1_rate_per_bubble"], G=col["age_G"],
-                   lambda_mean=col["age_lambda_mean"], chi=col["age_chi"], c_plastic=float(ds["c_plastic"]))
+                   lambda_mean=col["age_lambda_mean"], chi=col["age_chi"], c_plastic=float(ds["c_plastic"]),
+                   smooth_recovery=col.get("age_smooth_recovery"))
 
     # -- the laws at any time
     def _area_slope(self) -> float:
@@ -98,9 +111,10 @@ class AgeingLaw:
         return np.where(t > tt[-1], v[-1] * scale, np.interp(t, tt, v))
 
     def state(self, t: float) -> State:
+        r = math.nan if self.smooth_recovery is None else float(self._law(self.smooth_recovery, t, 0.0))
         return State(G=float(self._law(self.G, t, -0.5)), c=self.c_plastic,
                      lambda_mean=float(self._law(self.lambda_mean, t, 0.5)), chi=float(self._law(self.chi, t, 0.0)),
-                     mean_area=float(self.mean_area_at(t)))
+                     mean_area=float(self.mean_area_at(t)), smooth_recovery=r)
 
     def rate_per_area(self, t):
         """R(t) = r(t)/⟨A⟩(t), events per area per time."""

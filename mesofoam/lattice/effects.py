@@ -83,8 +83,9 @@ class Effect:
     def length_coupling(self, params, state) -> float:
         return 0.0
 
-    def strain_recovery(self, params) -> float:
-        """The part of the events' box strain taken back between events (summed over the effects)."""
+    def strain_recovery(self, params, state) -> float:
+        """The part of the events' box strain taken back between events at the material ``state``
+        (summed over the effects)."""
         return 0.0
 
     def stress_model(self, L: int, params):
@@ -191,13 +192,22 @@ class FilmLengthStress(Effect):
 
 @dataclass(kw_only=True)
 class SmoothRecovery(Effect):
-    """The coarsening between events takes back the part r = params.smooth_recovery of the box strain the
-    events make (the bubble scale's smooth strain, against σ: docs/multiscale.md). Applied to the box strain
-    at each event (the strain at a time is the same; the field and the steps are the events' own)."""
+    """The coarsening between events takes back the part r of the box strain the events make (the bubble
+    scale's smooth strain, against σ: docs/multiscale.md): ``law = "constant"`` r = params.smooth_recovery
+    (the calibration's, over whole runs), ``"age"`` r(t) of the ageing laws (the calibration's
+    age_smooth_recovery, per age bin; needs ageing_material), updated with the material. Applied to the box
+    strain at each event (the strain at a time is the same; the field and the steps are the events' own)."""
 
     name: ClassVar[str] = "smooth_recovery"
+    law: str = param("constant", Choice("constant", "age"), "", "r constant or the ageing law r(t)")
 
-    def strain_recovery(self, params) -> float:
+    def strain_recovery(self, params, state) -> float:
+        if self.law == "age":
+            if not math.isfinite(state.smooth_recovery):
+                raise SceneError("smooth_recovery with law = \"age\" needs ageing_material and a calibration with "
+                                 "age_smooth_recovery (one whose runs were pooled with their point kinds); "
+                                 "or law = \"constant\"")
+            return state.smooth_recovery
         if params.smooth_recovery == 0:
             raise SceneError("smooth_recovery needs the calibration's smooth_recovery (a calibration whose runs "
                              "were pooled with their smooth strain) or [lattice.material] smooth_recovery")

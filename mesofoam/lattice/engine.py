@@ -170,7 +170,7 @@ class Engine:
         # strain step a T1 makes under load, and those steps already carry the foam's compliance growth
         # (docs/multiscale.md, "Softening is in the steps")
         self.elastic = config.sigma / self.state.G
-        self.kept = 1.0 - sum(e.strain_recovery(params) for e in self.effects)  # of each event's box strain
+        self.kept = self._kept()
         self.plastic = 0.0
         self.gamma = self.elastic
         self.rng = streams(config.seed)
@@ -188,6 +188,10 @@ class Engine:
             return State(G=p.G, c=p.c, lambda_mean=p.lambda_mean, chi=p.chi, mean_area=1.0)
         return self.ageing.state(t)
 
+    def _kept(self) -> float:
+        """The part of each event's box strain that stays (1 − the effects' recovery at the material)."""
+        return 1.0 - sum(e.strain_recovery(self.p, self.state) for e in self.effects)
+
     def _rule(self):
         """The kernels' rule at the current material (kernels.make_rule): the orientation law, the
         effects' orientation bias (χ coefficient) and film-length coupling κ (1/(T/√A))."""
@@ -201,6 +205,7 @@ class Engine:
         old = self.state
         self.state = self._state_at(self.t)
         self.rule = self._rule()
+        self.kept = self._kept()
         if self.model.field is not None and self.state.G != old.G:
             self.model.field *= self.state.G / old.G
 
@@ -269,6 +274,7 @@ class Engine:
             self.t, self.lam, self.gamma, self.done = st["t"], st["lam"], st["gamma"], int(st["done"])
             self.plastic, self.state = st["plastic"], State(**st["state"])
             self.rule = self._rule()
+            self.kept = self._kept()
             self.smean[:] = st["smean"]
             for k, g in self.rng.items():
                 g.bit_generator.state = st["rng"][k]

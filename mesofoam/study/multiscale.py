@@ -329,7 +329,7 @@ def _dataset(cfg, rows) -> xr.Dataset:
 def _calibrated(cal_cfg: CalibrateConfig, folder: Path, client) -> Path:
     """``folder/calibration.nc`` of ``cal_cfg``: made (resumed from its runs) unless the file there is it."""
     path = folder / "calibration.nc"
-    if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == cal_cfg.key()):
+    if not (path.is_file() and read_dataset(path).attrs.get("calibration_key") == cal_cfg.fitted_key()):
         run_calibration(cal_cfg, folder, client=client, progress=False, quiet=True, command="study multiscale")
     return path
 
@@ -473,6 +473,51 @@ def ageing_markdown(cal_ds: xr.Dataset) -> str:
     return "\n".join(lines)
 
 
+def _pairs(direct: dict, N: int, f: float) -> tuple[list, float]:
+    """The direct runs of N bubbles at +f and −f σ_y on the same foams, [(run at +f, run at −f)] in sample
+    order, and the earliest end of them all."""
+    pair = {sgn: {int(ds.attrs.get("sample", 0)): ds for name, ds in direct.items()
+                  if name.startswith(f"N{N}_f{sgn * f:+.3f}_")} for sgn in (1, -1)}
+    pairs = [(pair[1][j], pair[-1][j]) for j in sorted(set(pair[1]) & set(pair[-1]))]
+    return pairs, min(float(ds.time.values[-1]) for sgn in (1, -1) for ds in pair[sgn].values())
+
+
+def _odd_direct(pairs, t: float) -> np.ndarray:
+    """(γ(+σ) − γ(−σ)) / 2 of each foam's pair of runs at time t (creep strains from each run's start)."""
+    def at(ds):
+        return np.interp(t, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
+
+    return np.array([(at(p) - at(m)) / 2 for p, m in pairs])
+
+
+EARLY_TIMES = (0.2, 0.3, 0.5, 0.8)  # 1/(κT): the times of :func:`early_odd`
+
+
+def early_odd(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
+    """The odd creep response (:func:`odd_part`) at the times :data:`EARLY_TIMES` before t_c and at t_c,
+    per size and |σ| ≤ 0.25 σ_y: the direct foams' (mean ± s.e. of the paired halves) and, for the models
+    of ``cfg.jackknife_models`` (all models without them), lattice/direct and how many combined standard
+    errors (direct and lattice sampling) apart. A markdown table."""
+    models = list(cfg.jackknife_models) or list(cfg.models)
+    lines = ["| bubbles | σ/σ_y | t | direct odd creep | " + " | ".join(f"{m}: lattice/direct (s.e. apart)" for m in models)
+             + " |", "| ---: | ---: | ---: | ---: |" + " ---: |" * len(models)]
+    for size in cfg.sizes:
+        N = size * cfg.bubbles
+        for f in sorted(x for x in cfg.stresses if 0 < x <= 0.25 and -x in cfg.stresses):
+            pairs, t_c = _pairs(direct, N, f)
+            preds = {m: [_prediction(cal, cfg, N, sgn * f, sigma_y, m, folder) for sgn in (1, -1)] for m in models}
+            for t in [x for x in EARLY_TIMES if x < t_c] + [t_c]:
+                d = _odd_direct(pairs, t)
+                dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+                cells = []
+                for m in models:
+                    lat = (_creep_at(preds[m][0], t) - _creep_at(preds[m][1], t)) / 2
+                    lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                    cells.append(f"{lm / dm:.2f} ({(lm - dm) / math.hypot(dse, lse):+.1f})")
+                lines.append(f"| {N} | ±{f:.3g} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
     """The creep response, odd in σ: (γ(+σ) − γ(−σ)) / 2 per sample, at the earliest end of the direct
     runs at ±σ. The direct runs use the same foams at every stress and the lattice the same seeds, so the
@@ -486,15 +531,8 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
     for size in cfg.sizes:
         N = size * cfg.bubbles
         for f in sorted(x for x in cfg.stresses if x > 0 and -x in cfg.stresses):
-            pair = {sgn: {int(ds.attrs.get("sample", 0)): ds for name, ds in direct.items()
-                          if name.startswith(f"N{N}_f{sgn * f:+.3f}_")} for sgn in (1, -1)}
-            both = sorted(set(pair[1]) & set(pair[-1]))
-            t = min(float(ds.time.values[-1]) for sgn in (1, -1) for ds in pair[sgn].values())
-
-            def at(ds):
-                return np.interp(t, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
-
-            d = np.array([(at(pair[1][j]) - at(pair[-1][j])) / 2 for j in both])
+            pairs, t = _pairs(direct, N, f)
+            d = _odd_direct(pairs, t)
             dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
             for model in cfg.models:
                 pp, pm = (_prediction(cal, cfg, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
@@ -762,7 +800,7 @@ def _run_study(cfg, out, client, log, scene_text):
     left_out = []
     if cfg.jackknife_models:
         paths = jackknife.left_out_calibrations(calibration_runs_dir(out / "calibration", cal_cfg),
-                                                out / "calibration" / "jackknife", key=cal_cfg.key(),
+                                                out / "calibration" / "jackknife", key=cal_cfg.fitted_key(),
                                                 n_boot=cal_cfg.n_boot, seed=cal_cfg.seed, log=log)
         left_out = [Calibration.read(p) for p in paths]
         log(f"multiscale: {len(left_out)} calibrations with one foam left out [{time.perf_counter() - t0:.0f} s]")
@@ -786,7 +824,8 @@ def _run_study(cfg, out, client, log, scene_text):
             + local_stress(cfg, cal, cal_ds, sigma_y, direct, out / "predict")
             + "\n\n## The calibration's ageing laws\n\n"
             + ageing_markdown(cal_ds) + "\n\n## Early times\n\n"
-            + early_times(cfg, cal_ds, direct)
+            + early_times(cfg, cal_ds, direct) + "\n\nThe odd creep response at early times:\n\n"
+            + early_odd(cfg, cal, sigma_y, direct, out / "predict")
             + rep_text + "\n\n## Where the direct runs' creep comes from\n")
     for size in cfg.sizes:
         runs = [ds_ for name, ds_ in sorted(direct.items()) if name.startswith(f"N{size * cfg.bubbles}_")]

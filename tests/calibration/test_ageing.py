@@ -71,3 +71,64 @@ def test_smooth_recovery_is_the_slope_of_the_smooth_strain_on_the_dipoles(pooled
     noisy = pooled.assign(run_smooth=("run", -0.06 * dip + rng.normal(0, 0.002, dip.size)))
     est = ageing.smooth_recovery(noisy, c, n_boot=200)
     assert abs(est.value - 0.06) < 3 * est.err and est.err < 0.03
+
+
+def _kinds_pooled(r_true, edges, noise=0.0, seed=0):
+    """Hand-made pooled runs with series kinds: 6 foams x 3 stresses, T1s at known times; each T1's step is
+    its dipole strain x = c λ sin 2α / (2 G A) (α biased by σ), and the coarsening step after it takes back
+    r(bin) x, plus a drift of the foam (the same at every stress) and, with ``noise``, a random one."""
+    import xarray as xr
+
+    from mesofoam.calibrate.budget import KINDS
+
+    rng = np.random.default_rng(seed)
+    c, G, A = 1.4, 0.4, 100.0
+    t1 = {k: [] for k in ("t1_time", "t1_run", "lambda", "alpha", "t1_shear_modulus")}
+    ser = {k: [] for k in ("time", "strain", "step_kind", "step_run")}
+    runs = {k: [] for k in ("run_stress", "run_sample", "run_area")}
+    r = 0
+    for foam in range(6):
+        drift = rng.normal(0, 1e-3, len(edges) - 1)
+        for sigma in (-0.05, 0.0, 0.05):
+            times = np.sort(rng.uniform(edges[0], edges[-1] - 1e-9, 40))
+            lam = rng.uniform(0.3, 0.7, times.size)
+            alpha = np.where(rng.random(times.size) < 0.5 + 4 * sigma, np.pi / 4, -np.pi / 4) + rng.normal(0, 0.2, times.size)
+            x = c * lam * np.sin(2 * alpha) / (2 * G * A)
+            k = np.clip(np.searchsorted(edges, times, side="right") - 1, 0, len(edges) - 2)
+            t, g, kind = [0.0], [0.0], [KINDS.index("start")]
+            for i in range(times.size):
+                if i == 0 or k[i] != k[i - 1]:  # the foam's drift, once in each bin
+                    t.append(times[i]); g.append(g[-1] + drift[k[i]] + noise * rng.normal()); kind.append(KINDS.index("step"))
+                t += [times[i], times[i]]  # the T1 and the coarsening step after it, in its bin
+                g += [g[-1] + x[i], g[-1] + x[i] - r_true[k[i]] * x[i]]
+                kind += [KINDS.index("t1"), KINDS.index("step")]
+            ser["time"].append(np.array(t)); ser["strain"].append(np.array(g))
+            ser["step_kind"].append(np.array(kind, np.int8)); ser["step_run"].append(np.full(len(t), r))
+            for name, v in (("t1_time", times), ("t1_run", np.full(times.size, r)), ("lambda", lam), ("alpha", alpha),
+                            ("t1_shear_modulus", np.full(times.size, G))):
+                t1[name].append(v)
+            runs["run_stress"].append(sigma); runs["run_sample"].append(foam); runs["run_area"].append(A)
+            r += 1
+    return xr.Dataset({**{k: ("t1", np.concatenate(v)) for k, v in t1.items()},
+                       **{k: ("step", np.concatenate(v)) for k, v in ser.items()},
+                       **{k: ("run", np.array(v)) for k, v in runs.items()}}), c
+
+
+def test_age_recovery_is_the_smooth_strain_against_sigma_per_unit_of_the_dipoles():
+    """r_k per age bin: runs whose coarsening takes back exactly r_k of each T1's dipole strain give r_k
+    back to 1e-10 whatever the foams' drift at rest; with a random drift, within 3 errors. Without the
+    series kinds: one line naming them."""
+    import xarray as xr
+
+    from mesofoam.core.errors import InputError
+
+    edges = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+    r_true = np.array([0.3, 0.15, 0.07, 0.03])
+    pooled, c = _kinds_pooled(r_true, edges)
+    value, err = ageing.age_recovery(pooled, c, edges, n_boot=50)
+    np.testing.assert_allclose(value, r_true, rtol=1e-10)
+    noisy, c = _kinds_pooled(r_true, edges, noise=2e-3, seed=1)
+    value, err = ageing.age_recovery(noisy, c, edges, n_boot=200)
+    assert np.all(np.abs(value - r_true) < 3 * err) and np.all(err < 0.1), (value, err)
+    with pytest.raises(InputError, match="step_kind"):
+        ageing.age_recovery(xr.Dataset(dict(pooled.drop_vars("step_kind").data_vars)), c, edges)

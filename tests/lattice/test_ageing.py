@@ -125,3 +125,35 @@ def test_smooth_recovery_takes_back_its_part_of_every_events_strain():
                                atol=1e-15)
     with pytest.raises(SceneError, match="smooth_recovery needs the calibration's smooth_recovery"):
         _run(names + ["smooth_recovery"])
+
+
+def test_smooth_recovery_by_age_takes_back_r_of_t():
+    """law = "age": an age law with the same r in every bin is law = "constant" exactly; a falling r(t)
+    takes back r at the events' time: between two series points the strain grows by (1 − r(t)) of the
+    same events' strain without recovery (r read between blocks, 1e-3 of the run apart). Without r(t) in
+    the laws the effect is refused in one line."""
+    import dataclasses
+
+    names = ["coarsening_events", "stress_bias", "mean_field", "ageing_material"]
+    base = _run(names)
+    g0 = SIGMA / LAW.state(0.0).G
+
+    def run(law, effect_law, r=0.0):
+        params = LatticeParams(**P, ageing=law, smooth_recovery=r)
+        effects = build_effects(names + ["smooth_recovery"], {"smooth_recovery": {"law": effect_law}})
+        return Engine(RunConfig(L=64, n_events=3000, sigma=SIGMA, seed=3, series_points=200), params, effects).run()
+
+    flat = run(dataclasses.replace(LAW, smooth_recovery=tuple(0.064 + 0 * T)), "age")
+    const = run(LAW, "constant", 0.064)
+    np.testing.assert_array_equal(flat.strain.values, const.strain.values)
+    r_k = np.array([0.3, 0.2, 0.1, 0.05, 0.02])
+    aged = run(dataclasses.replace(LAW, smooth_recovery=tuple(r_k)), "age")
+    np.testing.assert_array_equal(aged.time.values, base.time.values)
+    t = aged.time.values
+    d_aged, d_base = np.diff(aged.strain.values - g0), np.diff(base.strain.values - g0)
+    ok = np.abs(d_base) > 1e-4  # intervals with a strain to compare
+    r_mid = np.interp(0.5 * (t[1:] + t[:-1]), T, r_k)
+    assert ok.sum() > 50
+    np.testing.assert_allclose(d_aged[ok] / d_base[ok], 1 - r_mid[ok], atol=0.01)
+    with pytest.raises(SceneError, match='law = "age" needs ageing_material and a calibration with age_smooth_recovery'):
+        run(LAW, "age")

@@ -281,3 +281,21 @@ def test_predict_with_the_calibration_error(study, tmp_path, capsys):
                  "--calibration-error", "--no-progress", "--out", str(bad)]) == 2 and not bad.exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--jackknife" in err[0] and "jackknife" in err[0], err
+
+
+def test_the_odd_response_pairs_each_foam_with_itself():
+    """(γ(+σ) − γ(−σ))/2 per foam, at any time, from the runs of the same foams: a drift every foam makes
+    at both stresses cancels, and t is the earliest end of all the runs."""
+    from mesofoam.study.multiscale import _odd_direct, _pairs
+
+    def run(sample, f, end, rate, drift):
+        t = np.linspace(0.0, end, 11)
+        return (f"N40_f{f:+.3f}_s{sample:02d}.nc",
+                xr.Dataset({"time": ("step", t), "strain": ("step", 0.1 + rate * np.sign(f) * t + drift * t)},
+                           attrs={"sample": sample}))
+
+    direct = dict([run(0, 0.25, 1.0, 0.02, 0.005), run(0, -0.25, 1.2, 0.02, 0.005),
+                   run(1, 0.25, 1.1, 0.04, -0.01), run(1, -0.25, 0.9, 0.04, -0.01), run(0, 0.125, 0.5, 1.0, 0.0)])
+    pairs, t_c = _pairs(direct, 40, 0.25)
+    assert len(pairs) == 2 and t_c == 0.9
+    np.testing.assert_allclose(_odd_direct(pairs, 0.5), [0.02 * 0.5, 0.04 * 0.5], rtol=1e-12)
