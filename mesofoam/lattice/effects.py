@@ -205,7 +205,7 @@ class SmoothRecovery(Effect):
         if self.law == "age":
             if not math.isfinite(state.smooth_recovery):
                 raise SceneError("smooth_recovery with law = \"age\" needs ageing_material and a calibration with "
-                                 "age_smooth_recovery (one whose runs were pooled with their point kinds); "
+                                 "age_smooth_recovery (mesofoam calibrate again refits it from the saved runs); "
                                  "or law = \"constant\"")
             return state.smooth_recovery
         if params.smooth_recovery == 0:
