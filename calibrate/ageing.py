@@ -28,6 +28,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.stats import bootstrap, bootstrap_draws, groups, line
 from . import fit
+from .budget import KINDS
 
 
 def _run_series(pooled):
@@ -153,8 +154,6 @@ def smooth_recovery(pooled, c: float, n_boot: int = 200, seed=0) -> fit.Estimate
 def _recovery_parts(pooled, c: float, edges):
     """Per run and age bin: (smooth, dipoles) — the strain of the run's coarsening steps ending in the bin
     (``step_kind``, calibrate.budget.KINDS) and c Σ λ sin 2α / (2 G A) of its T1s in the bin; (runs, bins)."""
-    from .budget import KINDS
-
     nb, nrun = len(edges) - 1, pooled.sizes["run"]
     sr, t, kind = pooled.step_run.values, pooled.time.values, pooled.step_kind.values
     dg = np.diff(pooled.strain.values)
