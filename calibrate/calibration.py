@@ -175,8 +175,10 @@ def _single(ds):
     return (ds.t1_group_size.values == 1) & (ds.t1_after_t2.values == 0)
 
 
-def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, attrs: dict | None = None) -> xr.Dataset:
-    """Fit the pooled runs and return the calibration Dataset (pooled data + parameters + curves)."""
+def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, attrs: dict | None = None,
+                      age_bins: int = 5) -> xr.Dataset:
+    """Fit the pooled runs and return the calibration Dataset (pooled data + parameters + curves); the
+    ageing laws on ``age_bins`` equal bins of foam age."""
     nt1 = pooled.sizes.get("t1", 0)
     nrun = pooled.sizes.get("run", 0)
     if nt1 == 0:
@@ -234,7 +236,7 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
                         lambda_mean=lmean.value, n_boot=min(n_boot, 200), seed=seed)
     laws = fit.compare_alpha_laws(alpha, stress)
     with_moduli = np.all(np.isfinite(Gt))
-    age = ageing.age_table(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
+    age = ageing.age_table(pooled, bins=age_bins, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
     cp = ageing.plastic_dipole(pooled, n_boot=min(n_boot, 200), seed=seed) if with_moduli else None
     beta = ageing.lambda_alpha_coupling(pooled, n_boot=min(n_boot, 200), seed=seed)
     nan = fit.Estimate(np.nan, np.nan, 0, 0)

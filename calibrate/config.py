@@ -34,6 +34,8 @@ def run_bytes(bubbles: int) -> float:
 
 #: settings that do not change a calibration's numbers (left out of its key)
 NOT_IN_KEY = ("workers", "scheduler", "figures")
+#: settings of the fits alone: in the key of calibration files (:meth:`CalibrateConfig.fitted_key`), not of runs
+FIT_ONLY = ("age_bins",)
 #: revision of the fits (calibrate.calibration) in the key of calibration files. 2: the smooth recovery per
 #: age bin (age_smooth_recovery) from the series' point kinds
 FIT_REVISION = 2
@@ -60,6 +62,8 @@ class CalibrateConfig:
     ramp_strain: float = param(1.0, Num(0, 5, lo_open=True), "1", "strain of the ramp that measures G and sigma_y")
     ramp_step: float = param(0.02, Num(0, 0.1, lo_open=True), "1", "strain step of that ramp")
     n_boot: int = param(400, Int(50, 100_000), "draws", "bootstrap draws over samples for the uncertainties")
+    age_bins: int = param(5, Int(2, 100), "bins", "equal age bins of the ageing laws (a fit setting: the same "
+                          "runs; docs/multiscale.md)")
     workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes (ignored with a scheduler)")
     scheduler: str = param("", Text(allowed="a Dask scheduler address such as 'tcp://host:8786', or ''"), "",
                            "a Dask scheduler address ('' = a LocalCluster)")
@@ -80,7 +84,7 @@ class CalibrateConfig:
     def key(self) -> str:
         """The calibration's identity: a hash of every setting that changes its numbers (not workers,
         scheduler or figures). Runs and calibrations are resumed only under the same key."""
-        table = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_IN_KEY + ("options",)}
+        table = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_IN_KEY + FIT_ONLY + ("options",)}
         changed = {n: {k: v for k, v in dataclasses.asdict(o).items() if v != getattr(type(o)(), k)}
                    for n, o in self.options}
         if any(changed.values()):
@@ -90,5 +94,8 @@ class CalibrateConfig:
 
     def fitted_key(self) -> str:
         """The key of a calibration file: :meth:`key` and the fits' revision (:data:`FIT_REVISION`). A file
-        of other fits is fitted again from the same runs (the runs are resumed under :meth:`key`)."""
-        return f"{self.key()}-fit{FIT_REVISION}"
+        of other fits is fitted again from the same runs (the runs are resumed under :meth:`key`); the fit
+        settings (:data:`FIT_ONLY`) in it where they are not their defaults."""
+        default = {f.name: f.default for f in dataclasses.fields(self)}
+        extra = "".join(f"-{k}{getattr(self, k)}" for k in FIT_ONLY if getattr(self, k) != default[k])
+        return f"{self.key()}-fit{FIT_REVISION}{extra}"

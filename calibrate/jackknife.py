@@ -25,7 +25,8 @@ from ..core.io import read_dataset
 from .calibration import build_calibration, pool_directory, write_calibration
 
 
-def left_out_calibrations(runs_dir, out_dir, *, key: str, n_boot: int, seed: int, log=None) -> list[Path]:
+def left_out_calibrations(runs_dir, out_dir, *, key: str, n_boot: int, seed: int, log=None,
+                          age_bins: int = 5) -> list[Path]:
     """The calibration of the runs in ``runs_dir`` made again without each of its foams (module docstring),
     ``key`` the calibration's key (in each file's ``calibration_key``, with the foam left out in
     ``left_out``); returns their paths, foam 0 left out first."""
@@ -37,7 +38,8 @@ def left_out_calibrations(runs_dir, out_dir, *, key: str, n_boot: int, seed: int
         attrs = read_dataset(path).attrs if path.is_file() else {}
         if not (attrs.get("calibration_key") == key and int(attrs.get("left_out", -1)) == j):
             ds = build_calibration(pool_directory(runs_dir, leave_out=j), n_boot=n_boot, seed=seed,
-                                   attrs={"calibration_key": key, "left_out": j, "samples_of_full": m})
+                                   attrs={"calibration_key": key, "left_out": j, "samples_of_full": m},
+                                   age_bins=age_bins)
             write_calibration(ds, path)
             if log is not None:
                 log(f"  jackknife: calibration without foam {j} ({j + 1}/{m})")

@@ -74,7 +74,7 @@ def run_calibration(cfg, out: Path, *, runs_dir: Path | None = None, scene=None,
                        scene_file=scene.path if scene is not None else "", command=command, stage="calibrate",
                        calibration_key=cfg.fitted_key(), **info, **{f"config_{k}": (str(v) if isinstance(v, (tuple, bool)) else v)
                                   for k, v in dataclasses.asdict(cfg).items()})
-    ds = build_calibration(pooled, n_boot=cfg.n_boot, seed=cfg.seed, attrs=attrs)
+    ds = build_calibration(pooled, n_boot=cfg.n_boot, seed=cfg.seed, attrs=attrs, age_bins=cfg.age_bins)
     ds.attrs["calibration_wall_time_s"] = time.perf_counter() - t0
     path = write_calibration(ds, out / "calibration.nc")
     if cfg.figures:

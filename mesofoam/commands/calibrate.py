@@ -43,6 +43,7 @@ def _calibrate(args) -> int:
             from ..pipeline import calibration_runs_dir
 
             paths = jackknife.left_out_calibrations(calibration_runs_dir(out, cfg), out / "jackknife", key=cfg.fitted_key(),
-                                                    n_boot=cfg.n_boot, seed=cfg.seed, log=print)
+                                                    n_boot=cfg.n_boot, seed=cfg.seed, log=print,
+                                                    age_bins=cfg.age_bins)
             print(f"calibrate: {len(paths)} calibrations with one foam left out in {out / 'jackknife'}")
     return 0

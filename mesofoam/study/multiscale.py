@@ -59,7 +59,7 @@ STEP_EDGES = np.linspace(-0.02, 0.02, 41)  # strain steps of events, per unit st
 def calibration_config(cfg) -> CalibrateConfig:
     return CalibrateConfig(samples=cfg.samples, bubbles=cfg.bubbles, stress_fractions=cfg.calibration_stresses,
                            until_bubbles=max(3, round(cfg.bubbles * cfg.until_fraction)), seed=cfg.seed,
-                           n_boot=cfg.n_boot, workers=cfg.workers, figures=True)
+                           n_boot=cfg.n_boot, workers=cfg.workers, figures=True, age_bins=cfg.age_bins)
 
 
 def direct_specs(cfg, sigma_y: float) -> list[dict]:
@@ -801,7 +801,8 @@ def _run_study(cfg, out, client, log, scene_text):
     if cfg.jackknife_models:
         paths = jackknife.left_out_calibrations(calibration_runs_dir(out / "calibration", cal_cfg),
                                                 out / "calibration" / "jackknife", key=cal_cfg.fitted_key(),
-                                                n_boot=cal_cfg.n_boot, seed=cal_cfg.seed, log=log)
+                                                n_boot=cal_cfg.n_boot, seed=cal_cfg.seed, log=log,
+                                                age_bins=cal_cfg.age_bins)
         left_out = [Calibration.read(p) for p in paths]
         log(f"multiscale: {len(left_out)} calibrations with one foam left out [{time.perf_counter() - t0:.0f} s]")
     ds, curves = compare(cfg, cal, sigma_y, direct, out / "predict", log, left_out)

@@ -110,6 +110,7 @@ class MultiscaleConfig:
                       shown_default="the top-level seed")
     workers: int = param(2, Int(1, 1024), "processes", "LocalCluster processes for the bubble-scale runs")
     n_boot: int = param(200, Int(50), "draws", "bootstrap draws of the calibration")
+    age_bins: int = param(5, Int(2, 100), "bins", "age bins of the calibration's ageing laws")
     jackknife_models: tuple = param((), Seq(Choice(*MODELS), 0, True), "",
                                     "models whose predictions also carry the calibration's own error: the "
                                     "calibration made again without each of its foams, two more predictions "

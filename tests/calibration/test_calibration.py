@@ -239,3 +239,22 @@ def test_small_scene_end_to_end(tmp_path, capsys):
     assert len(left) == ds.sizes["foam"] == 3
     assert all(read_calibration(f).sizes["foam"] == 2 for f in left)
     xr.testing.assert_identical(read_calibration(out / "calibration.nc").drop_attrs(), ds.drop_attrs())
+
+
+def test_age_bins_are_a_fit_setting(synth):
+    """age_bins changes the ageing laws' bins, not the runs: the runs' key stays, the calibration file's
+    key (fitted_key) changes; the laws come on that many bins, over the same span, and a law measured on
+    finer bins averages back to the coarse one (⟨A⟩ per bin, weighted by the bins' span)."""
+    import dataclasses
+
+    from mesofoam.calibrate.config import CalibrateConfig
+
+    cfg = CalibrateConfig()
+    fine = dataclasses.replace(cfg, age_bins=10)
+    assert fine.key() == cfg.key() and fine.fitted_key() != cfg.fitted_key()
+    pooled = pool_runs(*synth.ensemble(23, samples=6, R0=0.08, g_decay=0.1))
+    five, ten = build_calibration(pooled, n_boot=50), build_calibration(pooled, n_boot=50, age_bins=10)
+    assert five.sizes["age"] == 5 and ten.sizes["age"] == 10
+    assert float(ten.age_edge[-1]) == float(five.age_edge[-1])
+    np.testing.assert_allclose(ten.age_mean_area.values.reshape(5, 2).mean(axis=1), five.age_mean_area.values,
+                               rtol=1e-12)
