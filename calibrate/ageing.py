@@ -48,6 +48,13 @@ def area_at_t1s(pooled) -> np.ndarray:
     return out
 
 
+def _bin_of(edges, t) -> tuple[np.ndarray, np.ndarray]:
+    """The bin of ``edges`` each time of ``t`` falls in (clipped to the bins) and whether it is inside them."""
+    t = np.asarray(t)
+    which = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
+    return which, (t >= edges[0]) & (t < edges[-1])
+
+
 def _bin_stats(t1, runs, edges, series, t1_time, t1_run, G, lam, alpha, stress):
     """The age table's columns for the T1 rows ``t1`` and the runs ``runs`` (see the module docstring)."""
     nb = len(edges) - 1
@@ -60,8 +67,7 @@ def _bin_stats(t1, runs, edges, series, t1_time, t1_run, G, lam, alpha, stress):
             expo[j] += np.sum(N[:-1] * w)       # ∫ N dt (N piecewise constant between points)
             area[j] += np.sum(a[:-1] * w)       # ∫ <A> dt
     span = (edges[1:] - edges[:-1]) * len(runs)
-    which = np.clip(np.searchsorted(edges, t1_time[t1], side="right") - 1, 0, nb - 1)
-    inside = (t1_time[t1] >= edges[0]) & (t1_time[t1] < edges[-1])
+    which, inside = _bin_of(edges, t1_time[t1])
     which, rows = which[inside], t1[inside]
     cnt = np.bincount(which, minlength=nb).astype(float)
     with np.errstate(all="ignore"):
@@ -159,15 +165,14 @@ def _recovery_parts(pooled, c: float, edges):
     dg = np.diff(pooled.strain.values)
     step = (kind[1:] == KINDS.index("step")) & (sr[1:] == sr[:-1])  # increments within a run
     smooth = np.zeros((nrun, nb))
-    j = np.clip(np.searchsorted(edges, t[1:], side="right") - 1, 0, nb - 1)
-    inside = step & (t[1:] >= edges[0]) & (t[1:] < edges[-1])
+    j, inside = _bin_of(edges, t[1:])
+    inside &= step
     np.add.at(smooth, (sr[1:][inside], j[inside]), dg[inside])
     tr, tt = pooled.t1_run.values, pooled.t1_time.values
     x = c * pooled["lambda"].values * np.sin(2 * pooled.alpha.values) / (
         2 * pooled.t1_shear_modulus.values * pooled.run_area.values[tr])
     dip = np.zeros((nrun, nb))
-    k = np.clip(np.searchsorted(edges, tt, side="right") - 1, 0, nb - 1)
-    ok = (tt >= edges[0]) & (tt < edges[-1])
+    k, ok = _bin_of(edges, tt)
     np.add.at(dip, (tr[ok], k[ok]), x[ok])
     return smooth, dip
 

@@ -331,14 +331,11 @@ def build_calibration(pooled: xr.Dataset, *, n_boot: int = 400, seed: int = 0, a
         "age_rate_per_bubble_err": _var("age_bin", perb["rate_err"], "1/time", "Poisson uncertainty"),
     })
     if age is not None:
-        for name in ageing.COLUMNS:
-            unit, long_name = AGEING_VARIABLES[f"age_{name}"]
+        described = {**AGEING_VARIABLES, **AGEING_OPTIONAL}
+        for name in [c for c in ageing.COLUMNS + ("smooth_recovery",) if c in age]:
+            unit, long_name = described[f"age_{name}"]
             data[f"age_{name}"] = _var("age", age[name], unit, long_name)
             data[f"age_{name}_err"] = _var("age", age[f"{name}_err"], unit, "its bootstrap uncertainty")
-        if "smooth_recovery" in age:
-            unit, long_name = AGEING_OPTIONAL["age_smooth_recovery"]
-            data["age_smooth_recovery"] = _var("age", age["smooth_recovery"], unit, long_name)
-            data["age_smooth_recovery_err"] = _var("age", age["smooth_recovery_err"], unit, "its bootstrap uncertainty")
     coords = {
         "stress_level": _var("stress_level", pm["stress"], "T/sqrt(A)", "imposed shear stress"),
         "alpha_bin": _var("alpha_bin", hist["centres"], "rad", "alpha bin centre"),

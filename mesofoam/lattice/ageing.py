@@ -72,18 +72,14 @@ class AgeingLaw:
             raise InputError(f"{where}: the ageing_material effect needs the calibration variables "
                              f"{', '.join(missing)} (a calibration made with the T1 moduli recorded, "
                              "mesofoam calibrate)")
-        for name, (unit, _) in AGEING_VARIABLES.items():
+        laws = {**AGEING_VARIABLES, **{n: v for n, v in AGEING_OPTIONAL.items() if n in ds}}
+        for name, (unit, _) in laws.items():
             if ds[name].attrs.get("units") != unit or ds[name].dims != ("age",):
                 raise InputError(f"{where}: {name} must be over the dimension age with units {unit!r}")
         for name, unit in AGEING_SCALARS.items():
             if ds[name].attrs.get("units") != unit:
                 raise InputError(f"{where}: {name} must have units {unit!r}")
-        optional = [n for n in AGEING_OPTIONAL if n in ds]
-        for name in optional:
-            if ds[name].attrs.get("units") != AGEING_OPTIONAL[name][0] or ds[name].dims != ("age",):
-                raise InputError(f"{where}: {name} must be over the dimension age with units "
-                                 f"{AGEING_OPTIONAL[name][0]!r}")
-        col = {n: tuple(float(x) for x in ds[n].values) for n in list(AGEING_VARIABLES) + optional}
+        col = {n: tuple(float(x) for x in ds[n].values) for n in laws}
         return cls(time=tuple(float(x) for x in ds["age"].values), mean_area=col["age_mean_area"],
                    t1_rate_per_bubble=col["age_t1_rate_per_bubble"], G=col["age_G"],
                    lambda_mean=col["age_lambda_mean"], chi=col["age_chi"], c_plastic=float(ds["c_plastic"]),

@@ -191,6 +191,17 @@ def _nan_se(values) -> float:
     return float(v.std(ddof=1) / math.sqrt(v.size)) if v.size >= 2 else math.nan
 
 
+def _mean_se(values) -> tuple[float, float]:
+    """Mean and standard error of the mean (ddof 1) of ``values``."""
+    v = np.asarray(values, float)
+    return v.mean(), v.std(ddof=1) / math.sqrt(v.size)
+
+
+def _odd_lattice(plus: xr.Dataset, minus: xr.Dataset, t: float) -> np.ndarray:
+    """(γ(+σ) − γ(−σ)) / 2 of each lattice sample at time t, from the predictions at +σ and −σ (same seeds)."""
+    return (_creep_at(plus, t) - _creep_at(minus, t)) / 2
+
+
 def verdict(direct: float, direct_err: float, lattice: float, lattice_err: float) -> tuple[float, bool]:
     """The combined standard error, and whether the lattice agrees: |lattice − direct| ≤ max(10 % of
     direct, 2 combined standard errors)."""
@@ -233,8 +244,8 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                 pred = _prediction(cal, cfg, N, f, sigma_y, model, folder)
                 l_strain = _creep_at(pred, t_c)
                 curves[(N, f, model)] = (pred.time.values, pred.creep_strain.values, pred.strain_err.values)
-                dm, dse = d_strain.mean(), d_strain.std(ddof=1) / math.sqrt(len(d_strain))
-                lm, lse = l_strain.mean(), l_strain.std(ddof=1) / math.sqrt(len(l_strain))
+                dm, dse = _mean_se(d_strain)
+                lm, lse = _mean_se(l_strain)
                 comb, ok = verdict(dm, dse, lm, lse)
                 cal_err, total, ok_total = math.nan, math.nan, -1
                 if model in cfg.jackknife_models and left_out:
@@ -362,7 +373,7 @@ def replication(cfg, ds: xr.Dataset, replicas, sigma_y: float, folder: Path) -> 
                     d = ds.sel(size=N, stress=f, model=m)
                     pred = _prediction(rcal, cfg, int(N), float(f), sigma_y, m, folder / f"seed{seed}", events=False)
                     lat = _creep_at(pred, float(d.t_c))
-                    lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                    lm, lse = _mean_se(lat)
                     dm, dse, cal_err = float(d.direct), float(d.direct_err), float(d.calibration_err)
                     comb, ok = verdict(dm, dse, lm, lse)
                     comb_t, ok_t = verdict(dm, dse, lm, math.hypot(lse, cal_err))
@@ -508,11 +519,11 @@ def early_odd(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
             preds = {m: [_prediction(cal, cfg, N, sgn * f, sigma_y, m, folder) for sgn in (1, -1)] for m in models}
             for t in [x for x in EARLY_TIMES if x < t_c] + [t_c]:
                 d = _odd_direct(pairs, t)
-                dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+                dm, dse = _mean_se(d)
                 cells = []
                 for m in models:
-                    lat = (_creep_at(preds[m][0], t) - _creep_at(preds[m][1], t)) / 2
-                    lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                    lat = _odd_lattice(*preds[m], t)
+                    lm, lse = _mean_se(lat)
                     cells.append(f"{lm / dm:.2f} ({(lm - dm) / math.hypot(dse, lse):+.1f})")
                 lines.append(f"| {N} | ±{f:.3g} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -533,11 +544,11 @@ def odd_part(cfg, cal, sigma_y, direct: dict, folder: Path, left_out=()) -> str:
         for f in sorted(x for x in cfg.stresses if x > 0 and -x in cfg.stresses):
             pairs, t = _pairs(direct, N, f)
             d = _odd_direct(pairs, t)
-            dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+            dm, dse = _mean_se(d)
             for model in cfg.models:
                 pp, pm = (_prediction(cal, cfg, N, sgn * f, sigma_y, model, folder) for sgn in (1, -1))
-                lat = (_creep_at(pp, t) - _creep_at(pm, t)) / 2
-                lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+                lat = _odd_lattice(pp, pm, t)
+                lm, lse = _mean_se(lat)
                 comb, ok = verdict(dm, dse, lm, lse)
                 extra = "— | — | —"
                 if model in cfg.jackknife_models and left_out:
@@ -576,11 +587,11 @@ def own_foams(cfg, cal, sigma_y, runs_dir: Path, folder: Path) -> str:
         t = min(float(runs[round(f, 6)][j].time.values[-1]) for f in fs for j in foams)
         per = [[at(runs[round(f, 6)][j], t) for j in foams] for f in fs]
         d = np.array(per[0]) if len(fs) == 1 else (np.array(per[0]) - np.array(per[1])) / 2
-        dm, dse = d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+        dm, dse = _mean_se(d)
         for model in cfg.models:
             preds = [_prediction(cal, cfg, N, f, sigma_y, model, folder) for f in fs]
-            lat = _creep_at(preds[0], t) if len(fs) == 1 else (_creep_at(preds[0], t) - _creep_at(preds[1], t)) / 2
-            lm, lse = lat.mean(), lat.std(ddof=1) / math.sqrt(lat.size)
+            lat = _creep_at(preds[0], t) if len(fs) == 1 else _odd_lattice(*preds, t)
+            lm, lse = _mean_se(lat)
             comb, ok = verdict(dm, dse, lm, lse)
             lines.append(f"| {label} | {model} | {t:.3g} | {dm:+.4f} ± {dse:.4f} | {lm:+.4f} ± {lse:.4f} | "
                          f"{lm / dm:.3f} | {(lm - dm) / comb:+.1f} | {'yes' if ok else 'no'} |")
@@ -599,8 +610,8 @@ def resolution(cfg, cal, sigma_y, direct: dict, folder: Path) -> str:
     for model in cfg.models:
         for spb in cfg.resolutions:
             pred = _prediction(cal, cfg, N, f, sigma_y, model, folder, sites_per_bubble=spb)
-            v = _creep_at(pred, t_c)
-            lines.append(f"| {model} | {spb:g} | {v.mean():+.4f} ± {v.std(ddof=1) / math.sqrt(v.size):.4f} |")
+            m, se = _mean_se(_creep_at(pred, t_c))
+            lines.append(f"| {model} | {spb:g} | {m:+.4f} ± {se:.4f} |")
     return "\n".join(lines)
 
 
