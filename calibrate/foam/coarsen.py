@@ -70,14 +70,15 @@ class Response:
     J: object = None  # the (reduced) Jacobian at the equilibrium, of the problem's mode
 
 
-#: relative accuracy of a linear response solved by GMRES with an earlier factorisation
-RESPONSE_RTOL = 1e-10
+#: relative accuracy of a linear response solved by GMRES with an earlier factorisation (the baseline), and
+#: the fast solvers' (the step placement it sets moves by less than 1e-8 of a step: the same run)
+RESPONSE_RTOL, RESPONSE_RTOL_FAST = 1e-10, 1e-8
 
 
 def _gmres(fast, J, b, factor):
     """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (``linsolve.gmres``; not ``fast``:
     the baseline's ``linsolve.krylov``)."""
-    return (linsolve.gmres if fast else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL)
+    return (linsolve.gmres if fast else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL_FAST if fast else RESPONSE_RTOL)
 
 
 def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False) -> Response:

@@ -323,6 +323,10 @@ def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
 #: Newton–Krylov: relative accuracy of the GMRES Newton step (an inexact Newton forcing term); at most
 #: ``linsolve.KRYLOV_MAXITER`` GMRES iterations are tried before a fresh factorisation is made
 KRYLOV_RTOL = 1e-6
+#: the fast path's forcing term: GMRES to min(FORCING_MAX, max(KRYLOV_RTOL, FORCING × the largest residual))
+#: — loose far from the equilibrium, where the quadratic error of the step is larger than the linear one,
+#: and KRYLOV_RTOL near it (docs/benchmarks.md, issue #12, sixth round)
+FORCING, FORCING_MAX = 0.01, 1e-2
 
 
 @dataclass(frozen=True)
@@ -446,7 +450,10 @@ class NewtonSolver:
         GMRES direction is the Newton direction to ``KRYLOV_RTOL``, so a damped step needs no fresh
         factorisation either). Else ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
-        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=KRYLOV_RTOL, atol=0.01 * self.opt.tol)
+        rtol = KRYLOV_RTOL
+        if self.opt.fast:  # the forcing term falls with the residual: Newton stays quadratic
+            rtol = min(FORCING_MAX, max(KRYLOV_RTOL, FORCING * self.residual_max()))
+        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=rtol, atol=0.01 * self.opt.tol)
         if dx is None:
             status, found = "fail", None
         elif self.opt.fast:

@@ -132,19 +132,20 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     sides = f.sides()
     pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
     now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
-    pre_pairs, post_pairs = _neighbour_pairs(pre), _neighbour_pairs(f)
+    pre_eb = pre.edge_bubbles()
+    pre_ids, post_ids = pre.bubble_id[pre_eb], f.bubble_id[f.edge_bubbles()]
     pre_geo = foam_arcs(pre)
     pre_area = bubble_areas(pre, pre_geo)
     pre_sides = pre.sides()
     share = bubble_shear_shares(pre, pre_geo)
-    pre_eb = pre.edge_bubbles()
     recs, seen = [], set()
     for r in ev.t1s:
         ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
         lose, gain = frozenset(ids[:2]), frozenset(ids[2:])
         if any(i not in pre_index for i in ids) or (lose | gain) in seen:
             continue
-        if not (lose in pre_pairs and gain not in pre_pairs and gain in post_pairs and lose not in post_pairs):
+        if not (_neighbours(pre_ids, *ids[:2]) and not _neighbours(pre_ids, *ids[2:])
+                and _neighbours(post_ids, *ids[2:]) and not _neighbours(post_ids, *ids[:2])):
             run.records.reverted += 1
             continue
         seen.add(lose | gain)
@@ -183,10 +184,11 @@ def neighbourhood(core, edge_bubbles: np.ndarray, share: np.ndarray, area: np.nd
             "area_core": a_core, "area_ring": a_ring}
 
 
-def _neighbour_pairs(foam: Foam) -> set:
-    """Unordered pairs of bubble ids that share a film."""
-    eb = foam.bubble_id[foam.edge_bubbles()]
-    return {frozenset(p) for p in eb.tolist()}
+def _neighbours(edge_ids: np.ndarray, a: int, b: int) -> bool:
+    """Whether bubbles of ids a and b share a film (``edge_ids``: the bubble ids on either side of every
+    film, (E, 2))."""
+    x, y = edge_ids[:, 0], edge_ids[:, 1]
+    return bool(np.any(((x == a) & (y == b)) | ((x == b) & (y == a))))
 
 
 def _film_between(foam: Foam, a: int, b: int, hint: int) -> int:
