@@ -38,6 +38,7 @@ def test_the_1600_bubble_scene_reuses_the_multiscale_calibration():
     from mesofoam.study.multiscale import calibration_config
 
     runs = Path(__file__).resolve().parents[2] / "runs"
-    a, b, c = (calibration_config(load(runs / f).multiscale)
-               for f in ("multiscale.toml", "multiscale-1600.toml", "multiscale-1600-more.toml"))
-    assert a.key() == b.key() == c.key()
+    keys = {calibration_config(load(runs / f).multiscale).key()
+            for f in ("multiscale.toml", "multiscale-1600.toml", "multiscale-1600-more.toml",
+                      "multiscale-1600-spread.toml")}
+    assert len(keys) == 1
