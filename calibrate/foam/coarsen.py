@@ -76,9 +76,11 @@ RESPONSE_RTOL, RESPONSE_RTOL_FAST = 1e-10, 1e-8
 
 
 def _gmres(fast, J, b, factor):
-    """J x = b to RESPONSE_RTOL by GMRES preconditioned with ``factor`` (``linsolve.gmres``; not ``fast``:
-    the baseline's ``linsolve.krylov``)."""
-    return (linsolve.gmres if fast else linsolve.krylov)(J, b, factor, rtol=RESPONSE_RTOL_FAST if fast else RESPONSE_RTOL)
+    """J x = b by GMRES preconditioned with ``factor``: ``fast``, by ``linsolve.gmres`` to
+    RESPONSE_RTOL_FAST; else by the baseline's ``linsolve.krylov`` to RESPONSE_RTOL."""
+    if fast:
+        return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL_FAST)
+    return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
 
 
 def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False) -> Response:
@@ -89,10 +91,10 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     Newton (Σ rates = 0 makes the dropped area equation consistent).
 
     ``factor``, the factorised Jacobian of an earlier equilibrium of the same topology: J dX/dt = b is
-    then solved by GMRES preconditioned with it to ``RESPONSE_RTOL`` (a few triangular solves after a
-    coarsening step), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: :func:`linsolve.gmres`, else the baseline's
-    :func:`linsolve.krylov`).
+    then solved by GMRES preconditioned with it (a few triangular solves after a coarsening step; to
+    ``RESPONSE_RTOL_FAST`` by :func:`linsolve.gmres` if ``fast``, else to ``RESPONSE_RTOL`` by the
+    baseline's :func:`linsolve.krylov`), and factorised afresh only if GMRES does not converge within
+    ``linsolve.KRYLOV_MAXITER`` iterations.
     """
     foam = prob.foam
     X = prob.pack()

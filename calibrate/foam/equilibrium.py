@@ -445,10 +445,11 @@ class NewtonSolver:
 
     # --- the three steps --------------------------------------------------------------------------
     def krylov_step(self):
-        """Newton step by GMRES preconditioned with the factorisation in hand. The baseline accepts only a
-        full step that halves the residual; the fast path backtracks as :meth:`newton_step` does (the
-        GMRES direction is the Newton direction to ``KRYLOV_RTOL``, so a damped step needs no fresh
-        factorisation either). Else ("fail", None) and the factorisation is not reused any more."""
+        """Newton step by GMRES preconditioned with the factorisation in hand, to ``KRYLOV_RTOL`` (the fast
+        path: to the forcing term ``FORCING``, ``FORCING_MAX``). The baseline accepts only a full step that
+        halves the residual; the fast path backtracks as :meth:`newton_step` does (the GMRES direction is
+        the Newton direction to that accuracy, so a damped step needs no fresh factorisation either). Else
+        ("fail", None) and the factorisation is not reused any more."""
         J = self._jacobian()
         rtol = KRYLOV_RTOL
         if self.opt.fast:  # the forcing term falls with the residual: Newton stays quadratic
