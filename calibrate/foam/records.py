@@ -132,8 +132,8 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     sides = f.sides()
     pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
     now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
-    pre_eb = pre.edge_bubbles()
-    pre_ids, post_ids = pre.bubble_id[pre_eb], f.bubble_id[f.edge_bubbles()]
+    pre_eb, post_eb = pre.edge_bubbles(), f.edge_bubbles()
+    pre_ids, post_ids = pre.bubble_id[pre_eb], f.bubble_id[post_eb]
     pre_geo = foam_arcs(pre)
     pre_area = bubble_areas(pre, pre_geo)
     pre_sides = pre.sides()
@@ -144,8 +144,8 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
         lose, gain = frozenset(ids[:2]), frozenset(ids[2:])
         if any(i not in pre_index for i in ids) or (lose | gain) in seen:
             continue
-        if not (_neighbours(pre_ids, *ids[:2]) and not _neighbours(pre_ids, *ids[2:])
-                and _neighbours(post_ids, *ids[2:]) and not _neighbours(post_ids, *ids[:2])):
+        if not (_between(pre_ids, *ids[:2]).any() and not _between(pre_ids, *ids[2:]).any()
+                and _between(post_ids, *ids[2:]).any() and not _between(post_ids, *ids[:2]).any()):
             run.records.reverted += 1
             continue
         seen.add(lose | gain)
@@ -154,7 +154,7 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
         order = [ids[small], ids[other], ids[2], ids[3]]
         _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]]))
         alpha_b = float(fold_angle(np.arctan2(v[1, -1], v[0, -1])))
-        film = _film_between(f, now_index[ids[2]], now_index[ids[3]], r.film)
+        film = _film_between(post_eb, now_index[ids[2]], now_index[ids[3]], r.film)
         c = f.chords()[film]
         xw = wrap_points(f, f.pos[f.edges[film, 0]] + 0.5 * c)[0]
         recs.append(T1Record(
@@ -184,17 +184,15 @@ def neighbourhood(core, edge_bubbles: np.ndarray, share: np.ndarray, area: np.nd
             "area_core": a_core, "area_ring": a_ring}
 
 
-def _neighbours(edge_ids: np.ndarray, a: int, b: int) -> bool:
-    """Whether bubbles of ids a and b share a film (``edge_ids``: the bubble ids on either side of every
-    film, (E, 2))."""
-    x, y = edge_ids[:, 0], edge_ids[:, 1]
-    return bool(np.any(((x == a) & (y == b)) | ((x == b) & (y == a))))
+def _between(pairs: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Which films lie between bubbles a and b (``pairs``: the two bubbles of every film, (E, 2), as
+    indices or as ids, like a and b)."""
+    x, y = pairs[:, 0], pairs[:, 1]
+    return ((x == a) & (y == b)) | ((x == b) & (y == a))
 
 
-def _film_between(foam: Foam, a: int, b: int, hint: int) -> int:
-    """A film between bubbles a and b (``hint`` if it is one)."""
-    eb = foam.edge_bubbles()
-    if {int(eb[hint, 0]), int(eb[hint, 1])} == {a, b}:
+def _film_between(edge_bubbles: np.ndarray, a: int, b: int, hint: int) -> int:
+    """A film between bubbles (indices) a and b (``hint`` if it is one)."""
+    if {int(edge_bubbles[hint, 0]), int(edge_bubbles[hint, 1])} == {a, b}:
         return int(hint)
-    hit = np.flatnonzero(((eb[:, 0] == a) & (eb[:, 1] == b)) | ((eb[:, 0] == b) & (eb[:, 1] == a)))
-    return int(hit[0])
+    return int(np.flatnonzero(_between(edge_bubbles, a, b))[0])
