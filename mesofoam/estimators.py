@@ -14,6 +14,9 @@ the T1; lattice: 2 e2 / N, its share of Eq. 3).
 * :func:`quadrupole` — Q(r) = cov(sin 2α_i, sin(2α_j − 4θ_ij)) over pairs j < i ≤ j + ``window`` at
   distance r: > 0 means later events follow the quadrupolar field of earlier ones;
 * :func:`step_histogram` — the distribution of strain steps;
+* :func:`step_dispersion` — how the steps of a run add up: the spread over runs of their sum against
+  what independent steps would give (each run summed by :func:`step_sums`), and the correlation of the
+  sums of a run's first and second half (a property a run keeps shows as a positive one);
 * :func:`bias_shape` — the shape of the orientation's answer to a stress: maximum-likelihood fits of the
   linear two-state rule and of a saturating one (tanh) with the same slope at zero;
 * :func:`stress_response` — how the orientation answers to the stress, global and local: the linear fit
@@ -260,3 +263,37 @@ def bias_shape(alpha, stress, *, chi_max: float = 40.0) -> dict:
 def step_histogram(ev: Events, edges) -> np.ndarray:
     """Density of the strain steps on ``edges`` (per unit strain step)."""
     return np.histogram(ev.step, bins=edges, density=True)[0] if len(ev) else np.full(len(edges) - 1, np.nan)
+
+
+def step_sums(ev: Events) -> np.ndarray:
+    """The sums one run gives to :func:`step_dispersion`: [n, Σs, Σs², Σs of the first ⌊n/2⌋ events] of
+    its strain steps s (in time order)."""
+    s = np.asarray(ev.step, float)
+    return np.array([s.size, s.sum(), (s * s).sum(), s[: s.size // 2].sum()], float)
+
+
+def step_dispersion(sums) -> dict:
+    """How the steps of runs add up (rows of ``sums``: :func:`step_sums` of each run, at least 3).
+
+    ``ratio`` = sd over runs of Σs / its value for independent, identically distributed steps with the
+    runs' counts, √(n̄ Var s + Var n (s̄)²) (s̄, Var s pooled over every step; Var n over runs): 1 for
+    independent steps, above 1 when a run's steps are correlated with each other (a bias it keeps, bursts),
+    below when they alternate. ``ratio_err``: ratio / √(2 (K − 1)) for K runs (the error of a sample sd).
+    ``halves``: the correlation over runs of the sums of s − s̄ over each run's first and second half (0 for
+    independent steps, whatever the counts), with ``halves_err`` = 1/√(K − 3) (Fisher)."""
+    S = np.asarray(sums, float).reshape(-1, 4)
+    K = len(S)
+    if K < 3 or S[:, 0].sum() < 2:
+        return {k: math.nan for k in ("ratio", "ratio_err", "halves", "halves_err")}
+    n, total = S[:, 0], S[:, 1]
+    N = n.sum()
+    mean = total.sum() / N
+    var = max(S[:, 2].sum() / N - mean * mean, 0.0)
+    expected = math.sqrt(n.mean() * var + n.var(ddof=1) * mean * mean)
+    ratio = float(total.std(ddof=1) / expected) if expected > 0 else math.nan
+    half = np.floor(n / 2)
+    first = S[:, 3] - half * mean  # about the pooled mean: the halves do not share the run's count
+    second = total - S[:, 3] - (n - half) * mean
+    halves = correlation(first, second) if K > 3 and np.ptp(first) > 0 and np.ptp(second) > 0 else math.nan
+    return {"ratio": ratio, "ratio_err": ratio / math.sqrt(2 * (K - 1)), "halves": halves,
+            "halves_err": 1 / math.sqrt(K - 3) if K > 3 else math.nan}

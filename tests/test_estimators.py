@@ -188,3 +188,45 @@ def test_bias_shape_skips_events_without_a_stress_and_finds_no_bias_in_unbiased_
         assert abs(r[shape]["chi"]) < 3 * r[shape]["chi_err"]
     # NaN stresses are skipped: the same as the events that have one
     assert est.bias_shape(alpha[100:], s[100:])["tanh"]["loglik"] == pytest.approx(r["tanh"]["loglik"], abs=1e-9)
+
+
+def _tables(rng, K, n, step, offset_sd=0.0, poisson=False):
+    """K runs of independent steps (normal, mean ``step``, sd 1e-3), each with its own offset (sd ``offset_sd``)
+    added to all its steps; counts n or Poisson(n)."""
+    out = []
+    for _ in range(K):
+        m = rng.poisson(n) if poisson else n
+        s = step + 1e-3 * rng.standard_normal(m) + offset_sd * rng.standard_normal()
+        out.append(est.step_sums(_events(np.zeros(m), np.zeros(m), np.zeros(m), step=s)))
+    return np.array(out)
+
+
+def test_step_dispersion_of_independent_steps_is_one_with_uncorrelated_halves():
+    rng = np.random.default_rng(7)
+    # Poisson counts with a mean step: the count's own spread is part of what independent steps give
+    d = est.step_dispersion(_tables(rng, 400, 300, 1e-3, poisson=True))
+    assert d["ratio"] == pytest.approx(1.0, abs=4 * d["ratio_err"])
+    assert abs(d["halves"]) < 4 * d["halves_err"]
+    # without the count's term the same runs look over-dispersed: sqrt(1 + (1e-3 / 1e-3)^2) = 1.41
+    S = _tables(np.random.default_rng(7), 400, 300, 1e-3, poisson=True)
+    naive = S[:, 1].std(ddof=1) / (math.sqrt(S[:, 0].mean()) * 1e-3)
+    assert naive == pytest.approx(math.sqrt(2), abs=4 * d["ratio_err"])
+
+
+def test_step_dispersion_of_a_bias_each_run_keeps():
+    rng = np.random.default_rng(8)
+    # an offset tau per run: Var(sum) = n var + n^2 tau^2, so ratio^2 = 1 + n tau^2 / var (var = 1e-6 + tau^2)
+    n, tau = 200, 1e-4
+    d = est.step_dispersion(_tables(rng, 600, n, 0.0, offset_sd=tau))
+    var = 1e-6 + tau**2
+    expect = math.sqrt((n * var + n * (n - 1) * tau**2) / (n * var))
+    assert expect > 1.6 and d["ratio"] == pytest.approx(expect, abs=4 * d["ratio_err"])
+    # the two halves share the offset: corr = h^2 tau^2 / (h 1e-6 + h^2 tau^2) = 5/6 for h = n/2 halves
+    h = n / 2
+    assert d["halves"] == pytest.approx(h**2 * tau**2 / (h * 1e-6 + h**2 * tau**2), abs=4 * d["halves_err"])
+
+
+def test_step_dispersion_needs_three_runs():
+    rng = np.random.default_rng(9)
+    d = est.step_dispersion(_tables(rng, 2, 50, 0.0))
+    assert all(math.isnan(v) for v in d.values())

@@ -130,7 +130,7 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
     key = json.dumps(key)
     if path.is_file():
         ds = read_dataset(path)
-        if ds.attrs.get("task") == key and ("stress_sums" in ds or not events):  # (made before the local stresses: again)
+        if ds.attrs.get("task") == key and ("step_sums" in ds or not events):  # (made before the step sums: again)
             return ds
     pred = predict(cal, bubbles=N, stress=f * sigma_y, until_bubbles=max(1, round(N * cfg.until_fraction)),
                    samples=cfg.lattice_samples, model=model, seed=seed, events=events,
@@ -144,7 +144,8 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
 
 
 def _event_statistics(tables, dim, sigma: float) -> dict:
-    """P+ − P−, memory, Q(r), the step density and the local-stress sums (``estimators.stress_sums``, the
+    """P+ − P−, memory, Q(r), the step density, the step sums (``estimators.step_sums``) and the local-stress
+    sums (``estimators.stress_sums``, the
     imposed stress ``sigma``) of a list of Events (one per sample): per-sample values over ``dim`` for
     P+ − P−, memory and the sums, pooled for Q and the steps."""
     pm = np.array([2 * est.p_plus(ev)[0] - 1 for ev in tables])
@@ -163,6 +164,9 @@ def _event_statistics(tables, dim, sigma: float) -> dict:
             "r": ("r", r, {"units": "sqrt(A)", "long_name": "pair distance bin centre"}),
             "step_density": ("step_bin", est.step_histogram(steps, STEP_EDGES),
                              {"units": "1", "long_name": "density of the strain steps of events"}),
+            "step_sums": ((dim, "step_sum"), np.array([est.step_sums(ev) for ev in tables]),
+                          {"units": "1", "long_name": "[n, sum s, sum s^2, sum s of the first half] of the strain "
+                           "steps s of the sample's events (estimators.step_sums)"}),
             "stress_sums": ((dim, "stress_sum"), np.array([est.stress_sums(ev.alpha, ev.stress, sigma) for ev in tables]),
                             {"units": "mixed", "long_name": "[n, sum d, sum d^2, sum y, sum y d] of the events with "
                              "a local stress s, d = s - sigma, y = sign(sin 2alpha) (estimators.stress_sums)"})}
@@ -255,6 +259,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                     comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))
                     total, ok_total = (lm - dm) / comb_total, int(ok_total)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
+                disp_d, disp_l = est.step_dispersion(d_stats["step_sums"][1]), est.step_dispersion(pred.step_sums.values)
                 # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
                 spread_err = spread * math.sqrt(1 / (2 * (len(l_strain) - 1)) + 1 / (2 * (len(d_strain) - 1)))
                 rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
@@ -274,6 +279,8 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                              "memory_lattice": float(np.nanmean(pred.memory.values)),
                              "memory_lattice_err": _nan_se(pred.memory.values),
                              "Q1_direct": float(d_stats["Q"][1][0]), "Q1_lattice": float(pred.Q.values[0]),
+                             **{f"steps_{k}_{scale}": disp[k] for scale, disp in (("direct", disp_d), ("lattice", disp_l))
+                                for k in ("ratio", "ratio_err", "halves", "halves_err")},
                              "step_density_direct": d_stats["step_density"][1],
                              "step_density_lattice": pred.step_density.values})
             log(f"multiscale: N = {N}, sigma = {f:+.3f} sigma_y: direct {dm:+.4f} +- {dse:.2g}; "
@@ -313,7 +320,13 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "memory_lattice": ("1", "memory of successive events at one site"),
             "memory_direct_err": ("1", "standard error of memory_direct over the runs"),
             "memory_lattice_err": ("1", "standard error of memory_lattice over the lattice samples"),
-            "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice")}
+            "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice"),
+            **{f"steps_ratio_{scale}": ("1", f"sd of the sum of a run's strain steps over what independent steps give, {scale} "
+                                  "(estimators.step_dispersion)") for scale in ("direct", "lattice")},
+            **{f"steps_ratio_err_{scale}": ("1", f"its standard error, {scale}") for scale in ("direct", "lattice")},
+            **{f"steps_halves_{scale}": ("1", f"correlation over runs of the steps of a run's first and second half, {scale}")
+               for scale in ("direct", "lattice")},
+            **{f"steps_halves_err_{scale}": ("1", f"its standard error (1/sqrt(runs - 3)), {scale}") for scale in ("direct", "lattice")}}
     data = {k: (dims, grid(k), {"units": u, "long_name": ln}) for k, (u, ln) in spec.items()}
     data["agrees"] = (dims, grid("agrees", np.int8), {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.)"})
     data["agrees_total"] = (dims, grid("agrees_total", np.int8),
@@ -767,14 +780,19 @@ def step_moments(density) -> tuple[float, float]:
 
 def events_table(ds: xr.Dataset) -> str:
     """The events of both scales through the one estimator set (``mesofoam.estimators``): memory of
-    successive events at one place, Q(r) nearest bin, strain steps (mean and sd, per unit strain)."""
+    successive events at one place, Q(r) nearest bin, strain steps (mean and sd, per unit strain), and how a run's
+    steps add up (``estimators.step_dispersion``: the sd of their sum over what independent steps give; the
+    correlation of its halves)."""
     def cells(d):
         (md, sd), (ml, sl) = step_moments(d.step_density_direct.values), step_moments(d.step_density_lattice.values)
         return [f"{float(d.memory_direct):+.3f}", f"{float(d.memory_lattice):+.3f}", f"{float(d.Q1_direct):+.3f}",
-                f"{float(d.Q1_lattice):+.3f}", f"{md:+.2e}", f"{ml:+.2e}", f"{sd:.2e}", f"{sl:.2e}"]
+                f"{float(d.Q1_lattice):+.3f}", f"{md:+.2e}", f"{ml:+.2e}", f"{sd:.2e}", f"{sl:.2e}",
+                *(f"{float(d[f'steps_ratio_{k}']):.2f} ± {float(d[f'steps_ratio_err_{k}']):.2f}" for k in ("direct", "lattice")),
+                *(f"{float(d[f'steps_halves_{k}']):+.2f} ± {float(d[f'steps_halves_err_{k}']):.2f}" for k in ("direct", "lattice"))]
 
     return _rows(ds, ["memory direct", "memory lattice", "Q(r₁) direct", "Q(r₁) lattice", "step mean direct",
-                      "step mean lattice", "step sd direct", "step sd lattice"], cells)
+                      "step mean lattice", "step sd direct", "step sd lattice", "steps' sum / independent, direct",
+                      "lattice", "halves' correlation, direct", "lattice"], cells)
 
 
 def budget_markdown(runs, samples, c: float) -> str:
