@@ -15,7 +15,10 @@ the k pairs' ratios (on a shared machine the load changes between runs); the pro
 run (``time.process_time``) is reported beside the wall time, with the median ratio of its pairs (less
 sensitive to the other processes on a loaded machine). ``--follow-t1`` measures the solver
 ``"follow_t1"`` in place of ``"fast"`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
-alone in each process, from its own start (its peak memory: the baseline path does not load numba). Reported: wall time of the coarsening
+alone in each process, from its own start (its peak memory: the baseline path does not load numba).
+``--tols 1e-10,1e-9`` also runs the fast solver with these equilibrium tolerances (``CoarseningParams.tol``;
+the runs' own is 1e-11) from the same start, each against the baseline at 1e-11: what the accuracy of
+every equilibrium costs in time, and how far the run moves (the same-run check). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (the fast solvers: LDLᵀ by QDLDL; the baseline: SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
@@ -78,7 +81,7 @@ def same_run(a, b, tol: float = 1e-8) -> dict:
 
 
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True,
-        repeat: int = 1, only: str | None = None, follow_t1: bool = False) -> dict:
+        repeat: int = 1, only: str | None = None, follow_t1: bool = False, tols=()) -> dict:
     import resource
 
     fast = "follow_t1" if follow_t1 else "fast"  # the solver measured against the baseline
@@ -130,6 +133,13 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         out.update(baseline=rb, speedup=float(np.median(ratios)), ratios=ratios, walls=walls,
                    cpu_speedup=float(np.median(cpu_ratios)), cpu_ratios=cpu_ratios, cpus=cpus,
                    **same_run(ck, cb))
+        out["tols"] = []
+        for tol in tols:  # the fast solver at other equilibrium tolerances, against the baseline at its own
+            c1 = copy.deepcopy(c0)
+            c1.params = dataclasses.replace(c1.params, tol=tol)
+            ct, rt = _coarsen(c1, until_fraction, t1_events, fast)
+            out["tols"].append(dict(tol=tol, wall=rt["wall"], cpu=rt["cpu"], speedup=rb["wall"] / rt["wall"],
+                                    cpu_speedup=rb["cpu"] / rt["cpu"], **same_run(ct, cb)))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
 
@@ -147,12 +157,19 @@ def main(argv=None) -> int:
                     help="run this solver alone (from its own start: its peak memory); no comparison")
     ap.add_argument("--follow-t1", action="store_true",
                     help="measure solver follow_t1 in place of fast (the low-rank updated anchor in T1 relaxations)")
+    ap.add_argument("--tols", default="", help="also run the fast solver at these equilibrium tolerances "
+                    "(comma-separated; the runs' own is 1e-11), each against the baseline")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    tols = [float(x) for x in a.tols.split(",") if x.strip()]
+    if tols and (a.no_baseline or a.only):
+        ap.error("--tols compares with the baseline: not with --no-baseline or --only")
+    if any(not (0 < t < 1) for t in tols):
+        ap.error(f"--tols must be numbers in (0, 1), got {a.tols!r}")
     if a.one:
         print(json.dumps(one(a.one, a.until_fraction, a.seed, a.t1_events, not a.no_baseline, a.repeat, a.only,
-                             a.follow_t1)))
+                             a.follow_t1, tols)))
         return 0
     print("| N | linear solver | start | wall (fast) | CPU (fast) | T1s | T2s | steps | factorisations | T1s per s "
           "| wall (baseline) | CPU (baseline) | factorisations | speed-up wall (pairs) | speed-up CPU (pairs) "
@@ -169,6 +186,8 @@ def main(argv=None) -> int:
             cmd += ["--only", a.only]
         if a.follow_t1:
             cmd.append("--follow-t1")
+        if tols:
+            cmd += ["--tols", a.tols]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode:
             print(f"| {n} | failed: {p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode} |")
@@ -186,6 +205,10 @@ def main(argv=None) -> int:
               f"{k['steps']} | "
               f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_fast_mib']:.0f} / "
               f"{r['peak_rss_mib']:.0f} MiB |", flush=True)
+        for t in r.get("tols", []):
+            print(f"| {n} | fast, tol {t['tol']:.0e} | | {t['wall']:.1f} s | {t['cpu']:.1f} s | | | | | | | | | "
+                  f"{t['speedup']:.2f}× | {t['cpu_speedup']:.2f}× | {'yes' if t['same_run'] else 'NO'} "
+                  f"({t['max_time_diff']:.0e} / {t['max_strain_diff']:.0e}) | |", flush=True)
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

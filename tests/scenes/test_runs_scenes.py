@@ -40,5 +40,6 @@ def test_the_1600_bubble_scene_reuses_the_multiscale_calibration():
     runs = Path(__file__).resolve().parents[2] / "runs"
     keys = {calibration_config(load(runs / f).multiscale).key()
             for f in ("multiscale.toml", "multiscale-1600.toml", "multiscale-1600-more.toml",
-                      "multiscale-1600-spread.toml")}
+                      "multiscale-1600-spread.toml", "multiscale-1600-spread-32.toml", "multiscale-400-spread.toml",
+                      "multiscale-spread.toml")}
     assert len(keys) == 1
