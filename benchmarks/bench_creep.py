@@ -16,9 +16,9 @@ run (``time.process_time``) is reported beside the wall time, with the median ra
 sensitive to the other processes on a loaded machine). ``--follow-t1`` measures the solver
 ``"follow_t1"`` in place of ``"fast"`` (the anchor updated to each T1 by a low-rank correction, ``linsolve.follow``). ``--only fast|baseline`` runs one solver
 alone in each process, from its own start (its peak memory: the baseline path does not load numba).
-``--tols 1e-10,1e-9`` also runs the fast solver with these equilibrium tolerances (``CoarseningParams.tol``;
-the runs' own is 1e-11) from the same start, each against the baseline at 1e-11: what the accuracy of
-every equilibrium costs in time, and how far the run moves (the same-run check). Reported: wall time of the coarsening
+``--tols 1e-10,1e-9`` also runs the measured solver with these equilibrium tolerances (``CoarseningParams.tol``;
+the runs' own is 1e-11) from the same start, once each, against the baseline at 1e-11 (its median time): what
+the accuracy of every equilibrium costs in time, and how far the run moves (the same-run check). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
 the linear solver (the fast solvers: LDLᵀ by QDLDL; the baseline: SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
@@ -34,11 +34,11 @@ import sys
 import time
 
 
-def _coarsen(c0, until_fraction, t1_events, solver):
+def _coarsen(c0, until_fraction, t1_events, solver, tol=None):
     from mesofoam.calibrate.foam import linsolve
 
     c = copy.deepcopy(c0)
-    c.params = dataclasses.replace(c.params, solver=solver)
+    c.params = dataclasses.replace(c.params, solver=solver, **({} if tol is None else {"tol": tol}))
     c.lin.invalidate()
     calls = {"n": 0}
     real = linsolve.factorize
@@ -134,10 +134,8 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
                    cpu_speedup=float(np.median(cpu_ratios)), cpu_ratios=cpu_ratios, cpus=cpus,
                    **same_run(ck, cb))
         out["tols"] = []
-        for tol in tols:  # the fast solver at other equilibrium tolerances, against the baseline at its own
-            c1 = copy.deepcopy(c0)
-            c1.params = dataclasses.replace(c1.params, tol=tol)
-            ct, rt = _coarsen(c1, until_fraction, t1_events, fast)
+        for tol in tols:  # the measured solver at other equilibrium tolerances (once each), against the baseline
+            ct, rt = _coarsen(c0, until_fraction, t1_events, fast, tol)
             out["tols"].append(dict(tol=tol, wall=rt["wall"], cpu=rt["cpu"], speedup=rb["wall"] / rt["wall"],
                                     cpu_speedup=rb["cpu"] / rt["cpu"], **same_run(ct, cb)))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -157,12 +155,15 @@ def main(argv=None) -> int:
                     help="run this solver alone (from its own start: its peak memory); no comparison")
     ap.add_argument("--follow-t1", action="store_true",
                     help="measure solver follow_t1 in place of fast (the low-rank updated anchor in T1 relaxations)")
-    ap.add_argument("--tols", default="", help="also run the fast solver at these equilibrium tolerances "
-                    "(comma-separated; the runs' own is 1e-11), each against the baseline")
+    ap.add_argument("--tols", default="", help="also run the measured solver at these equilibrium tolerances "
+                    "(comma-separated; the runs' own is 1e-11), once each, against the baseline")
     ap.add_argument("--json", help="also write the results to this JSON file")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    tols = [float(x) for x in a.tols.split(",") if x.strip()]
+    try:
+        tols = [float(x) for x in a.tols.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"--tols must be comma-separated numbers in (0, 1), got {a.tols!r}")
     if tols and (a.no_baseline or a.only):
         ap.error("--tols compares with the baseline: not with --no-baseline or --only")
     if any(not (0 < t < 1) for t in tols):

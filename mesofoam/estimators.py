@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.errors import InputError
-from .core.stats import bootstrap_draws
+from .core.stats import bootstrap_draws, sd_relative_error
 
 
 @dataclass(frozen=True)
@@ -267,33 +267,39 @@ def step_histogram(ev: Events, edges) -> np.ndarray:
 
 def step_sums(ev: Events) -> np.ndarray:
     """The sums one run gives to :func:`step_dispersion`: [n, Σs, Σs², Σs of the first ⌊n/2⌋ events] of
-    its strain steps s (in time order)."""
+    its strain steps s (dimensionless, in time order)."""
     s = np.asarray(ev.step, float)
     return np.array([s.size, s.sum(), (s * s).sum(), s[: s.size // 2].sum()], float)
 
 
 def step_dispersion(sums) -> dict:
-    """How the steps of runs add up (rows of ``sums``: :func:`step_sums` of each run, at least 3).
+    """How the strain steps of runs add up (rows of ``sums``: :func:`step_sums` of each run).
 
-    ``ratio`` = sd over runs of Σs / its value for independent, identically distributed steps with the
-    runs' counts, √(n̄ Var s + Var n (s̄)²) (s̄, Var s pooled over every step; Var n over runs): 1 for
-    independent steps, above 1 when a run's steps are correlated with each other (a bias it keeps, bursts),
-    below when they alternate. ``ratio_err``: ratio / √(2 (K − 1)) for K runs (the error of a sample sd).
-    ``halves``: the correlation over runs of the sums of s − s̄ over each run's first and second half (0 for
-    independent steps, whatever the counts), with ``halves_err`` = 1/√(K − 3) (Fisher)."""
+    ``ratio`` (at least 3 runs) = sd over runs of Σs / its value for independent, identically distributed
+    steps with the runs' counts, √(n̄ Var s + Var n · s̄²) (s̄ and Var s pooled over every step, ddof 0;
+    Var n over runs, ddof 1; the count taken independent of the steps): 1 for independent steps, above 1
+    when a run's steps are correlated with each other (a bias it keeps, bursts), below when they
+    alternate. ``halves`` (at least 4 runs) = the correlation over runs of the sums of s − s̄ over each
+    run's first and second half: 0 for independent steps whatever the counts, positive for a property a
+    run keeps. The errors are those the two would have for independent steps, the yardsticks for
+    testing 1 and 0: ``ratio_err`` = 1/√(2(K − 1)) for K runs (a sample sd's, normal sums) and
+    ``halves_err`` = 1/√(K − 3) (Fisher's; for a correlation far from 0 its own error is smaller).
+    NaN where not defined."""
     S = np.asarray(sums, float).reshape(-1, 4)
     K = len(S)
+    out = {k: math.nan for k in ("ratio", "ratio_err", "halves", "halves_err")}
     if K < 3 or S[:, 0].sum() < 2:
-        return {k: math.nan for k in ("ratio", "ratio_err", "halves", "halves_err")}
+        return out
     n, total = S[:, 0], S[:, 1]
     N = n.sum()
     mean = total.sum() / N
     var = max(S[:, 2].sum() / N - mean * mean, 0.0)
     expected = math.sqrt(n.mean() * var + n.var(ddof=1) * mean * mean)
-    ratio = float(total.std(ddof=1) / expected) if expected > 0 else math.nan
+    if expected > 0:
+        out["ratio"], out["ratio_err"] = float(total.std(ddof=1) / expected), float(sd_relative_error(K))
     half = np.floor(n / 2)
     first = S[:, 3] - half * mean  # about the pooled mean: the halves do not share the run's count
     second = total - S[:, 3] - (n - half) * mean
-    halves = correlation(first, second) if K > 3 and np.ptp(first) > 0 and np.ptp(second) > 0 else math.nan
-    return {"ratio": ratio, "ratio_err": ratio / math.sqrt(2 * (K - 1)), "halves": halves,
-            "halves_err": 1 / math.sqrt(K - 3) if K > 3 else math.nan}
+    if K > 3 and np.ptp(first) > 0 and np.ptp(second) > 0:
+        out["halves"], out["halves_err"] = correlation(first, second), 1 / math.sqrt(K - 3)
+    return out

@@ -202,31 +202,48 @@ def _tables(rng, K, n, step, offset_sd=0.0, poisson=False):
 
 
 def test_step_dispersion_of_independent_steps_is_one_with_uncorrelated_halves():
-    rng = np.random.default_rng(7)
-    # Poisson counts with a mean step: the count's own spread is part of what independent steps give
-    d = est.step_dispersion(_tables(rng, 400, 300, 1e-3, poisson=True))
-    assert d["ratio"] == pytest.approx(1.0, abs=4 * d["ratio_err"])
-    assert abs(d["halves"]) < 4 * d["halves_err"]
-    # without the count's term the same runs look over-dispersed: sqrt(1 + (1e-3 / 1e-3)^2) = 1.41
-    S = _tables(np.random.default_rng(7), 400, 300, 1e-3, poisson=True)
+    # Poisson counts with a mean step as large as the steps' sd: the count's own spread is part of what
+    # independent steps give, and the halves (about the pooled mean) do not share the count
+    S = _tables(np.random.default_rng(3), 400, 300, 1e-3, poisson=True)
+    d = est.step_dispersion(S)
+    assert d["ratio_err"] == pytest.approx(1 / math.sqrt(798))
+    assert d["ratio"] == pytest.approx(1.0, abs=3 * d["ratio_err"])
+    assert abs(d["halves"]) < 3 * d["halves_err"]
+    # without the count's term the same runs would look over-dispersed: Var(sum) = n 1e-6 + n (1e-3)^2
     naive = S[:, 1].std(ddof=1) / (math.sqrt(S[:, 0].mean()) * 1e-3)
-    assert naive == pytest.approx(math.sqrt(2), abs=4 * d["ratio_err"])
+    assert naive == pytest.approx(math.sqrt(2), abs=4 * d["ratio_err"] * math.sqrt(2))
 
 
 def test_step_dispersion_of_a_bias_each_run_keeps():
     rng = np.random.default_rng(8)
-    # an offset tau per run: Var(sum) = n var + n^2 tau^2, so ratio^2 = 1 + n tau^2 / var (var = 1e-6 + tau^2)
-    n, tau = 200, 1e-4
-    d = est.step_dispersion(_tables(rng, 600, n, 0.0, offset_sd=tau))
-    var = 1e-6 + tau**2
-    expect = math.sqrt((n * var + n * (n - 1) * tau**2) / (n * var))
-    assert expect > 1.6 and d["ratio"] == pytest.approx(expect, abs=4 * d["ratio_err"])
-    # the two halves share the offset: corr = h^2 tau^2 / (h 1e-6 + h^2 tau^2) = 5/6 for h = n/2 halves
+    # an offset tau per run shared by its n steps (each of variance 1e-6 about it): Var(sum) = n 1e-6 + n^2 tau^2
+    # and the pooled step variance is var = 1e-6 + tau^2, so ratio^2 = (n 1e-6 + n^2 tau^2) / (n var)
+    n, tau, K = 200, 1e-4, 600
+    d = est.step_dispersion(_tables(rng, K, n, 0.0, offset_sd=tau))
+    expect = math.sqrt((n * 1e-6 + n**2 * tau**2) / (n * (1e-6 + tau**2)))
+    assert expect > 1.6 and d["ratio"] == pytest.approx(expect, abs=4 * expect * d["ratio_err"])
+    # the two halves of h = n/2 steps share the offset: corr = h^2 tau^2 / (h 1e-6 + h^2 tau^2) = 1/2 here;
+    # compared in Fisher's z, whose error is 1/sqrt(K - 3) at any correlation
     h = n / 2
-    assert d["halves"] == pytest.approx(h**2 * tau**2 / (h * 1e-6 + h**2 * tau**2), abs=4 * d["halves_err"])
+    rho = h**2 * tau**2 / (h * 1e-6 + h**2 * tau**2)
+    assert abs(math.atanh(d["halves"]) - math.atanh(rho)) < 4 * d["halves_err"]
 
 
-def test_step_dispersion_needs_three_runs():
+def test_step_dispersion_of_alternating_steps_is_below_one():
+    # each run's steps alternate +a, -a (an even count): every sum is 0 whatever a run does, ratio 0
+    runs = []
+    for k in range(6):
+        s = np.tile([1e-3 * (1 + 0.1 * k), -1e-3 * (1 + 0.1 * k)], 50)
+        runs.append(est.step_sums(_events(np.zeros(100), np.zeros(100), np.zeros(100), step=s)))
+    assert est.step_dispersion(runs)["ratio"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_step_dispersion_needs_three_runs_and_four_for_the_halves_and_takes_empty_runs():
     rng = np.random.default_rng(9)
-    d = est.step_dispersion(_tables(rng, 2, 50, 0.0))
-    assert all(math.isnan(v) for v in d.values())
+    assert all(math.isnan(v) for v in est.step_dispersion(_tables(rng, 2, 50, 0.0)).values())
+    d = est.step_dispersion(_tables(rng, 3, 50, 0.0))
+    assert math.isfinite(d["ratio"]) and math.isnan(d["halves"]) and math.isnan(d["halves_err"])
+    empty = est.step_sums(_events([], [], [], step=[]))
+    assert empty.tolist() == [0.0, 0.0, 0.0, 0.0]
+    d = est.step_dispersion(np.vstack([_tables(rng, 5, 50, 0.0), empty]))
+    assert math.isfinite(d["ratio"]) and math.isfinite(d["halves"])

@@ -11,6 +11,12 @@ import numpy as np
 from .errors import InputError
 
 
+def sd_relative_error(k: int) -> float:
+    """Relative standard error of the sample sd (ddof 1) of ``k`` independent normal values, 1/√(2(k − 1))
+    (NaN below 2)."""
+    return 1.0 / np.sqrt(2.0 * (k - 1)) if k >= 2 else float("nan")
+
+
 def fold_angle(a):
     """An undirected angle (rad) folded into (−π/2, π/2]."""
     a = np.asarray(a, dtype=float)

@@ -46,6 +46,7 @@ from ..core import parallel
 from ..core.contract import chi_coefficient, p_plus_minus
 from ..core.io import provenance, read_dataset, save_figure, write_dataset, write_text
 from ..core.lock import lock
+from ..core.stats import sd_relative_error
 from ..lattice.ageing import AgeingLaw
 from ..lattice.params import Calibration
 from ..pipeline import calibration_runs_dir, run_calibration
@@ -261,7 +262,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
                 disp_d, disp_l = est.step_dispersion(d_stats["step_sums"][1]), est.step_dispersion(pred.step_sums.values)
                 # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
-                spread_err = spread * math.sqrt(1 / (2 * (len(l_strain) - 1)) + 1 / (2 * (len(d_strain) - 1)))
+                spread_err = spread * math.hypot(sd_relative_error(len(l_strain)), sd_relative_error(len(d_strain)))
                 rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
                              "direct_sd": d_strain.std(ddof=1), "direct_runs": len(runs), "lattice": lm,
                              "lattice_err": lse, "lattice_sd": l_strain.std(ddof=1), "ratio": lm / dm,
@@ -787,12 +788,18 @@ def events_table(ds: xr.Dataset) -> str:
         (md, sd), (ml, sl) = step_moments(d.step_density_direct.values), step_moments(d.step_density_lattice.values)
         return [f"{float(d.memory_direct):+.3f}", f"{float(d.memory_lattice):+.3f}", f"{float(d.Q1_direct):+.3f}",
                 f"{float(d.Q1_lattice):+.3f}", f"{md:+.2e}", f"{ml:+.2e}", f"{sd:.2e}", f"{sl:.2e}",
-                *(f"{float(d[f'steps_ratio_{k}']):.2f} ± {float(d[f'steps_ratio_err_{k}']):.2f}" for k in ("direct", "lattice")),
-                *(f"{float(d[f'steps_halves_{k}']):+.2f} ± {float(d[f'steps_halves_err_{k}']):.2f}" for k in ("direct", "lattice"))]
+                *(pm(d, q, k, fmt) for q, fmt in (("ratio", "{:.2f}"), ("halves", "{:+.2f}"))
+                  for k in ("direct", "lattice"))]
+
+    def pm(d, q, scale, fmt):  # "value ± error" of steps_{q}_{scale}; "—" in a Dataset made before them
+        if f"steps_{q}_{scale}" not in d:
+            return "—"
+        return f"{fmt.format(float(d[f'steps_{q}_{scale}']))} ± {float(d[f'steps_{q}_err_{scale}']):.2f}"
 
     return _rows(ds, ["memory direct", "memory lattice", "Q(r₁) direct", "Q(r₁) lattice", "step mean direct",
                       "step mean lattice", "step sd direct", "step sd lattice", "steps' sum / independent, direct",
-                      "lattice", "halves' correlation, direct", "lattice"], cells)
+                      "steps' sum / independent, lattice", "halves' correlation, direct",
+                      "halves' correlation, lattice"], cells)
 
 
 def budget_markdown(runs, samples, c: float) -> str:
