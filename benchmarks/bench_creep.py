@@ -136,7 +136,7 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
         out["tols"] = []
         for tol in tols:  # the measured solver at other equilibrium tolerances (once each), against the baseline
             ct, rt = _coarsen(c0, until_fraction, t1_events, fast, tol)
-            out["tols"].append(dict(tol=tol, wall=rt["wall"], cpu=rt["cpu"], speedup=rb["wall"] / rt["wall"],
+            out["tols"].append(dict(tol=tol, solver=fast, wall=rt["wall"], cpu=rt["cpu"], speedup=rb["wall"] / rt["wall"],
                                     cpu_speedup=rb["cpu"] / rt["cpu"], **same_run(ct, cb)))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
@@ -207,7 +207,7 @@ def main(argv=None) -> int:
               f"{k['factorisations']} | {k['t1_per_s']:.2f} | {base} | {r['peak_rss_fast_mib']:.0f} / "
               f"{r['peak_rss_mib']:.0f} MiB |", flush=True)
         for t in r.get("tols", []):
-            print(f"| {n} | fast, tol {t['tol']:.0e} | | {t['wall']:.1f} s | {t['cpu']:.1f} s | | | | | | | | | "
+            print(f"| {n} | {t['solver']}, tol {t['tol']:.0e} | | {t['wall']:.1f} s | {t['cpu']:.1f} s | | | | | | | | | "
                   f"{t['speedup']:.2f}× | {t['cpu_speedup']:.2f}× | {'yes' if t['same_run'] else 'NO'} "
                   f"({t['max_time_diff']:.0e} / {t['max_strain_diff']:.0e}) | |", flush=True)
     if a.json:

@@ -146,9 +146,8 @@ def _prediction(cal, cfg, N, f, sigma_y, model, folder: Path, sites_per_bubble: 
 
 def _event_statistics(tables, dim, sigma: float) -> dict:
     """P+ − P−, memory, Q(r), the step density, the step sums (``estimators.step_sums``) and the local-stress
-    sums (``estimators.stress_sums``, the
-    imposed stress ``sigma``) of a list of Events (one per sample): per-sample values over ``dim`` for
-    P+ − P−, memory and the sums, pooled for Q and the steps."""
+    sums (``estimators.stress_sums``, the imposed stress ``sigma``) of a list of Events (one per sample):
+    per-sample values over ``dim`` for P+ − P−, memory and the sums, pooled for Q and the steps."""
     pm = np.array([2 * est.p_plus(ev)[0] - 1 for ev in tables])
     mem = np.array([est.memory(ev, MEMORY_RADIUS)[0] for ev in tables])
     q = [est.quadrupole(ev, window=50) for ev in tables]
@@ -241,6 +240,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
         for f in cfg.stresses:
             runs, t_c = _runs_of(direct, N, f)
             d_strain, d_stats = _direct_stats(runs, t_c, f * sigma_y)
+            disp_d = est.step_dispersion(d_stats["step_sums"][1])
             grid = np.linspace(0, t_c, 100)
             d_curves = np.array([np.interp(grid, ds.time.values, ds.strain.values) - float(ds.strain.values[0])
                                  for ds in runs])
@@ -260,7 +260,7 @@ def compare(cfg, cal: Calibration, sigma_y: float, direct: dict, folder: Path, l
                     comb_total, ok_total = verdict(dm, dse, lm, math.hypot(lse, cal_err))
                     total, ok_total = (lm - dm) / comb_total, int(ok_total)
                 spread = l_strain.std(ddof=1) / d_strain.std(ddof=1)
-                disp_d, disp_l = est.step_dispersion(d_stats["step_sums"][1]), est.step_dispersion(pred.step_sums.values)
+                disp_l = est.step_dispersion(pred.step_sums.values)
                 # the standard error of a ratio of two sample sds (normal samples): each sd to 1/sqrt(2(n-1))
                 spread_err = spread * math.hypot(sd_relative_error(len(l_strain)), sd_relative_error(len(d_strain)))
                 rows.append({"size": N, "stress": f, "model": model, "t_c": t_c, "direct": dm, "direct_err": dse,
@@ -322,12 +322,12 @@ def _dataset(cfg, rows) -> xr.Dataset:
             "memory_direct_err": ("1", "standard error of memory_direct over the runs"),
             "memory_lattice_err": ("1", "standard error of memory_lattice over the lattice samples"),
             "Q1_direct": ("1", "Q(r) in the first distance bin, direct"), "Q1_lattice": ("1", "same, lattice"),
-            **{f"steps_ratio_{scale}": ("1", f"sd of the sum of a run's strain steps over what independent steps give, {scale} "
-                                  "(estimators.step_dispersion)") for scale in ("direct", "lattice")},
-            **{f"steps_ratio_err_{scale}": ("1", f"its standard error, {scale}") for scale in ("direct", "lattice")},
-            **{f"steps_halves_{scale}": ("1", f"correlation over runs of the steps of a run's first and second half, {scale}")
-               for scale in ("direct", "lattice")},
-            **{f"steps_halves_err_{scale}": ("1", f"its standard error (1/sqrt(runs - 3)), {scale}") for scale in ("direct", "lattice")}}
+            **{f"steps_{q}_{scale}": ("1", f"{text}, {scale} (estimators.step_dispersion)")
+               for q, text in (("ratio", "sd of the sum of a run's strain steps over what independent steps give"),
+                               ("ratio_err", "its standard error for independent steps, 1/sqrt(2(runs - 1))"),
+                               ("halves", "correlation over runs of the steps of a run's first and second half"),
+                               ("halves_err", "its standard error for independent steps, 1/sqrt(runs - 3)"))
+               for scale in ("direct", "lattice")}}
     data = {k: (dims, grid(k), {"units": u, "long_name": ln}) for k, (u, ln) in spec.items()}
     data["agrees"] = (dims, grid("agrees", np.int8), {"units": "1", "long_name": "1 if within max(10 %, 2 s.e.)"})
     data["agrees_total"] = (dims, grid("agrees_total", np.int8),
