@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test bench clean
+.PHONY: install bytecode run test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -13,7 +13,12 @@ $(STAMP): pyproject.toml
 	bash .ci/install-evolver
 	touch $(STAMP)
 
-install: $(STAMP)
+install: $(STAMP) bytecode
+
+# The project's own modules compiled once, as pip does for installed packages: every command would
+# otherwise compile them again where bytecode is not written (PYTHONDONTWRITEBYTECODE; 40 ms a command).
+bytecode: $(STAMP)
+	$(PY) -m compileall -q mesofoam calibrate benchmarks > /dev/null
 
 run: install
 	$(VENV)/bin/mesofoam run runs/default.toml
