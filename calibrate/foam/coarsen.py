@@ -42,6 +42,7 @@ from .equilibrium import EquilibriumProblem, shear_modulus, solve
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import Foam, signed_chords
+from .patch import bubbles_of
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -385,9 +386,9 @@ class Coarsening:
         x = wrap_points(f, _bubble_centre(f, b))[0]
         rec = dict(time=self.time, x=float(x[0]), y=float(x[1]), area=float(f.target_area[b]),
                    sides=int(f.sides()[b]), bubble_id=int(f.bubble_id[b]), stress=s0)
-        t2(f, b)
+        neigh = t2(f, b)
         self.lin.invalidate()
-        res = self._relax()
+        res = self._relax(patch=np.flatnonzero(np.isin(f.bubble_id, neigh)))
         group = self._next_group()
         self.records.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))
         self._finish_event("t2", pre, res.t1s, g0, s0, group, after_t2=True)
@@ -415,7 +416,7 @@ class Coarsening:
                 except TopologyError:
                     break
                 try:
-                    res = self._relax(trial, anchor)
+                    res = self._relax(trial, anchor, bubbles_of([done]))
                 except ConvergenceError as exc:
                     err = exc
                     continue
@@ -489,12 +490,12 @@ class Coarsening:
         self._point("step")
 
     # --- helpers ------------------------------------------------------------------------------
-    def _relax(self, foam: Foam | None = None, factor=None):
+    def _relax(self, foam: Foam | None = None, factor=None, patch=()):
         p = self.params
         try:
             res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                                  t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                                 compiled=self._fast, fast=self._fast, factor=factor)
+                                 compiled=self._fast, fast=self._fast, factor=factor, patch=patch)
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)

@@ -32,6 +32,7 @@ from . import linsolve
 from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix
+from .patch import Block, unknowns
 
 _DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
 _NO_INT, _NO_FLOAT = np.empty(0, np.int64), np.empty(0)  # triplet buffers of a residual-only evaluation
@@ -327,6 +328,8 @@ KRYLOV_RTOL = 1e-6
 #: — loose far from the equilibrium, where the quadratic error of the step is larger than the linear one,
 #: and KRYLOV_RTOL near it (docs/benchmarks.md, issue #12, sixth round)
 FORCING, FORCING_MAX = 0.01, 1e-2
+#: the fast path's Newton steps on a T1's patch before the whole foam's (calibrate/foam/patch.py)
+PATCH_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -379,8 +382,9 @@ class NewtonSolver:
     lowers the residual.
     """
 
-    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None):
+    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, patch=()):
         self.prob, self.opt = prob, options
+        self.patch = patch  # bubbles an event just upset: the fast path relaxes their patch first
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
         self.gmres = linsolve.gmres if options.fast else linsolve.krylov
         self.keep = prob.keep
@@ -519,6 +523,45 @@ class NewtonSolver:
             corr *= 0.5
         return "fail", None
 
+    def patch_steps(self, red: np.ndarray, maxit: int = PATCH_STEPS) -> bool:
+        """Newton steps on the patch unknowns ``red`` (reduced indices, ``patch.unknowns``) with the rest
+        of the foam fixed (calibrate/foam/patch.py): a dense solve of the patch block, backtracking to 1/16
+        until the patch's residual norm falls. Stops when the patch's largest residual is below a tenth of
+        the rest's, when a step fails or would drive a watched film through zero, or after ``maxit``
+        steps. True if the solve must stop there (:meth:`_accept`)."""
+        kept = np.flatnonzero(self.keep)
+        rows = kept[red]  # the patch's rows (and unknowns) in the full vectors
+        rest = np.ones(len(kept), bool)
+        rest[red] = False
+        rest = kept[rest]
+        block = Block(self._jacobian(), red)
+        for _ in range(maxit):
+            rp = self.R[rows]
+            if np.abs(rp).max() <= 0.1 * np.abs(self.R[rest]).max() or self.residual_max() < self.opt.tol:
+                break
+            try:
+                d = np.linalg.solve(block(self._jacobian()), -rp)
+            except np.linalg.LinAlgError:
+                break
+            step = np.zeros(self.prob.n)
+            step[rows] = d
+            if not np.all(np.isfinite(d)) or self._flips(step):
+                break
+            n0, t, found = np.linalg.norm(rp), 1.0, None
+            while t >= 1.0 / 16 and found is None:
+                Xt = self.X + t * step
+                if self.prob.admissible(Xt, self.c):
+                    Rt, Jt, _, geot, areast = self.prob.evaluate(Xt, jacobian=True)
+                    if np.linalg.norm(Rt[rows]) < n0:  # NaN compares False
+                        found = _Trial(Xt, Rt, geot, areast, np.linalg.norm(Rt[self.keep]))
+                t *= 0.5
+            if found is None:
+                break
+            if self._accept(found):
+                return True
+            self.J = Jt  # evaluated at the accepted state
+        return False
+
     # --- the iteration --------------------------------------------------------------------------------
     def _accept(self, trial: _Trial) -> bool:
         """Move to ``trial``; True if the solve must stop there (a watched film left collapsing)."""
@@ -559,7 +602,11 @@ class NewtonSolver:
     def run(self) -> SolveInfo:
         """Iterate, store the state in the foam, and say what happened."""
         it = 0
-        for it in range(1, self.opt.maxiter + 1):
+        stop = False
+        if self.opt.fast and len(self.patch):
+            red = unknowns(self.prob, self.patch)
+            stop = len(red) > 0 and self.patch_steps(red)
+        for it in range(1, 0 if stop else self.opt.maxiter + 1):
             if self.residual_max() < self.opt.tol:
                 it -= 1
                 break
@@ -578,7 +625,7 @@ class NewtonSolver:
 
 
 def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
-          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, **kw) -> SolveInfo:
+          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, patch=(), **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
     Options (:class:`SolveOptions`) as ``options`` or as keywords (tol, maxiter, penalty, watch_length,
@@ -591,7 +638,8 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     full step halves the residual; a fresh factorisation is made when GMRES needs more than
     ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused
     from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
-    linear-response solve), is tried first.
+    linear-response solve), is tried first. ``patch``: bubbles around which an event (T1, T2) just upset
+    the equilibrium; the fast path first relaxes the rings around them (:meth:`NewtonSolver.patch_steps`).
 
     Raises :class:`ConvergenceError` if ``tol`` is not reached within ``maxiter`` (unless
     ``raise_on_fail`` is False). In large foams the round-off floor of the residual can sit above
@@ -605,7 +653,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     """
     options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
     prob = EquilibriumProblem(foam, mode, sigma, options.compiled) if prob is None else prob
-    return NewtonSolver(prob, options, factor).run()
+    return NewtonSolver(prob, options, factor, patch).run()
 
 
 def shear_modulus(foam: Foam, compiled: bool = False) -> float:
