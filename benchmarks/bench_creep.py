@@ -8,8 +8,10 @@ Each N runs in a fresh subprocess (ru_maxrss is per process): a relaxed Voronoi-
 polydisperse Voronoi start) is loaded to σ = 0 at imposed stress, then coarsened — once with the
 default solver (``CoarseningParams.solver = "fast"``), once with ``solver = "baseline"`` (numpy assembly,
 Newton–Krylov as before issue #12; ``--no-baseline`` skips it) — until ``until_fraction`` of its bubbles
-remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same sequence of
-steps and events, the same T1s, event times and strain to 1e-8). With ``--repeat k`` each solver runs k
+remain or ``--t1-events`` T1s happened. Both runs are checked to be the same run (the same T1s and T2s,
+event times and the strain after every instant to 1e-8; ``same_run``), and whether their sequences of steps
+and events are the same too (the table says where two T1s of one instant were made as one event in one run
+and as two in the other). With ``--repeat k`` each solver runs k
 times, interleaved (fast, baseline, baseline, fast, ...): walls are medians, the speed-up is the median of
 the k pairs' ratios (on a shared machine the load changes between runs); the process CPU time of each
 run (``time.process_time``) is reported beside the wall time, with the median ratio of its pairs (less
@@ -68,16 +70,37 @@ def _coarsen(c0, until_fraction, t1_events, solver, tol=None):
 
 
 def same_run(a, b, tol: float = 1e-8) -> dict:
-    """Whether two runs from one start are the same run: the same sequence of steps and events, the same
-    T1s (bubbles), and event times, strain and every point's strain within ``tol`` (time relative)."""
+    """Whether two runs from one start are the same run: the same T1s (bubbles) at the same times, the same
+    T2s (bubbles), and the same strain after each instant of the run (the last point at each time: steps
+    and events), times relative, within ``tol``. ``same_events``: also the same sequence of steps and
+    events, and of the T1s within each instant. Two T1s due at one instant can be made as one event (the
+    second inside the relaxation after the first) or as two, and cascade T1s found in another order; which
+    depends on the solver's iterates, so round-off can flip it (docs/benchmarks.md, issue #12, sixth and
+    seventh rounds): the foam, the strain and the T1s are the same either way, only the split of that
+    instant's strain jump between its T1 records differs."""
     import numpy as np
 
-    ta, tb = np.array([p.time for p in a.series]), np.array([p.time for p in b.series])
-    ga, gb = np.array([p.strain for p in a.series]), np.array([p.strain for p in b.series])
-    seq = a.kinds == b.kinds and [r.bubble_ids for r in a.t1s] == [r.bubble_ids for r in b.t1s]
-    dt = float(np.abs(ta - tb).max() / max(ta.max(), 1e-300)) if seq else float("inf")
-    dg = float(np.abs(ga - gb).max()) if seq else float("inf")
-    return dict(same_run=bool(seq and dt <= tol and dg <= tol), max_time_diff=dt, max_strain_diff=dg)
+    def instants(c):
+        last = {}
+        for p in c.series:
+            last[p.time] = p.strain  # dicts keep the order of the first point at each time
+        return np.array(list(last)), np.array(list(last.values()))
+
+    def t1s_by_instant(c):
+        at = {}
+        for r in c.t1s:
+            at.setdefault(r.time, []).append(tuple(r.bubble_ids))
+        return np.array(list(at)), [sorted(v) for v in at.values()]
+
+    (ta, ga), (tb, gb) = instants(a), instants(b)
+    (t1a, ia), (t1b, ib) = t1s_by_instant(a), t1s_by_instant(b)
+    seq = ia == ib and len(ta) == len(tb) and [r.bubble_id for r in a.t2s] == [r.bubble_id for r in b.t2s]
+    scale = max(ta.max(), 1e-300) if len(ta) else 1.0
+    dt = float(max(np.abs(ta - tb).max(initial=0.0), np.abs(t1a - t1b).max(initial=0.0)) / scale) if seq else float("inf")
+    dg = float(np.abs(ga - gb).max(initial=0.0)) if seq else float("inf")
+    same_events = a.kinds == b.kinds and [r.bubble_ids for r in a.t1s] == [r.bubble_ids for r in b.t1s]
+    return dict(same_run=bool(seq and dt <= tol and dg <= tol), max_time_diff=dt, max_strain_diff=dg,
+                same_events=same_events)
 
 
 def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: bool = True,
@@ -201,6 +224,7 @@ def main(argv=None) -> int:
         base = (f"{r['baseline']['wall']:.1f} s | {r['baseline']['cpu']:.1f} s | {r['baseline']['factorisations']} | "
                 f"{r['speedup']:.2f}× ({each}) | {r['cpu_speedup']:.2f}× ({each_cpu}) | "
                 f"{'yes' if r['same_run'] else 'NO'} ({r['max_time_diff']:.0e} / {r['max_strain_diff']:.0e})"
+                f"{'' if r['same_events'] else ', events split otherwise'}"
                 ) if "baseline" in r else "– | – | – | – | – | –"
         print(f"| {n} | {r['solver']} | {r['start']:.0f} s | {k['wall']:.1f} s | {k['cpu']:.1f} s | {k['t1']} | {k['t2']} | "
               f"{k['steps']} | "
@@ -209,7 +233,8 @@ def main(argv=None) -> int:
         for t in r.get("tols", []):
             print(f"| {n} | {t['solver']}, tol {t['tol']:.0e} | | {t['wall']:.1f} s | {t['cpu']:.1f} s | | | | | | | | | "
                   f"{t['speedup']:.2f}× | {t['cpu_speedup']:.2f}× | {'yes' if t['same_run'] else 'NO'} "
-                  f"({t['max_time_diff']:.0e} / {t['max_strain_diff']:.0e}) | |", flush=True)
+                  f"({t['max_time_diff']:.0e} / {t['max_strain_diff']:.0e}{'' if t['same_events'] else ', events split otherwise'}) | |",
+                  flush=True)
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

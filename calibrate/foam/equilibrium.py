@@ -625,7 +625,8 @@ class NewtonSolver:
 
 
 def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
-          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, patch=(), **kw) -> SolveInfo:
+          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, patch=(),
+          **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
     Options (:class:`SolveOptions`) as ``options`` or as keywords (tol, maxiter, penalty, watch_length,

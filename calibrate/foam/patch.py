@@ -3,18 +3,19 @@
 A T1 is a local event: just after it the new film is short, the films at its two vertices meet far from
 120°, and the largest residual (0.4–1.0) sits on a few films. The rest of the foam answers as an
 elastic medium, with a displacement falling off as 1/r. Newton on the whole foam from such a start
-takes 6–7 iterations; most of that is the patch's nonlinear response. So the fast solver first makes
-Newton steps on the patch alone, with everything outside it held fixed
-(:meth:`~mesofoam.calibrate.foam.equilibrium.NewtonSolver.patch_steps`), on a dense block of a few hundred
-unknowns, each step costing one evaluation of the foam. The whole foam then needs 3–4 Newton iterations
-(docs/benchmarks.md, issue #12, seventh round). The equilibrium reached is the same one: the whole-foam
-Newton still decides it, to the same tolerance.
+takes 5–7 iterations (5.6 on average at 400 bubbles); most of that is the patch's nonlinear response.
+So the fast solver first makes Newton steps on the patch alone, with everything outside it held fixed
+(:meth:`~mesofoam.calibrate.foam.equilibrium.NewtonSolver.patch_steps`), on a dense block of about a
+hundred unknowns, each step costing one evaluation of the foam. The whole foam then needs about 3
+Newton iterations (3.3 on average at 400 bubbles; docs/benchmarks.md, issue #12, seventh round). The
+whole-foam Newton still decides the equilibrium, to the same tolerance; only where a film collapses on
+the way (a cascade T1, which depends on the path the iterates take) can the relaxation end elsewhere:
+about once in 2 000 T1 events of the paper-scale calibration's runs at imposed stress.
 
-The patch of ``rings`` rings: the T1's four bubbles (ring 1), their neighbours (ring 2), and so on; after
-a T2, the removed bubble's former neighbours are ring 1.
-Its unknowns are the positions of the vertices whose films all lie between two patch bubbles, and the
-pressures of the patch bubbles. Its equations are the force rows of those vertices and the area rows of
-those bubbles. The vertices on the patch's rim stay fixed, and the films from the rim to the outside keep
+The patch of ``rings`` rings: the T1's four bubbles (ring 1), their neighbours (ring 2), and so on;
+after a T2, the removed bubble's former neighbours are ring 1. Its unknowns are the positions of the
+vertices whose films all lie between two patch bubbles, and the pressures of the patch bubbles. Its
+equations are the force rows of those vertices and the area rows of those bubbles. The vertices on the patch's rim stay fixed, and the films from the rim to the outside keep
 their ends. A patch bubble's pressure still moves the curvature of its films to the outside, so the
 patch's total area is free and the block is regular.
 """
