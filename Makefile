@@ -18,7 +18,7 @@ install: $(STAMP) bytecode
 # The project's own modules compiled once, as pip does for installed packages: every command would
 # otherwise compile them again where bytecode is not written (PYTHONDONTWRITEBYTECODE; 40 ms a command).
 bytecode: $(STAMP)
-	$(PY) -m compileall -q mesofoam calibrate benchmarks > /dev/null
+	$(PY) -m compileall -q mesofoam calibrate benchmarks
 
 run: install
 	$(VENV)/bin/mesofoam run runs/default.toml

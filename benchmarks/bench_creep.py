@@ -70,8 +70,8 @@ def _coarsen(c0, until_fraction, t1_events, solver, tol=None):
 
 
 def same_run(a, b, tol: float = 1e-8) -> dict:
-    """Whether two runs from one start are the same run: the same T1s (bubbles) at the same times, the same
-    T2s (bubbles), and the same strain after each instant of the run (the last point at each time: steps
+    """Whether two runs from one start are the same run: the same T1s (bubbles) and T2s (bubble) at the
+    same times (as sets at each instant), and the same strain after each instant of the run (the last point at each time: steps
     and events), times relative, within ``tol``. ``same_events``: also the same sequence of steps and
     events, and of the T1s within each instant. Two T1s due at one instant can be made as one event (the
     second inside the relaxation after the first) or as two, and cascade T1s found in another order; which
@@ -86,17 +86,19 @@ def same_run(a, b, tol: float = 1e-8) -> dict:
             last[p.time] = p.strain  # dicts keep the order of the first point at each time
         return np.array(list(last)), np.array(list(last.values()))
 
-    def t1s_by_instant(c):
+    def by_instant(records, key):
         at = {}
-        for r in c.t1s:
-            at.setdefault(r.time, []).append(tuple(r.bubble_ids))
+        for r in records:
+            at.setdefault(r.time, []).append(key(r))
         return np.array(list(at)), [sorted(v) for v in at.values()]
 
     (ta, ga), (tb, gb) = instants(a), instants(b)
-    (t1a, ia), (t1b, ib) = t1s_by_instant(a), t1s_by_instant(b)
-    seq = ia == ib and len(ta) == len(tb) and [r.bubble_id for r in a.t2s] == [r.bubble_id for r in b.t2s]
+    (t1a, ia), (t1b, ib) = (by_instant(c.t1s, lambda r: tuple(r.bubble_ids)) for c in (a, b))
+    (t2a, ja), (t2b, jb) = (by_instant(c.t2s, lambda r: r.bubble_id) for c in (a, b))
+    seq = ia == ib and ja == jb and len(ta) == len(tb)
     scale = max(ta.max(), 1e-300) if len(ta) else 1.0
-    dt = float(max(np.abs(ta - tb).max(initial=0.0), np.abs(t1a - t1b).max(initial=0.0)) / scale) if seq else float("inf")
+    dt = float(max(np.abs(x - y).max(initial=0.0) for x, y in ((ta, tb), (t1a, t1b), (t2a, t2b))) / scale) \
+        if seq else float("inf")
     dg = float(np.abs(ga - gb).max(initial=0.0)) if seq else float("inf")
     same_events = a.kinds == b.kinds and [r.bubble_ids for r in a.t1s] == [r.bubble_ids for r in b.t1s]
     return dict(same_run=bool(seq and dt <= tol and dg <= tol), max_time_diff=dt, max_strain_diff=dg,

@@ -17,7 +17,7 @@ __version__ = "0.1.0"
 
 # xarray's "is this a dask array?" answered without importing dask (0.2-0.45 s a process; core/lazy_dask.py).
 from .core import lazy_dask as _lazy_dask  # noqa: E402
-# numpy's f2py, testing, ma and polynomial loaded only when used, not by scipy.sparse (0.1 s; core/lazy_numpy.py).
+# numpy's f2py and testing loaded only when used, not by scipy.sparse (0.09 s; core/lazy_numpy.py).
 from .core import lazy_numpy as _lazy_numpy  # noqa: E402
 
 _lazy_dask.register()

@@ -7,11 +7,11 @@ import pytest
 from benchmarks.bench_creep import same_run
 
 
-def _run(points, t1s=((1, 2, 3, 4), 0.5), t2s=(7,)):
-    """points: (time, strain, kind); t1s: (bubble ids, time) pairs or one; t2s: bubble ids."""
+def _run(points, t1s=((1, 2, 3, 4), 0.5), t2s=((7, 0.75),)):
+    """points: (time, strain, kind); t1s: (bubble ids, time) pairs or one; t2s: (bubble id, time) pairs."""
     t1s = [t1s] if isinstance(t1s[1], float) else list(t1s)
     return NS(series=[NS(time=t, strain=g) for t, g, _ in points], kinds=[k for _, _, k in points],
-              t1s=[NS(bubble_ids=b, time=t) for b, t in t1s], t2s=[NS(bubble_id=b) for b in t2s])
+              t1s=[NS(bubble_ids=b, time=t) for b, t in t1s], t2s=[NS(bubble_id=b, time=t) for b, t in t2s])
 
 
 BASE = [(0.0, 0.0, "start"), (0.25, 0.001, "step"), (0.5, 0.004, "t1"), (0.75, 0.005, "t2")]
@@ -36,9 +36,9 @@ def test_cascade_t1s_of_one_instant_found_in_another_order_are_the_same_run():
     assert r["same_run"] and not r["same_events"]
 
 
-@pytest.mark.parametrize("change", ["strain", "time", "t1 bubbles", "t1 time", "t2", "instant"])
+@pytest.mark.parametrize("change", ["strain", "time", "t1 bubbles", "t1 time", "t2", "t2 time", "instant"])
 def test_a_different_run_is_refused(change):
-    pts, t1s, t2s = list(BASE), ((1, 2, 3, 4), 0.5), (7,)
+    pts, t1s, t2s = list(BASE), ((1, 2, 3, 4), 0.5), ((7, 0.75),)
     if change == "strain":
         pts[2] = (0.5, 0.004 + 2e-8, "t1")
     elif change == "time":
@@ -48,7 +48,9 @@ def test_a_different_run_is_refused(change):
     elif change == "t1 time":
         t1s = ((1, 2, 3, 4), 0.5 + 1e-6)
     elif change == "t2":
-        t2s = (8,)
+        t2s = ((8, 0.75),)
+    elif change == "t2 time":  # (a T2 at another instant of the same run: the strain alone would not tell)
+        t2s = ((7, 0.25),)
     else:  # a point at an instant the other run does not have
         pts.insert(2, (0.4, 0.003, "step"))
     r = same_run(_run(BASE), _run(pts, t1s, t2s))

@@ -1,9 +1,9 @@
-"""numpy's f2py, testing, ma and polynomial left unloaded by scipy.sparse (mesofoam/core/lazy_numpy.py):
-not loaded in a simulator's process until used, and the same modules when used."""
+"""numpy's f2py and testing left unloaded by scipy.sparse (mesofoam/core/lazy_numpy.py): not loaded in a
+simulator's process until used, and the same modules when used."""
 import subprocess
 import sys
 
-HEAVY = ("numpy.f2py.f2py2e", "numpy.testing._private.utils", "numpy.ma.core", "numpy.polynomial.polynomial")
+HEAVY = ("numpy.f2py.f2py2e", "numpy.testing._private.utils")
 
 
 def _run(code: str) -> str:

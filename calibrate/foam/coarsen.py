@@ -388,7 +388,7 @@ class Coarsening:
                    sides=int(f.sides()[b]), bubble_id=int(f.bubble_id[b]), stress=s0)
         neigh = t2(f, b)
         self.lin.invalidate()
-        res = self._relax(patch=np.flatnonzero(np.isin(f.bubble_id, neigh)))
+        res = self._relax(upset=np.flatnonzero(np.isin(f.bubble_id, neigh)))
         group = self._next_group()
         self.records.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))
         self._finish_event("t2", pre, res.t1s, g0, s0, group, after_t2=True)
@@ -490,12 +490,12 @@ class Coarsening:
         self._point("step")
 
     # --- helpers ------------------------------------------------------------------------------
-    def _relax(self, foam: Foam | None = None, factor=None, patch=()):
+    def _relax(self, foam: Foam | None = None, factor=None, upset=()):
         p = self.params
         try:
             res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                                  t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                                 compiled=self._fast, fast=self._fast, factor=factor, patch=patch)
+                                 compiled=self._fast, fast=self._fast, factor=factor, upset=upset)
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)

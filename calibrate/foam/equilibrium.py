@@ -382,9 +382,10 @@ class NewtonSolver:
     lowers the residual.
     """
 
-    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, patch=()):
+    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, upset=()):
         self.prob, self.opt = prob, options
-        self.patch = patch  # bubbles an event just upset: the fast path relaxes their patch first
+        self.upset = upset  # bubbles an event just upset: the fast path relaxes the patch around them first
+        self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
         self.gmres = linsolve.gmres if options.fast else linsolve.krylov
         self.keep = prob.keep
@@ -523,44 +524,48 @@ class NewtonSolver:
             corr *= 0.5
         return "fail", None
 
-    def patch_steps(self, red: np.ndarray, maxit: int = PATCH_STEPS) -> bool:
+    def patch_steps(self, red: np.ndarray, maxit: int = PATCH_STEPS) -> int:
         """Newton steps on the patch unknowns ``red`` (reduced indices, ``patch.unknowns``) with the rest
         of the foam fixed (calibrate/foam/patch.py): a dense solve of the patch block, backtracking to 1/16
         until the patch's residual norm falls. Stops when the patch's largest residual is below a tenth of
-        the rest's, when a step fails or would drive a watched film through zero, or after ``maxit``
-        steps. True if the solve must stop there (:meth:`_accept`)."""
+        the rest's, when a step fails, would drive a watched film through zero or leaves one collapsing,
+        or after ``maxit`` steps; a collapse is left to the whole foam's Newton to find (the patch's state
+        is not an equilibrium). Returns the steps taken."""
         kept = np.flatnonzero(self.keep)
         rows = kept[red]  # the patch's rows (and unknowns) in the full vectors
         rest = np.ones(len(kept), bool)
         rest[red] = False
         rest = kept[rest]
         block = Block(self._jacobian(), red)
-        for _ in range(maxit):
+        for k in range(maxit):
             rp = self.R[rows]
             if np.abs(rp).max() <= 0.1 * np.abs(self.R[rest]).max() or self.residual_max() < self.opt.tol:
-                break
+                return k
             try:
                 d = np.linalg.solve(block(self._jacobian()), -rp)
             except np.linalg.LinAlgError:
-                break
+                return k
             step = np.zeros(self.prob.n)
             step[rows] = d
             if not np.all(np.isfinite(d)) or self._flips(step):
-                break
+                return k
             n0, t, found = np.linalg.norm(rp), 1.0, None
             while t >= 1.0 / 16 and found is None:
                 Xt = self.X + t * step
                 if self.prob.admissible(Xt, self.c):
+                    # with the Jacobian: the next step needs it where a step is accepted (nearly always)
                     Rt, Jt, _, geot, areast = self.prob.evaluate(Xt, jacobian=True)
                     if np.linalg.norm(Rt[rows]) < n0:  # NaN compares False
                         found = _Trial(Xt, Rt, geot, areast, np.linalg.norm(Rt[self.keep]))
                 t *= 0.5
             if found is None:
-                break
-            if self._accept(found):
-                return True
+                return k
+            collapsing = self._accept(found)
             self.J = Jt  # evaluated at the accepted state
-        return False
+            if collapsing:
+                self.shrinking = ()
+                return k + 1
+        return maxit
 
     # --- the iteration --------------------------------------------------------------------------------
     def _accept(self, trial: _Trial) -> bool:
@@ -602,11 +607,10 @@ class NewtonSolver:
     def run(self) -> SolveInfo:
         """Iterate, store the state in the foam, and say what happened."""
         it = 0
-        stop = False
-        if self.opt.fast and len(self.patch):
-            red = unknowns(self.prob, self.patch)
-            stop = len(red) > 0 and self.patch_steps(red)
-        for it in range(1, 0 if stop else self.opt.maxiter + 1):
+        if self.opt.fast and len(self.upset):
+            red = unknowns(self.prob, self.upset)
+            self.patch_taken = self.patch_steps(red) if len(red) else 0
+        for it in range(1, self.opt.maxiter + 1):
             if self.residual_max() < self.opt.tol:
                 it -= 1
                 break
@@ -625,7 +629,7 @@ class NewtonSolver:
 
 
 def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
-          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, patch=(),
+          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, upset=(),
           **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
@@ -639,7 +643,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     full step halves the residual; a fresh factorisation is made when GMRES needs more than
     ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused
     from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
-    linear-response solve), is tried first. ``patch``: bubbles around which an event (T1, T2) just upset
+    linear-response solve), is tried first. ``upset``: bubbles around which an event (T1, T2) just upset
     the equilibrium; the fast path first relaxes the rings around them (:meth:`NewtonSolver.patch_steps`).
 
     Raises :class:`ConvergenceError` if ``tol`` is not reached within ``maxiter`` (unless
@@ -654,7 +658,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     """
     options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
     prob = EquilibriumProblem(foam, mode, sigma, options.compiled) if prob is None else prob
-    return NewtonSolver(prob, options, factor, patch).run()
+    return NewtonSolver(prob, options, factor, upset).run()
 
 
 def shear_modulus(foam: Foam, compiled: bool = False) -> float:

@@ -1,4 +1,4 @@
-"""The patch of a T1: the bubbles around it whose equilibrium the swap upsets most.
+"""The patch of a T1 or T2: the bubbles around it whose equilibrium the event upsets most.
 
 A T1 is a local event: just after it the new film is short, the films at its two vertices meet far from
 120°, and the largest residual (0.4–1.0) sits on a few films. The rest of the foam answers as an
@@ -57,8 +57,8 @@ def unknowns(prob, centre, rings: int | None = None) -> np.ndarray:
     full = np.concatenate([2 * v, 2 * v + 1, 2 * prob.V + np.flatnonzero(inside)])
     red = prob.reduced[full]
     red = np.sort(red[red >= 0])
-    if len(red) > MAX_UNKNOWNS or len(red) == int(prob.keep.sum()):
-        return np.zeros(0, np.int64)  # too large to solve densely, or the whole foam
+    if len(red) > MAX_UNKNOWNS or len(red) == int(prob.keep.sum()) - prob.border:
+        return np.zeros(0, np.int64)  # too large to solve densely, or the whole foam (but γ)
     return red
 
 

@@ -166,7 +166,7 @@ def relax_topology(
     fast: bool = False,
     factor=None,
     ldl: bool = False,
-    patch=(),
+    upset=(),
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
@@ -176,7 +176,7 @@ def relax_topology(
     ``factor``: a factorisation of an earlier Jacobian with the same unknowns (e.g. from before a T1), the
     first solve's preconditioner; then each round's last one preconditions the next, across the round's
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
-    ``patch``: bubbles around which an event just before upset the equilibrium (``patch.bubbles_of`` a
+    ``upset``: bubbles around which an event just before upset the equilibrium (``patch.bubbles_of`` a
     T1's); on the fast path each solve first relaxes the rings around these, then around the bubbles of
     each round's own T1s (``NewtonSolver.patch_steps``).
 
@@ -187,7 +187,7 @@ def relax_topology(
     max_t1 = 10 * foam.n_films if max_t1 is None else max_t1
     flips: dict[frozenset, int] = {}
     refused: set[frozenset] = set()
-    pending = list(patch)  # the bubbles whose patch the next solve relaxes first
+    pending = list(upset)  # the bubbles whose patch the next solve relaxes first
     t1s: list[T1Result] = []
     rounds = 0
     info = None
@@ -197,7 +197,7 @@ def relax_topology(
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, patch=pending)
+                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, upset=pending)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "

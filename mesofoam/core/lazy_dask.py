@@ -78,7 +78,8 @@ class _Hook:
     def find_spec(self, name, path=None, target=None):
         if name != TARGET:
             return None
-        sys.meta_path.remove(self)  # one shot; the real finders find the module
+        # one shot (a new list: the import system is iterating the old one); the real finders find the module
+        sys.meta_path = [f for f in sys.meta_path if f is not self]
         spec = importlib.util.find_spec(name)
         loader = getattr(spec, "loader", None)
         if loader is None or not hasattr(loader, "exec_module"):

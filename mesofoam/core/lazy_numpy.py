@@ -1,16 +1,18 @@
-"""scipy without numpy's test and build tools: numpy submodules nobody here uses left unloaded until used.
+"""scipy without numpy's test and build tools: two numpy submodules nobody here uses left unloaded until used.
 
 scipy's array-API layer (``scipy._lib.array_api_compat.numpy``, loaded by ``import scipy.sparse``) copies
 every public attribute of numpy with ``hasattr`` over ``dir(numpy)``, and numpy makes its lazy submodules
-real on that first look: ``numpy.f2py`` (Fortran wrapper generator), ``numpy.testing``, ``numpy.ma`` and
-``numpy.polynomial``, ≈ 0.1 s of every process that uses scipy.sparse (the bubble-scale simulator), a
-sixth of the whole ``mesofoam foam relax`` command. None of them is used by mesofoam's solvers.
+real on that first look: ``numpy.f2py`` (the Fortran wrapper generator, 52 ms) and ``numpy.testing`` (39
+ms) are ≈ 0.09 s of every process that uses scipy.sparse (the bubble-scale simulator), an eighth of the
+whole ``mesofoam foam relax`` command. Neither is used by mesofoam's code. (``numpy.ma`` and
+``numpy.polynomial``, 23 ms together, stay as they are: netCDF4 reads into masked arrays, possibly from a
+Dask worker's threads, and Python 3.11's lazy loader is not safe to trigger from two threads at once.)
 
 ``register()`` (called once by ``mesofoam/__init__.py``) puts a one-shot finder on ``sys.meta_path``: just
 before that scipy module loads (numpy is loaded by then), each of :data:`SUBMODULES` not yet imported is
 entered in ``sys.modules`` as a module of the standard library's ``importlib.util.LazyLoader``, which
 runs the module's code at its first attribute access. So ``numpy.testing.assert_allclose`` and
-``numpy.ma.masked_array`` work as before, loaded when first used; only the load is deferred.
+``numpy.f2py.run_main`` work as before, loaded when first used; only the load is deferred.
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import importlib.util
 import sys
 
 TARGET = "scipy._lib.array_api_compat.numpy"
-SUBMODULES = ("f2py", "testing", "ma", "polynomial")
+SUBMODULES = ("f2py", "testing")
 
 
 def defer(names=SUBMODULES) -> list[str]:
@@ -48,7 +50,8 @@ class _Hook:
 
     def find_spec(self, name, path=None, target=None):
         if name == TARGET:
-            sys.meta_path.remove(self)
+            # a new list: the import system is iterating the old one (removing from it would skip a finder)
+            sys.meta_path = [f for f in sys.meta_path if f is not self]
             defer()
         return None  # the real finders find the module
 
