@@ -10,22 +10,23 @@ hundred unknowns, each step costing one evaluation of the foam. The whole foam t
 Newton iterations (3.3 on average at 400 bubbles; docs/benchmarks.md, issue #12, seventh round). The
 whole-foam Newton still decides the equilibrium, to the same tolerance; only where a film collapses on
 the way (a cascade T1, which depends on the path the iterates take) can the relaxation end elsewhere:
-about once in 2 000 T1 events of the paper-scale calibration's runs at imposed stress.
+about once in 1 600 T1 events of the paper-scale calibration's runs at imposed stress.
 
 The patch of ``rings`` rings: the T1's four bubbles (ring 1), their neighbours (ring 2), and so on;
 after a T2, the removed bubble's former neighbours are ring 1. Its unknowns are the positions of the
 vertices whose films all lie between two patch bubbles, and the pressures of the patch bubbles. Its
-equations are the force rows of those vertices and the area rows of those bubbles. The vertices on the patch's rim stay fixed, and the films from the rim to the outside keep
-their ends. A patch bubble's pressure still moves the curvature of its films to the outside, so the
-patch's total area is free and the block is regular.
+equations are the force rows of those vertices and the area rows of those bubbles. The vertices on the
+patch's rim stay fixed, and the films from the rim to the outside keep their ends. A patch bubble's
+pressure still moves the curvature of its films to the outside, so the patch's total area is free and
+the block is regular.
 """
 from __future__ import annotations
 
 import numpy as np
 
-#: rings of bubbles around a T1 relaxed first (3: ≈ 20 bubbles, ≈ 80 unknowns; the whole foam's Newton
-#: iterations after a T1 fall from 5.6 to 3.3 at 400 bubbles, docs/benchmarks.md) and the largest patch
-#: solved densely
+#: rings of bubbles around a T1 relaxed first (3: ≈ 30 bubbles and ≈ 110 unknowns at 400 bubbles; the
+#: whole foam's Newton iterations after a T1 fall from 5.6 to 3.3 there, docs/benchmarks.md) and the
+#: largest patch solved densely
 RINGS = 3
 MAX_UNKNOWNS = 800
 
