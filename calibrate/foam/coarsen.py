@@ -510,12 +510,12 @@ class Coarsening:
             self.lin.invalidate()
 
     def _stress_now(self) -> float:
-        return float(self.sigma) if self.mode == "stress" else float(stress_tensor(self.foam)[0, 1])
+        return float(self.sigma) if self.mode == "stress" else _shear_stress(self.foam)
 
     def _point(self, kind: str) -> None:
         f = self.foam
         self.records.series.append(SeriesPoint(self.time, self.strain, f.n_bubbles, f.box.area / f.n_bubbles,
-                                               float(stress_tensor(f)[0, 1]), kind))
+                                               _shear_stress(f), kind))
 
     def _fix_degenerate(self) -> None:
         """Films of zero length (4-fold vertices) have no direction: swap them before any solve."""
@@ -533,6 +533,11 @@ class Coarsening:
                 b = int(eb[np.argmin(f.sides()[eb])])
                 t2(f, b)
             self.lin.invalidate()
+
+
+def _shear_stress(foam: Foam) -> float:
+    """σ12 (T/√⟨A⟩) of Eq. 5: the pressure term is isotropic, so it is left out (a third of the cost)."""
+    return float(stress_tensor(foam, pressure_term=False)[0, 1])
 
 
 def _adopt(foam: Foam, other: Foam) -> None:

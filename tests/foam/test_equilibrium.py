@@ -102,6 +102,9 @@ def test_stress_equals_energy_derivative():
     solve(f)
     dE = (E(g0 + d) - E(g0 - d)) / (2 * d) / A
     assert stress_tensor(f)[0, 1] == pytest.approx(dE, abs=1e-7)
+    # the pressure term is isotropic: σ12 without it (what the creep runs record) is the same number
+    assert stress_tensor(f, pressure_term=False)[0, 1] == stress_tensor(f)[0, 1]
+    assert stress_tensor(f, pressure_term=False)[0, 0] != stress_tensor(f)[0, 0]
 
 
 @pytest.mark.parametrize("sigma", [-0.05, 0.0, 0.03])
