@@ -3,6 +3,7 @@ bubble scale is ``mesofoam.calibrate`` (no top-level ``calibrate``), ``mesofoam 
 scene inside the package; nothing a test, benchmark or doc needs lives outside the repository."""
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,8 +19,13 @@ def installed(tmp_path_factory):
     folder of its own; (python environment, an empty working folder)."""
     pytest.importorskip("setuptools", minversion="77")
     d = tmp_path_factory.mktemp("wheel")
+    # built from a copy: setuptools writes build/ and *.egg-info into the tree it builds, and two test
+    # workers building the checkout at once broke each other's build
+    src = d / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "out", "results", "build", "*.egg-info",
+                                                              "__pycache__", ".pytest_cache", "_work"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(d),
-                    str(ROOT)], check=True, capture_output=True)
+                    str(src)], check=True, capture_output=True)
     wheel = next(d.glob("mesofoam-*.whl"))
     target = d / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(wheel)],
