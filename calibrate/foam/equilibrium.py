@@ -429,21 +429,24 @@ class NewtonSolver:
         w = self.opt.watch_length
         return () if w is None else _flipping(self.prob, self.X, step, self.c, self.geo.L, w)
 
-    def line_search(self, dx, t_min: float, bound):
-        """Backtrack along dx from t = 1 down to t_min; accept when |R(t)| < bound(t) |R now|.
+    def line_search(self, dx, t_min: float, bound, rows=None):
+        """Backtrack along dx from t = 1 down to t_min; accept when |R(t)| < bound(t) |R now|, the norms
+        over ``rows`` of the full residual (None: every kept row).
 
         Returns ("ok", trial, t), ("flip", films, None) or ("fail", None, None)."""
         step = self._full(dx)
         flips = self._flips(step)
         if flips:
             return "flip", flips, None
+        now = self.nrm if rows is None else np.linalg.norm(self.R[rows])
         t = 1.0
         while t >= t_min:
             Xt = self.X + t * step
             if self.prob.admissible(Xt, self.c):
                 Rt, _, _, geot, areast = self.prob.evaluate(Xt)
                 nt = np.linalg.norm(Rt[self.keep])
-                if np.isfinite(nt) and nt < bound(t) * self.nrm:
+                nr = nt if rows is None else np.linalg.norm(Rt[rows])
+                if np.isfinite(nr) and nr < bound(t) * now:
                     return "ok", _Trial(Xt, Rt, geot, areast, nt), t
             t *= 0.5
         return "fail", None, None
@@ -527,9 +530,9 @@ class NewtonSolver:
     def patch_steps(self, red: np.ndarray, maxit: int = PATCH_STEPS) -> int:
         """Newton steps on the patch unknowns ``red`` (reduced indices, ``patch.unknowns``) with the rest
         of the foam fixed (calibrate/foam/patch.py): a dense solve of the patch block, backtracking to 1/16
-        until the patch's residual norm falls. Stops when the patch's largest residual is below a tenth of
-        the rest's, when a step fails, would drive a watched film through zero or leaves one collapsing,
-        or after ``maxit`` steps; a collapse is left to the whole foam's Newton to find (the patch's state
+        until the patch's residual norm falls (:meth:`line_search` on the patch's rows). Stops when the
+        patch's largest residual is below a tenth of the rest's, when a step fails, would drive a watched
+        film through zero or leaves one collapsing, or after ``maxit`` steps; a collapse is left to the whole foam's Newton to find (the patch's state
         is not an equilibrium). Returns the steps taken."""
         kept = np.flatnonzero(self.keep)
         rows = kept[red]  # the patch's rows (and unknowns) in the full vectors
@@ -545,24 +548,14 @@ class NewtonSolver:
                 d = np.linalg.solve(block(self._jacobian()), -rp)
             except np.linalg.LinAlgError:
                 return k
-            step = np.zeros(self.prob.n)
-            step[rows] = d
-            if not np.all(np.isfinite(d)) or self._flips(step):
+            if not np.all(np.isfinite(d)):
                 return k
-            n0, t, found = np.linalg.norm(rp), 1.0, None
-            while t >= 1.0 / 16 and found is None:
-                Xt = self.X + t * step
-                if self.prob.admissible(Xt, self.c):
-                    # with the Jacobian: the next step needs it where a step is accepted (nearly always)
-                    Rt, Jt, _, geot, areast = self.prob.evaluate(Xt, jacobian=True)
-                    if np.linalg.norm(Rt[rows]) < n0:  # NaN compares False
-                        found = _Trial(Xt, Rt, geot, areast, np.linalg.norm(Rt[self.keep]))
-                t *= 0.5
-            if found is None:
+            dx = np.zeros(len(kept))
+            dx[red] = d
+            status, found, _ = self.line_search(dx, 1.0 / 16, lambda t: 1.0, rows)
+            if status != "ok":  # no decrease, or the step drives a watched film through zero
                 return k
-            collapsing = self._accept(found)
-            self.J = Jt  # evaluated at the accepted state
-            if collapsing:
+            if self._accept(found):
                 self.shrinking = ()
                 return k + 1
         return maxit
