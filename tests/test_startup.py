@@ -24,11 +24,13 @@ def test_nothing_heavy_before_the_first_line(code):
 
 
 def test_foam_relax_runs_without_xarray(tmp_path):
-    """The whole `foam relax` command (read, relax, write) imports neither xarray nor pandas: 0.3 s of
-    its 1 s (benchmarks/bench_foam.py times the command against Surface Evolver)."""
+    """The whole `foam relax` command (read, relax, write) imports neither xarray nor pandas (0.3 s of
+    its 1 s) nor scipy.sparse.linalg (50 ms: its equilibrium solves need no SuperLU, not even on the
+    raw Evolver foam's state; benchmarks/bench_foam.py times the command against Surface Evolver)."""
     code = (f"from mesofoam.cli import main; main(['foam', 'relax', "
             f"{str(ROOT / 'tests/data/evolver/voronoi_N400_s777.fe')!r}, '--out', {str(tmp_path / 'r.nc')!r}]); "
-            "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask') if m in sys.modules))")
+            "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask', 'scipy.sparse.linalg') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", out
     assert (tmp_path / "r.nc").stat().st_size > 0
@@ -63,3 +65,29 @@ def test_a_named_command_imports_no_other_command():
             "print(sorted(m for m in sys.modules if m.startswith('mesofoam.commands.') and m != 'mesofoam.commands._args'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip() == "['mesofoam.commands.foam']", out
+
+
+def test_installed_versions_are_read_as_importlib_metadata_reads_them(tmp_path):
+    """provenance() names package versions from their .dist-info folders (sparing importlib.metadata at
+    the start of a command): the same versions importlib.metadata gives; two folders for one name (a
+    stale install) or none go through importlib.metadata itself."""
+    from importlib.metadata import version
+
+    from mesofoam.core import io
+
+    for name in ("xarray", "numpy", "scipy", "netCDF4", "numba", "qdldl"):
+        assert io.installed_version(name) == version(name), name
+    site = tmp_path / "site"
+    (site / "fakepkg").mkdir(parents=True)
+    (site / "fakepkg" / "__init__.py").write_text("")
+    for v in ("1.0", "2.0"):
+        (site / f"fakepkg-{v}.dist-info").mkdir()
+        (site / f"fakepkg-{v}.dist-info" / "METADATA").write_text(f"Metadata-Version: 2.1\nName: fakepkg\nVersion: {v}\n")
+    sys.path.insert(0, str(site))
+    try:
+        assert io.installed_version("fakepkg") == version("fakepkg")  # two folders: importlib's choice
+        (site / "fakepkg-1.0.dist-info" / "METADATA").unlink()
+        (site / "fakepkg-1.0.dist-info").rmdir()
+        assert io.installed_version("fakepkg") == version("fakepkg") == "2.0"  # one: its name
+    finally:
+        sys.path.remove(str(site))

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from mesofoam.core.errors import ConvergenceError
 
@@ -498,7 +497,7 @@ class NewtonSolver:
         r = self.R[self.keep]
         rx, ra = r[:nx], r[nx:nx + npr]
         try:
-            lu = spla.splu((B @ B.T).tocsc())
+            lu = linsolve.splu((B @ B.T).tocsc())
         except RuntimeError:
             return "fail", None
         fperp = rx - B.T @ lu.solve(B @ rx)  # forces projected onto area-preserving motions

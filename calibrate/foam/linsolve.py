@@ -25,7 +25,6 @@ import os
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .ldl import BorderedLDL
 
@@ -35,6 +34,15 @@ from .ldl import BorderedLDL
 PARDISO_MIN_SIZE = 35_000
 #: SuperLU orders systems with more unknowns than this with COLAMD (below: MMD on AᵀA + A)
 COLAMD_MIN_SIZE = 30_000
+
+
+def splu(A: sp.csc_matrix, **options):
+    """SuperLU of A (``scipy.sparse.linalg.splu``). scipy.sparse.linalg is imported here, at the first
+    SuperLU factorisation, not with this module: with scipy.linalg it is ≈ 50 ms of a command's start,
+    and the equilibrium solves factorise by LDLᵀ unless that fails (tests/test_startup.py)."""
+    from scipy.sparse.linalg import splu as _splu
+
+    return _splu(A, **options)
 
 
 def _order(n: int) -> str:
@@ -63,7 +71,12 @@ def _pardiso_solver():
     os.environ.setdefault("PYPARDISO_MKL_RT", s.libmkl._name)
     return s
 
-_STATS = {"ldl": 0, "superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
+#: GMRES on a failed LDLᵀ solve before refactorising by SuperLU (:meth:`Factor.solve`): relative residual
+#: sought and iterations allowed
+RESCUE_RTOL = 1e-12
+RESCUE_MAXITER = 10
+
+_STATS = {"ldl": 0, "ldl_gmres": 0, "superlu_fast": 0, "superlu_safe": 0, "pardiso": 0}
 
 
 class Factor:
@@ -102,7 +115,7 @@ class Factor:
                 self._pardiso = None
         if self._kind is None:
             try:
-                self._lu = spla.splu(self.A, permc_spec=_order(n), diag_pivot_thresh=0.01,
+                self._lu = splu(self.A, permc_spec=_order(n), diag_pivot_thresh=0.01,
                                      options=dict(SymmetricMode=True))
                 self._kind = "superlu_fast"
             except RuntimeError:
@@ -133,7 +146,7 @@ class Factor:
 
     def _safe(self) -> None:
         try:
-            self._lu = spla.splu(self.A)
+            self._lu = splu(self.A)
             self._kind = "superlu_safe"
         except RuntimeError:
             self._lu, self._kind = None, None
@@ -155,6 +168,14 @@ class Factor:
         if _ok(self.A, x, b, check):
             _STATS[self._kind] += 1
             return x
+        if self._kind == "ldl" and np.all(np.isfinite(x)):
+            # LDLᵀ does not pivot: a small pivot spoils the solution along a few directions, which GMRES
+            # preconditioned with the same factors recovers in a few iterations (the 400-bubble Evolver
+            # foam's raw state: residual 45 after the solve, 0.1 after refinement, 1e-14 in 3 GMRES steps)
+            y, _ = gmres(self.A, b, self, rtol=RESCUE_RTOL, maxiter=RESCUE_MAXITER)
+            if y is not None and _ok(self.A, y, b, check):
+                _STATS["ldl_gmres"] += 1
+                return y
         if self._kind == "ldl":
             self._ldl.release()
             self._ldl = None
@@ -300,7 +321,7 @@ def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | No
             pass
     A = A.tocsc()
     try:
-        x = spla.splu(A, permc_spec=_order(n), diag_pivot_thresh=0.01,
+        x = splu(A, permc_spec=_order(n), diag_pivot_thresh=0.01,
                       options=dict(SymmetricMode=True)).solve(b)
         if _ok(A, x, b, check):
             _STATS["superlu_fast"] += 1
@@ -308,7 +329,7 @@ def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | No
     except RuntimeError:
         pass
     try:
-        x = spla.splu(A).solve(b)
+        x = splu(A).solve(b)
     except RuntimeError:
         return None
     _STATS["superlu_safe"] += 1

@@ -173,10 +173,28 @@ def read_dataset(path: str | os.PathLike):
         raise InputError(f"cannot read {path} as a netCDF Dataset: {' '.join(str(exc).split())}") from None
 
 
-def provenance(**extra) -> dict:
-    """Attributes that let a file explain itself: package versions and whatever the caller adds."""
+def installed_version(name: str) -> str:
+    """The installed version of distribution ``name`` without importing it: read from the name of its
+    ``{name}-{version}.dist-info`` folder next to the package (the packaging spec's "Recording installed
+    projects"), which spares ``importlib.metadata`` (≈ 15 ms of a short command); through
+    ``importlib.metadata`` where that folder is not found or not unique."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(name)
+    if spec is not None and spec.submodule_search_locations:
+        site = Path(next(iter(spec.submodule_search_locations))).parent
+        prefix = name.replace("-", "_").lower() + "-"
+        found = [e.name for e in os.scandir(site)
+                 if e.name.lower().startswith(prefix) and e.name.endswith(".dist-info")]
+        if len(found) == 1:
+            return found[0][len(prefix):-len(".dist-info")]
     from importlib.metadata import version
 
+    return version(name)
+
+
+def provenance(**extra) -> dict:
+    """Attributes that let a file explain itself: package versions and whatever the caller adds."""
     import numpy as np
     import scipy
 
@@ -184,7 +202,7 @@ def provenance(**extra) -> dict:
         "mesofoam_version": __version__,
         "numpy_version": np.__version__,
         "scipy_version": scipy.__version__,
-        "xarray_version": version("xarray"),  # without importing it (0.3 s of a short command)
+        "xarray_version": installed_version("xarray"),  # without importing it (0.3 s of a short command)
         "python_version": platform.python_version(),
     }
     for k, v in extra.items():

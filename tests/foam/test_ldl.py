@@ -133,3 +133,37 @@ def test_relax_with_ldl_is_the_superlu_relaxation(mode, monkeypatch):
     assert out[True][1] == pytest.approx(out[False][1], rel=1e-12)
     np.testing.assert_allclose(out[True][2], out[False][2], atol=1e-9)
     assert out[True][3] == pytest.approx(out[False][3], abs=1e-9)
+
+
+def test_a_failed_ldl_solve_is_rescued_by_gmres_on_its_factors(monkeypatch):
+    """LDLᵀ does not pivot, and on the raw state of the 400-bubble Evolver foam one Newton solve is off
+    (residual 45 after the solve, 0.1 after refinement): GMRES preconditioned with the same factors
+    recovers it, and SuperLU (scipy.sparse.linalg, 50 ms to import) is not needed. The relaxation is the
+    one the SuperLU fall-back gives: the same T1s, energy and pressures to round-off."""
+    from pathlib import Path
+
+    from mesofoam.calibrate.foam.evolver_io import read_datafile
+    from mesofoam.calibrate.foam.geometry import energy
+    from mesofoam.calibrate.foam.relax import relax
+
+    path = Path(__file__).resolve().parents[1] / "data" / "evolver" / "voronoi_N400_s777.fe"
+    out = {}
+    for rescue in (True, False):
+        if rescue:
+            def no_superlu(self):
+                raise AssertionError("SuperLU was needed")
+            monkeypatch.setattr(linsolve.Factor, "_safe", no_superlu)
+        else:
+            monkeypatch.undo()
+            monkeypatch.setattr(linsolve, "RESCUE_MAXITER", 0)  # straight to SuperLU, as before
+        before = linsolve.stats()
+        f = read_datafile(path)
+        r = relax(f)
+        after = linsolve.stats()
+        out[rescue] = (len(r.t1s), energy(f), f.pressure.copy(),
+                       after["ldl_gmres"] - before["ldl_gmres"], after["superlu_safe"] - before["superlu_safe"])
+    assert out[True][3] >= 1 and out[True][4] == 0  # rescued, and the rescue is what this foam needs
+    assert out[False][3] == 0 and out[False][4] >= 1
+    assert out[True][0] == out[False][0] > 0
+    assert out[True][1] == pytest.approx(out[False][1], rel=1e-12)
+    np.testing.assert_allclose(out[True][2], out[False][2], atol=1e-9)
