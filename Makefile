@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install bytecode run test bench clean
+.PHONY: install bytecode run test bench wisdom clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,11 @@ test: install
 
 bench: install
 	$(PY) -m benchmarks
+
+# FFTW's plans for the lattice's transforms, measured on this machine and shipped in the package
+# (mesofoam/lattice/fftw_wisdom.json; lattice/fft.py): again after pyFFTW brings another FFTW
+wisdom: install
+	$(PY) -c "from mesofoam.lattice.fft import write_wisdom; w = write_wisdom(); print(w['fftw'], w['sizes'])"
 
 clean:
 	rm -rf $(VENV) build *.egg-info

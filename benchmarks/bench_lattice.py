@@ -5,8 +5,8 @@
     .venv/bin/python -m benchmarks.bench_lattice --only scaling --sizes 64,1024 --repeats 3
 
 The pending-event look-ups are measured against the baseline, today's scheme (``BASELINE``: flush
-every 2L, every pair looked up in event order in the full table, ``kernels.event_order_block``), in
-the same run, interleaved repeat by repeat.
+every 2L, every pair looked up in event order in the full table, ``kernels.event_order_block``, FFTW's
+estimated plans), in the same run, interleaved repeat by repeat.
 
 Prints Markdown tables (pasted into docs/benchmarks.md, section "Lattice"). Peak resident sizes are
 measured in fresh subprocesses (``VmHWM`` of /proc/self/status; ``ru_maxrss`` would inherit the
@@ -32,8 +32,8 @@ from mesofoam.lattice.fft import available, make_plan
 from mesofoam.lattice.greens import fourier_kernel
 from mesofoam.lattice.params import LatticeParams
 
-BASELINE = "today's look-ups (flush 2L, event order, full table)"
-NEW = "banded sub-blocks (kernels.blocking)"
+BASELINE = "today's look-ups (flush 2L, event order, full table, FFTW estimate)"
+NEW = "banded sub-blocks (kernels.blocking), shipped FFTW wisdom"
 
 PARAMS = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, R=1.0, site_area=4.0)
 MF = ["coarsening_events", "stress_bias", "mean_field"]
@@ -62,8 +62,8 @@ def rate(effects, L, n, options=None, baseline=False, **kw):
     The Engine's ``cpu_per_event`` is the process CPU time of run() per event (less sensitive to other
     sessions on the machine than the wall time)."""
     t0 = time.perf_counter()
-    if baseline:
-        options = {**(options or {}), "elastic_interactions": {"flush_every": 2 * L}}
+    if baseline:  # flushing every 2L with FFTW's estimated plans (before the shipped wisdom)
+        options = {**(options or {}), "elastic_interactions": {"flush_every": 2 * L, "fft_effort": "estimate"}}
     eng = engine(effects, L, n, options, **kw)
     if baseline:
         use_baseline(eng.model)

@@ -48,6 +48,11 @@ def test_wheel_imports_as_mesofoam_calibrate_and_not_calibrate(installed):
     assert all(p.startswith(str(target)) for p in r.stdout.split()), r.stdout  # the wheel, not the checkout
     r = _py("import calibrate", env, empty)
     assert r.returncode == 1 and "No module named 'calibrate'" in r.stderr
+    # the lattice's FFTW wisdom is package data: a plan from the wheel takes it
+    r = _py("import numpy as np; from mesofoam.lattice import fft; fft.make_plan('pyfftw', 2, 64, np.float64); "
+            "print(fft.WISDOM_FILE, fft.WISDOM['loaded'])", env, empty)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [str(target / "mesofoam" / "lattice" / "fftw_wisdom.json"), "True"], r.stdout
 
 
 def test_mesofoam_run_starts_from_an_empty_folder(installed):

@@ -290,10 +290,12 @@ class ElasticInteractions(Effect):
     precision: str = param("float64", Choice("float64", "float32"), "", "floating point type of the field")
     fft_backend: str = param("auto", Choice(*_BACKENDS), "", "FFT library (auto: pyfftw if it imports, else numpy)")
     fft_threads: int = param(0, Int(0), "threads", "FFT threads (0 = 1 thread)")
-    fft_effort: str = param("estimate", Choice(*fftmod.PyFFTWPlan.EFFORTS), "",
-                            "FFTW planning: estimate (the same plan in every process: same seed, same bits) | "
-                            "measure, patient (plans chosen by timing, ~20 % faster FFTs at L = 1024; separate "
-                            "runs then differ in the last bits)")
+    fft_effort: str = param("wisdom", Choice(*fftmod.PyFFTWPlan.EFFORTS), "",
+                            "FFTW planning: wisdom (plans measured for these transforms and shipped with "
+                            "mesofoam, FFTW's estimate for others: the same plan in every process, same seed, "
+                            "same bits; 1.5x faster FFTs than estimate at L = 1024) | estimate (FFTW's estimate "
+                            "alone) | measure, patient (plans timed in the process; separate runs may then "
+                            "differ in the last bits)")
     flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic: 4 L up to L = 512, 6 L beyond; 2 L for the truncated kernel)")
     footprint: str = param("bubble", Choice("bubble", "site", "measured"), "",
                            "bubble: an event spread over one bubble's area (a Gaussian, when a bubble covers "

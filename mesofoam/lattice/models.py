@@ -78,7 +78,7 @@ class ElasticModel:
     """The exact fast update: field at last flush + pending events through the real-space table."""
 
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64", fft_backend="auto",
-                 fft_threads=0, fft_effort="measure", flush_every=0, footprint="bubble"):
+                 fft_threads=0, fft_effort="wisdom", flush_every=0, footprint="bubble"):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
         # flush interval, and the pending sums' sub-blocks and table bands (kernels.blocking)
