@@ -79,6 +79,12 @@ class Recorder:
         self.table = {k: [] for k in ("event_time", "x", "y", "alpha", "strength", "local_s1",
                                       "local_s2", "kind")}
 
+    def table_mask(self, n: int) -> np.ndarray:
+        """Which of the next ``n`` events the event table will hold (bool)."""
+        if not self.table_every:
+            return np.zeros(n, bool)
+        return (self.count + 1 + np.arange(n)) % self.table_every == 0
+
     def final_row(self, t, gamma, sbar2):
         """A last sample at the end of the run, unless the last event already made one."""
         if self.count == self.count_at_row:
@@ -170,6 +176,7 @@ class Engine:
         # strain step a T1 makes under load, and those steps already carry the foam's compliance growth
         # (docs/multiscale.md, "Softening is in the steps")
         self.elastic = config.sigma / self.state.G
+        self.recorder = None  # the run's Recorder, while it runs (which events it records: draw)
         self.kept = self._kept()
         self.plastic = 0.0
         self.gamma = self.elastic
@@ -235,6 +242,8 @@ class Engine:
         if self.model.field is not None:
             xy = g["sites"].integers(0, self.cfg.L, (n, 2))
             ev.ix, ev.iy = xy[:, 0].copy(), xy[:, 1].copy()
+        if self.recorder is not None:
+            ev.recorded = self.recorder.table_mask(n)
         return ev
 
     def account(self, e, s2_start):
@@ -316,6 +325,7 @@ class Engine:
             st = control.load()
             if st is not None:
                 self._restore(st, rec)
+        self.recorder = rec
         while self.done < cfg.n_events:
             if self.ageing is not None:
                 self._age()
@@ -342,6 +352,7 @@ class Engine:
                 progress(self.done)
             if control is not None and control.step(self.done, lambda: self._state(rec)):
                 break
+        self.recorder = None
         rec.final_row(self.t, self.gamma, self.smean[1])
         ds = self._dataset(rec)
         if control is not None:

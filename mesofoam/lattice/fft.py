@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mesofoam.core.io import atomic_path
+
 BACKENDS: dict[str, type] = {}
 PLANS_MADE = [0]
 
@@ -91,8 +93,6 @@ def write_wisdom(path: Path = WISDOM_FILE, sizes=WISDOM_SIZES, dtypes=WISDOM_DTY
     dtype of ``dtypes`` and write the wisdom to ``path`` (JSON, atomically); returns what was written.
     Forgets the process's wisdom first, so the file holds these plans only."""
     import pyfftw
-
-    from mesofoam.core.io import atomic_path
 
     with _WISDOM_LOCK:
         pyfftw.forget_wisdom()

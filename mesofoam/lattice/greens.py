@@ -218,6 +218,15 @@ def quadrant_table(table: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(q.reshape(-1))
 
 
+def split_table(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A float64 table as two float32 ones, hi = float32(q) and lo = float32(q − hi): |q − hi| ≤ 2⁻²⁴ |q|
+    and |q − (hi + lo)| ≤ 2⁻⁴⁸ |q| (q − hi is exact in float64; rounding it to float32 loses 2⁻²⁴ of
+    itself). The pending sums read hi, and lo only where hi's error could matter
+    (:func:`mesofoam.lattice.kernels.certified_block`)."""
+    hi = q.astype(np.float32)
+    return hi, (q - hi.astype(np.float64)).astype(np.float32)
+
+
 def unfold_quadrant_ref(q: np.ndarray, L: int) -> np.ndarray:
     """numpy reference: the full (L, L, 4) table rebuilt from :func:`quadrant_table` by the rule in
     its docstring, offset by offset."""

@@ -73,6 +73,26 @@ def mean_field_block(a0, u, amp, rule, smean, decay, out_e, out_s, out_sign):
     smean[1] = m2
 
 
+@nb.njit(cache=True, inline="always")
+def _entry(L, H, dx, dy):
+    """Where the quadrant table (:func:`mesofoam.lattice.greens.quadrant_table`) holds the kernel at the
+    periodic offset (dx, dy), |dx|, |dy| < L: (k, o12, o21), the entry's first index and the offsets of
+    its G12 and G21 there (P, Q, R or S by the side). Branch-free (selects), unsigned indices."""
+    nx = dx < 0
+    a = -dx if nx else dx
+    fx = a > H  # the periodic image on the other side is nearer
+    a = L - a if fx else a
+    nx = nx != fx
+    ny = dy < 0
+    b = -dy if ny else dy
+    fy = b > H
+    b = L - b if fy else b
+    ny = ny != fy
+    k = np.uint64((b * (H + 1) + a) * 6)  # unsigned: no negative-index wraparound code
+    o12 = np.uint64(2 + 2 * (nx != ny) + nx)
+    return k, o12, o12 ^ np.uint64(1)
+
+
 @nb.njit(cache=True, fastmath=True)
 def pair_sum(q, L, xt, yt, xs, ys, e1, e2, p0, p1):
     """Σ_{p0 <= p < p1} G(xt − xs[p], yt − ys[p]) · (e1[p], e2[p]) → (s1, s2), G read from the quadrant
@@ -83,21 +103,7 @@ def pair_sum(q, L, xt, yt, xs, ys, e1, e2, p0, p1):
     s2 = 0.0
     xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]  # a loop from 0 vectorises better
     for p in range(xs.size):
-        dx = xt - xs[p]
-        nx = dx < 0
-        a = -dx if nx else dx
-        fx = a > H  # the periodic image on the other side is nearer
-        a = L - a if fx else a
-        nx = nx != fx
-        dy = yt - ys[p]
-        ny = dy < 0
-        b = -dy if ny else dy
-        fy = b > H
-        b = L - b if fy else b
-        ny = ny != fy
-        k = np.uint64((b * (H + 1) + a) * 6)  # unsigned: no negative-index wraparound code
-        o12 = np.uint64(2 + 2 * (nx != ny) + nx)  # P, Q, R or S by the side (quadrant_table)
-        o21 = o12 ^ np.uint64(1)
+        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
         s1 += q[k] * e1[p] + q[k + o12] * e2[p]
         s2 += q[k + o21] * e1[p] + q[k + np.uint64(1)] * e2[p]
     return s1, s2
@@ -212,6 +218,85 @@ def interacting_block(ix, iy, a0, u, amp, field, q, rule, smean, decay, out_e, o
     smean[1] = m2
 
 
+@nb.njit(cache=True, fastmath=True)
+def pair_sum_bound(h, L, xt, yt, xs, ys, e1, e2, p0, p1):
+    """:func:`pair_sum` on a float32 quadrant table ``h``, with the sums of the terms' magnitudes:
+    (s1, s2, Σ|terms of s1|, Σ|terms of s2|), which bound its error (:func:`certified_block`)."""
+    H = L // 2
+    s1 = 0.0
+    s2 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]
+    for p in range(xs.size):
+        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
+        t11 = np.float64(h[k]) * e1[p]
+        t12 = np.float64(h[k + o12]) * e2[p]
+        t21 = np.float64(h[k + o21]) * e1[p]
+        t22 = np.float64(h[k + np.uint64(1)]) * e2[p]
+        s1 += t11 + t12
+        s2 += t21 + t22
+        b1 += abs(t11) + abs(t12)
+        b2 += abs(t21) + abs(t22)
+    return s1, s2, b1, b2
+
+
+U32 = 2.0 ** -24  # unit round-off of float32
+
+
+@nb.njit(cache=True)
+def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact, out_e, out_s,
+                    out_sign):
+    """:func:`interacting_block` (all pairs in event order) with the quadrant table split in two float32
+    tables, ``hi`` = float32(q) and ``lo`` = float32(q − hi) (:func:`mesofoam.lattice.greens.split_table`):
+    hi + lo is q to 2⁻⁴⁸ of itself, and hi alone, half the bytes of q, to 2⁻²⁴. Each event's pending sum
+    is first taken through ``hi``, with a bound on its error from the terms' magnitudes; where that bound
+    leaves the orientation certain (|u − P| more than twice the bound on P's error) the event is decided
+    from it, otherwise the ``lo`` sum is added and it is decided from hi + lo. Events with ``exact[i]``
+    (their local stress is recorded) and every event when the eigenstrain depends on the local stress
+    (κ = rule[2] ≠ 0) take hi + lo. So every orientation and eigenstrain is the one hi + lo gives, and
+    every local stress written for an exact event; the others' out_s carry hi's error (≤ 6e-8 of the
+    sum of magnitudes). Returns how many events took the lo table."""
+    n = a0.size
+    L = field.shape[1]
+    e1 = np.empty(n)
+    e2 = np.empty(n)
+    m1 = smean[0]
+    m2 = smean[1]
+    chi = abs(rule[1])
+    always = rule[2] != 0.0
+    took = 0
+    for i in range(n):
+        f1 = np.float64(field[0, iy[i], ix[i]]) + m1
+        f2 = np.float64(field[1, iy[i], ix[i]]) + m2
+        p1, p2, b1, b2 = pair_sum_bound(hi, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+        s1 = f1 + p1
+        s2 = f2 + p2
+        sure = False
+        if not (always or exact[i]):
+            tol = U32 * 1.001 + (i + 8) * 2.3e-16  # float32 rounding of q, float64 sums (a bound)
+            if rule[0] == TWO_STATE:
+                c = np.cos(2.0 * a0[i])
+                sn = np.sin(2.0 * a0[i])
+                p = 0.5 * (1.0 + rule[1] * (s1 * c + sn * s2))
+                dp = 0.5 * chi * tol * (b1 * abs(c) + b2 * abs(sn))
+            else:
+                p = 0.5 * (1.0 + rule[1] * s2)
+                dp = 0.5 * chi * tol * b2
+            sure = abs(u[i] - p) > 2.0 * dp + 1e-15
+        if not sure:
+            l1, l2 = pair_sum(lo, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+            s1 = f1 + (p1 + l1)
+            s2 = f2 + (p2 + l2)
+            took += 1
+        e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
+        m1 -= decay * e1[i]
+        m2 -= decay * e2[i]
+    smean[0] = m1
+    smean[1] = m2
+    return took
+
+
 @nb.njit(cache=True)
 def event_order_block(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_e, out_s,
                       out_sign):
@@ -243,17 +328,30 @@ def event_order_block(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_
 BANDED_ABOVE = 4 << 20  # bytes of quadrant table above which the pending sums go by sub-blocks
 BAND_BYTES = 3 << 19  # a band of the quadrant table: 1.5 MiB, within the 2 MiB L2 of a core
 SUB_MAX = 2048  # sub-block size cap: the in-sub-block pairs are random look-ups
+SPLIT_MAX = 8 << 20  # bytes of float32 quadrant table up to which the pending sums read split tables
+
+
+def split_tables(L: int) -> bool:
+    """Whether the float64 pending sums read the quadrant table split in two float32 tables
+    (:func:`certified_block`): where the float64 table (12 L² bytes) is larger than ``BANDED_ABOVE`` but
+    the float32 one (6 L²) at most ``SPLIT_MAX`` (L = 1024: 12.6 against 6.3 MB, which the random
+    look-ups of event order find in the last-level cache; measured in docs/lattice.md)."""
+    entries = (L // 2 + 1) ** 2
+    return 48 * entries > BANDED_ABOVE and 24 * entries <= SPLIT_MAX
 
 
 def blocking(L: int) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
     "The exact fast update"): while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE``
-    (L <= 512), flush every 4L events with the pending sums in event order; beyond, flush every 6L
-    with the pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES``
-    of table (rows of 48 (L//2 + 1) bytes)."""
+    (L <= 512), flush every 4L events with the pending sums in event order; where the tables are split
+    (:func:`split_tables`: L = 1024), flush every 3L, in event order; beyond, flush every 6L with the
+    pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table
+    (rows of 48 (L//2 + 1) bytes)."""
     row = 48 * (L // 2 + 1)
     if row * (L // 2 + 1) <= BANDED_ABOVE:
         return 4 * L, 0, max(1, BAND_BYTES // row)
+    if split_tables(L):
+        return 3 * L, 0, max(1, BAND_BYTES // row)
     return 6 * L, min(L, SUB_MAX), max(1, BAND_BYTES // row)
 
 

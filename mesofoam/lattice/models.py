@@ -6,7 +6,8 @@
   eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
   every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
   round-off. Cost per event ≈ F/k + c k/2 (F the flush, c the cost of a pending pair: 2–6 ns through
-  the quadrant table, read band by band at large L); k, sub-blocks and bands from kernels.blocking.
+  the quadrant table, split in two float32 tables at L = 1024 (kernels.certified_block), read band by
+  band at larger L); k, sub-blocks and bands from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
 
 Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, rule,
@@ -24,7 +25,7 @@ import numpy as np
 from ..core.errors import InputError
 from . import fft as fftmod
 from . import kernels as K
-from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table
+from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table, split_table
 from .params import LatticeParams
 
 COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
@@ -41,6 +42,9 @@ class Block:
     amp: np.ndarray
     ix: np.ndarray | None = None
     iy: np.ndarray | None = None
+    #: the events whose local stress is written out (the event table's rows, bool): a model may give the
+    #: others' local stress less exactly, never their orientation or eigenstrain; None: every event's
+    recorded: np.ndarray | None = None
 
 
 class MeanFieldModel:
@@ -94,6 +98,12 @@ class ElasticModel:
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
         self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
+        # L = 1024 in float64: the quadrant table as two float32 tables, read by certified_block
+        self.split = dtype == np.float64 and K.split_tables(L)
+        if self.split:
+            self.hi, self.lo = split_table(self.pairs)
+            self.pairs = None
+        self.lo_taken = [0, 0]  # events that read the lo table, events processed (split tables)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":
@@ -103,6 +113,12 @@ class ElasticModel:
         COUNTERS["field_allocations"] += 1
 
     def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
+        if self.split:
+            exact = np.ones(ev.a0.size, bool) if ev.recorded is None else ev.recorded
+            self.lo_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.hi,
+                                                  self.lo, rule, smean, decay, exact, out_e, out_s, out_sign)
+            self.lo_taken[1] += ev.a0.size
+            return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
 

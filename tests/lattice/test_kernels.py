@@ -81,8 +81,10 @@ def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
 def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     flush, sub, band = K.blocking(L)
     row = 48 * (L // 2 + 1)
-    assert flush == (4 if L <= 512 else 6) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
-    assert (sub == 0) == (L <= 512) and sub <= min(L, K.SUB_MAX)
+    split = K.split_tables(L)
+    assert split == (L == 1024)  # of these sizes only 1024's float32 table fits SPLIT_MAX, and not 4 MiB in float64
+    assert flush == (4 if L <= 512 else 3 if split else 6) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
+    assert (sub == 0) == (L <= 512 or split) and sub <= min(L, K.SUB_MAX)
 
 
 def test_mean_field_block_matches_reference(rng):
