@@ -26,11 +26,12 @@ def test_nothing_heavy_before_the_first_line(code):
 def test_foam_relax_runs_without_xarray(tmp_path):
     """The whole `foam relax` command (read, relax, write) imports neither xarray nor pandas (0.3 s of
     its 1 s) nor scipy.sparse.linalg (50 ms: its equilibrium solves need no SuperLU, not even on the
-    raw Evolver foam's state; benchmarks/bench_foam.py times the command against Surface Evolver)."""
+    raw Evolver foam's state) nor importlib.metadata (15 ms: the provenance's versions come from the
+    dist-info folders); benchmarks/bench_foam.py times the command against Surface Evolver."""
     code = (f"from mesofoam.cli import main; main(['foam', 'relax', "
             f"{str(ROOT / 'tests/data/evolver/voronoi_N400_s777.fe')!r}, '--out', {str(tmp_path / 'r.nc')!r}]); "
-            "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask', 'scipy.sparse.linalg') "
-            "if m in sys.modules))")
+            "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask', 'scipy.sparse.linalg', "
+            "'importlib.metadata') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", out
     assert (tmp_path / "r.nc").stat().st_size > 0
@@ -88,6 +89,8 @@ def test_installed_versions_are_read_as_importlib_metadata_reads_them(tmp_path):
         assert io.installed_version("fakepkg") == version("fakepkg")  # two folders: importlib's choice
         (site / "fakepkg-1.0.dist-info" / "METADATA").unlink()
         (site / "fakepkg-1.0.dist-info").rmdir()
-        assert io.installed_version("fakepkg") == version("fakepkg") == "2.0"  # one: its name
+        # one folder: its name is read (the METADATA inside says otherwise here, to show which was read)
+        (site / "fakepkg-2.0.dist-info" / "METADATA").write_text("Metadata-Version: 2.1\nName: fakepkg\nVersion: 9\n")
+        assert io.installed_version("fakepkg") == "2.0" and version("fakepkg") == "9"
     finally:
         sys.path.remove(str(site))

@@ -116,7 +116,7 @@ class Factor:
         if self._kind is None:
             try:
                 self._lu = splu(self.A, permc_spec=_order(n), diag_pivot_thresh=0.01,
-                                     options=dict(SymmetricMode=True))
+                                options=dict(SymmetricMode=True))
                 self._kind = "superlu_fast"
             except RuntimeError:
                 self._safe()
@@ -322,7 +322,7 @@ def solve(A: sp.spmatrix, b: np.ndarray, check: float = 1e-8) -> np.ndarray | No
     A = A.tocsc()
     try:
         x = splu(A, permc_spec=_order(n), diag_pivot_thresh=0.01,
-                      options=dict(SymmetricMode=True)).solve(b)
+                 options=dict(SymmetricMode=True)).solve(b)
         if _ok(A, x, b, check):
             _STATS["superlu_fast"] += 1
             return x

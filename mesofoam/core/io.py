@@ -184,8 +184,11 @@ def installed_version(name: str) -> str:
     if spec is not None and spec.submodule_search_locations:
         site = Path(next(iter(spec.submodule_search_locations))).parent
         prefix = name.replace("-", "_").lower() + "-"
-        found = [e.name for e in os.scandir(site)
-                 if e.name.lower().startswith(prefix) and e.name.endswith(".dist-info")]
+        try:
+            found = [e.name for e in os.scandir(site)
+                     if e.name.lower().startswith(prefix) and e.name.endswith(".dist-info")]
+        except OSError:  # not a folder (a package imported from a zip file)
+            found = []
         if len(found) == 1:
             return found[0][len(prefix):-len(".dist-info")]
     from importlib.metadata import version

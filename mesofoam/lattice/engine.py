@@ -326,6 +326,19 @@ class Engine:
             if st is not None:
                 self._restore(st, rec)
         self.recorder = rec
+        try:
+            self._blocks(rec, control, progress)
+        finally:
+            self.recorder = None
+        rec.final_row(self.t, self.gamma, self.smean[1])
+        ds = self._dataset(rec)
+        if control is not None:
+            ds.attrs.update(complete=int(self.done >= cfg.n_events), events_done=self.done)
+        return ds
+
+    def _blocks(self, rec, control, progress) -> None:
+        """The blocks of events of :meth:`run`, until ``n_events`` or until ``control`` stops the run."""
+        cfg = self.cfg
         while self.done < cfg.n_events:
             if self.ageing is not None:
                 self._age()
@@ -352,12 +365,6 @@ class Engine:
                 progress(self.done)
             if control is not None and control.step(self.done, lambda: self._state(rec)):
                 break
-        self.recorder = None
-        rec.final_row(self.t, self.gamma, self.smean[1])
-        ds = self._dataset(rec)
-        if control is not None:
-            ds.attrs.update(complete=int(self.done >= cfg.n_events), events_done=self.done)
-        return ds
 
     def _dataset(self, rec) -> xr.Dataset:
         ser, tab = rec.arrays()

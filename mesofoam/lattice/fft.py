@@ -61,31 +61,45 @@ class NumpyPlan:
         return self.real
 
 
-#: the shipped FFTW wisdom (module docstring) and its state in this process: ``loaded`` is True while
-#: FFTW holds it (False: never loaded, forgotten by an ``"estimate"`` plan, or rejected by this FFTW)
+#: the shipped FFTW wisdom (module docstring) and what FFTW holds in this process: ``state`` "none" (no
+#: wisdom), "shipped" (the file's, and only plans made from it since) or "measured" (plans timed in this
+#: process since: "measure", "patient", :func:`write_wisdom`); ``loaded``: the file was taken (False: never
+#: asked for, forgotten, or rejected by this FFTW)
 WISDOM_FILE = Path(__file__).with_name("fftw_wisdom.json")
-WISDOM = {"loaded": False}
-_WISDOM_LOCK = threading.Lock()
+WISDOM = {"state": "none", "loaded": False}
+#: FFTW's planner and its wisdom are one global state: planning, forgetting and importing hold this lock
+_PLANNER = threading.RLock()
 #: the transforms whose plans the shipped wisdom holds (:func:`write_wisdom`)
 WISDOM_SIZES = tuple(2 ** k for k in range(5, 13))
 WISDOM_DTYPES = (np.float64, np.float32)
 
 
-def _wisdom(effort: str) -> None:
-    """FFTW's wisdom as ``effort`` needs it: the shipped one for ``"wisdom"``, none for ``"estimate"``."""
+def _forget() -> None:
     import pyfftw
 
-    with _WISDOM_LOCK:
-        if effort == "estimate" and WISDOM["loaded"]:
-            pyfftw.forget_wisdom()
-            WISDOM["loaded"] = False
-        elif effort == "wisdom" and not WISDOM["loaded"]:
-            try:
-                w = json.loads(WISDOM_FILE.read_text())
-                ok = pyfftw.import_wisdom(tuple(w[k].encode("ascii") for k in ("double", "single", "longdouble")))
-            except (OSError, ValueError, KeyError):
-                ok = (False,)
-            WISDOM["loaded"] = bool(ok[0])
+    pyfftw.forget_wisdom()
+    WISDOM.update(state="none", loaded=False)
+
+
+def _wisdom(effort: str) -> None:
+    """FFTW's wisdom as ``effort`` needs it (``_PLANNER`` held): the shipped one alone for ``"wisdom"``, none
+    for ``"estimate"``, whatever it is for the timed efforts (which make it "measured")."""
+    import pyfftw
+
+    if effort == "estimate" and WISDOM["state"] != "none":
+        _forget()
+    elif effort == "wisdom" and WISDOM["state"] != "shipped":
+        _forget()
+        try:
+            w = json.loads(WISDOM_FILE.read_text())
+            ok = pyfftw.import_wisdom(tuple(w[k].encode("ascii") for k in ("double", "single", "longdouble")))
+        except (OSError, ValueError, KeyError):
+            ok = (False, False)
+        WISDOM.update(state="shipped" if all(ok[:2]) else "none", loaded=all(ok[:2]))
+        if not WISDOM["loaded"]:
+            _forget()  # a part taken is no better defined than none
+    elif effort in ("measure", "patient"):
+        WISDOM.update(state="measured")
 
 
 def write_wisdom(path: Path = WISDOM_FILE, sizes=WISDOM_SIZES, dtypes=WISDOM_DTYPES) -> dict:
@@ -94,13 +108,12 @@ def write_wisdom(path: Path = WISDOM_FILE, sizes=WISDOM_SIZES, dtypes=WISDOM_DTY
     Forgets the process's wisdom first, so the file holds these plans only."""
     import pyfftw
 
-    with _WISDOM_LOCK:
-        pyfftw.forget_wisdom()
-        WISDOM["loaded"] = False
-    for L in sizes:
-        for dtype in dtypes:
-            PyFFTWPlan(2, L, dtype, threads=1, effort="measure")
-    double, single, longdouble = (w.decode("ascii") for w in pyfftw.export_wisdom())
+    with _PLANNER:
+        _forget()
+        for L in sizes:
+            for dtype in dtypes:
+                PyFFTWPlan(2, L, dtype, threads=1, effort="measure")
+        double, single, longdouble = (w.decode("ascii") for w in pyfftw.export_wisdom())
     out = {"fftw": double.split()[0].lstrip("("), "sizes": list(sizes),
            "dtypes": [np.dtype(d).name for d in dtypes], "threads": 1,
            "double": double, "single": single, "longdouble": longdouble}
@@ -122,14 +135,15 @@ class PyFFTWPlan:
 
         if effort not in self.EFFORTS:
             raise ValueError(f"unknown FFTW effort {effort!r}; allowed: {', '.join(self.EFFORTS)}")
-        _wisdom(effort)
         self.real = pyfftw.empty_aligned((n, L, L), dtype=dtype)
         self.spec = pyfftw.empty_aligned((n, L, L // 2 + 1), dtype=_complex_of(dtype))
         flags = (self.EFFORTS[effort],)
-        self._fwd = pyfftw.FFTW(self.real, self.spec, axes=(-2, -1), direction="FFTW_FORWARD",
-                                flags=flags, threads=threads)
-        self._inv = pyfftw.FFTW(self.spec, self.real, axes=(-2, -1), direction="FFTW_BACKWARD",
-                                flags=flags + ("FFTW_DESTROY_INPUT",), threads=threads)
+        with _PLANNER:  # the wisdom this effort needs, and nobody changing it while these plans are made
+            _wisdom(effort)
+            self._fwd = pyfftw.FFTW(self.real, self.spec, axes=(-2, -1), direction="FFTW_FORWARD",
+                                    flags=flags, threads=threads)
+            self._inv = pyfftw.FFTW(self.spec, self.real, axes=(-2, -1), direction="FFTW_BACKWARD",
+                                    flags=flags + ("FFTW_DESTROY_INPUT",), threads=threads)
         self.real[...] = 0  # MEASURE planning scribbles on the buffers
         self.spec[...] = 0
 

@@ -37,15 +37,21 @@ def make_rule(law: int, chi: float, kappa: float = 0.0) -> np.ndarray:
 
 
 @nb.njit(cache=True, inline="always")
+def _probability(rule, s1, s2, c, s):
+    """(P, |∂P/∂s1|, |∂P/∂s2|): the probability of the orientation a0 at local stress (s1, s2) (module
+    docstring; c, s = cos 2a0, sin 2a0) and how much an error in each component moves it."""
+    if rule[0] == TWO_STATE:
+        return 0.5 * (1.0 + rule[1] * (s1 * c + s2 * s)), 0.5 * abs(rule[1] * c), 0.5 * abs(rule[1] * s)
+    return 0.5 * (1.0 + rule[1] * s2), 0.0, 0.5 * abs(rule[1])
+
+
+@nb.njit(cache=True, inline="always")
 def _choose(rule, s1, s2, a0, u):
     """(sign, f cos 2a0, f sin 2a0) of one event: orientation and film-length factor (module docstring)."""
     c = np.cos(2.0 * a0)
     s = np.sin(2.0 * a0)
     res = s1 * c + s2 * s
-    if rule[0] == TWO_STATE:
-        p = 0.5 * (1.0 + rule[1] * res)
-    else:
-        p = 0.5 * (1.0 + rule[1] * s2)
+    p = _probability(rule, s1, s2, c, s)[0]
     sign = 1.0 if u < p else -1.0
     f = 1.0 + rule[2] * sign * res
     f = f if f > 0.0 else 0.0
@@ -241,6 +247,22 @@ def pair_sum_bound(h, L, xt, yt, xs, ys, e1, e2, p0, p1):
     return s1, s2, b1, b2
 
 
+@nb.njit(cache=True, fastmath=True)
+def pair_sum_split(hi, lo, L, xt, yt, xs, ys, e1, e2, p0, p1):
+    """:func:`pair_sum` through the table hi + lo (:func:`mesofoam.lattice.greens.split_table`), both
+    read in one pass: the float64 table to 2⁻⁴⁸ of itself."""
+    H = L // 2
+    s1 = 0.0
+    s2 = 0.0
+    xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]
+    for p in range(xs.size):
+        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
+        k22 = k + np.uint64(1)
+        s1 += (np.float64(hi[k]) + lo[k]) * e1[p] + (np.float64(hi[k + o12]) + lo[k + o12]) * e2[p]
+        s2 += (np.float64(hi[k + o21]) + lo[k + o21]) * e1[p] + (np.float64(hi[k22]) + lo[k22]) * e2[p]
+    return s1, s2
+
+
 U32 = 2.0 ** -24  # unit round-off of float32
 
 
@@ -249,14 +271,15 @@ def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact
                     out_sign):
     """:func:`interacting_block` (all pairs in event order) with the quadrant table split in two float32
     tables, ``hi`` = float32(q) and ``lo`` = float32(q − hi) (:func:`mesofoam.lattice.greens.split_table`):
-    hi + lo is q to 2⁻⁴⁸ of itself, and hi alone, half the bytes of q, to 2⁻²⁴. Each event's pending sum
-    is first taken through ``hi``, with a bound on its error from the terms' magnitudes; where that bound
-    leaves the orientation certain (|u − P| more than twice the bound on P's error) the event is decided
-    from it, otherwise the ``lo`` sum is added and it is decided from hi + lo. Events with ``exact[i]``
-    (their local stress is recorded) and every event when the eigenstrain depends on the local stress
-    (κ = rule[2] ≠ 0) take hi + lo. So every orientation and eigenstrain is the one hi + lo gives, and
-    every local stress written for an exact event; the others' out_s carry hi's error (≤ 6e-8 of the
-    sum of magnitudes). Returns how many events took the lo table."""
+    hi + lo is q to 2⁻⁴⁸ of itself, and hi alone, half the bytes of q, to 2⁻²⁴. An event with ``exact[i]``
+    (its local stress is recorded), and every event when the eigenstrain depends on the local stress
+    (κ = rule[2] ≠ 0), takes its pending sum through hi + lo (:func:`pair_sum_split`). Any other takes it
+    through hi, with the sums of the terms' magnitudes that bound hi's error (:func:`pair_sum_bound`):
+    where |u − P| exceeds twice the bound on P's error plus the round-off of forming s and P, the event
+    is decided from hi (its orientation is the one the sum through hi + lo gives); otherwise it takes
+    hi + lo as well. So every orientation and eigenstrain, and every local stress of an exact event, is
+    the one hi + lo gives; the other events' out_s carry hi's error (≤ 6e-8 of the sum of magnitudes).
+    Returns how many events took hi + lo."""
     n = a0.size
     L = field.shape[1]
     e1 = np.empty(n)
@@ -269,25 +292,20 @@ def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact
     for i in range(n):
         f1 = np.float64(field[0, iy[i], ix[i]]) + m1
         f2 = np.float64(field[1, iy[i], ix[i]]) + m2
-        p1, p2, b1, b2 = pair_sum_bound(hi, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
-        s1 = f1 + p1
-        s2 = f2 + p2
         sure = False
         if not (always or exact[i]):
-            tol = U32 * 1.001 + (i + 8) * 2.3e-16  # float32 rounding of q, float64 sums (a bound)
-            if rule[0] == TWO_STATE:
-                c = np.cos(2.0 * a0[i])
-                sn = np.sin(2.0 * a0[i])
-                p = 0.5 * (1.0 + rule[1] * (s1 * c + sn * s2))
-                dp = 0.5 * chi * tol * (b1 * abs(c) + b2 * abs(sn))
-            else:
-                p = 0.5 * (1.0 + rule[1] * s2)
-                dp = 0.5 * chi * tol * b2
-            sure = abs(u[i] - p) > 2.0 * dp + 1e-15
+            p1, p2, b1, b2 = pair_sum_bound(hi, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+            s1 = f1 + p1
+            s2 = f2 + p2
+            # hi's rounding of q and both sums' float64 round-off, on the terms' magnitudes
+            tol = U32 * 1.001 + (i + 8) * 2.3e-16
+            p, w1, w2 = _probability(rule, s1, s2, np.cos(2.0 * a0[i]), np.sin(2.0 * a0[i]))
+            slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2)))  # forming s and P
+            sure = abs(u[i] - p) > 2.0 * tol * (w1 * b1 + w2 * b2) + slack
         if not sure:
-            l1, l2 = pair_sum(lo, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
-            s1 = f1 + (p1 + l1)
-            s2 = f2 + (p2 + l2)
+            p1, p2 = pair_sum_split(hi, lo, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+            s1 = f1 + p1
+            s2 = f2 + p2
             took += 1
         e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
         m1 -= decay * e1[i]
@@ -344,7 +362,8 @@ def blocking(L: int) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
     "The exact fast update"): while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE``
     (L <= 512), flush every 4L events with the pending sums in event order; where the tables are split
-    (:func:`split_tables`: L = 1024), flush every 3L, in event order; beyond, flush every 6L with the
+    (:func:`split_tables`: L = 1024), flush every 3L, in event order (so also a float32 lattice's table of
+    that size, 6 L² bytes: 15 against 21 µs an event with the sub-blocks); beyond, flush every 6L with the
     pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table
     (rows of 48 (L//2 + 1) bytes)."""
     row = 48 * (L // 2 + 1)

@@ -81,6 +81,8 @@ def measured_footprint(params: LatticeParams) -> float:
 class ElasticModel:
     """The exact fast update: field at last flush + pending events through the real-space table."""
 
+    reads_pairs = True  # the pending sums read the quadrant table (False: a subclass that does not)
+
     def __init__(self, L, params: LatticeParams, kernel="fd", precision="float64", fft_backend="auto",
                  fft_threads=0, fft_effort="wisdom", flush_every=0, footprint="bubble"):
         dtype = np.dtype(precision)
@@ -99,7 +101,7 @@ class ElasticModel:
                                       footprint=self.footprint)
         self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
         # L = 1024 in float64: the quadrant table as two float32 tables, read by certified_block
-        self.split = dtype == np.float64 and K.split_tables(L)
+        self.split = self.reads_pairs and dtype == np.float64 and K.split_tables(L)
         if self.split:
             self.hi, self.lo = split_table(self.pairs)
             self.pairs = None
@@ -146,6 +148,8 @@ class ElasticModel:
 class TruncatedModel(ElasticModel):
     """Approximate: events pending a flush act on each other only within ``cutoff`` lattice spacings."""
 
+    reads_pairs = False
+
     def __init__(self, L, params: LatticeParams, cutoff: int, **options):
         super().__init__(L, params, **options)
         self.block_size = options.get("flush_every") or 2 * L  # its accuracy was studied at 2L
@@ -158,6 +162,8 @@ class TruncatedModel(ElasticModel):
 
 class PerEventFFTModel(ElasticModel):
     """Slow reference: the whole field is updated by one FFT after every event."""
+
+    reads_pairs = False
 
     def process(self, ev, rule, smean, decay, out_e, out_s, out_sign):
         loc = np.empty(2)

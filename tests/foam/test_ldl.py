@@ -150,9 +150,9 @@ def test_a_failed_ldl_solve_is_rescued_by_gmres_on_its_factors(monkeypatch):
     out = {}
     for rescue in (True, False):
         if rescue:
-            def no_superlu(self):
+            def no_superlu(*args, **kw):
                 raise AssertionError("SuperLU was needed")
-            monkeypatch.setattr(linsolve.Factor, "_safe", no_superlu)
+            monkeypatch.setattr(linsolve, "splu", no_superlu)  # every SuperLU factorisation goes through it
         else:
             monkeypatch.undo()
             monkeypatch.setattr(linsolve, "RESCUE_MAXITER", 0)  # straight to SuperLU, as before

@@ -1,6 +1,7 @@
 """The FFTW wisdom shipped with the lattice (``fft_effort = "wisdom"``, the default): this FFTW takes it,
 its plans compute the same transform as numpy, they give the same bits in every process (same seed, same
-result), they are not FFTW's estimate, and asking for the estimate forgets them (the benchmarks' baseline)."""
+result) whatever the process planned before, they are not FFTW's estimate, and asking for the estimate
+forgets them (the benchmarks' baseline)."""
 import json
 import subprocess
 import sys
@@ -57,6 +58,8 @@ def test_wisdom_plans_give_the_same_bits_in_every_process_and_estimate_forgets_t
     assert a[1] == c[0] == ("estimate", "False", c[0][2])  # estimate after wisdom: FFTW's own estimate
     assert a[2] == b[0]  # and the wisdom comes back
     assert b[0][2] != c[0][2]  # the measured plan is another plan (else this test would show nothing)
+    d = _hashes("measure", "estimate", "wisdom")  # plans timed in the process are forgotten as well
+    assert d[1] == c[0] and d[2] == b[0]
 
 
 def test_write_wisdom_writes_the_measured_plans_atomically(tmp_path):

@@ -148,3 +148,43 @@ def test_certified_block_decides_near_ties_from_the_exact_sum():
     assert near.sum() <= took <= near.sum() + n // 100
     err = np.abs(out[1] - s_ref).max(axis=1)
     assert err.max() < 1e-7 * np.abs(s_ref).max()  # the others' local stresses: hi's error only
+
+
+def test_split_tables_with_the_film_length_factor_and_yielding(engine_factory):
+    """With film_length_stress the eigenstrain depends on the local stress, so every event takes hi + lo;
+    with yielding, yield events are recorded too and the recorded mask still picks the coarsening events
+    of the table. Against the float64 table: the same event table, strain series and field."""
+    p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0, sigma_y=0.3, lambda_alpha_coupling=0.5)
+
+    def run(effects, split, table):
+        eng = engine_factory(["coarsening_events", "stress_bias", "elastic_interactions", *effects], params=p,
+                             options={"elastic_interactions": {"flush_every": 97}}, L=32, n_events=6000,
+                             sigma=0.1, control="stress", seed=5, event_table_every=table)
+        if split:
+            _split(eng)
+        return eng.run(), eng
+
+    for effects, table in ((["film_length_stress"], 9), (["yielding"], 7)):
+        a, ea = run(effects, True, table)
+        b, eb = run(effects, False, table)
+        assert np.array_equal(a.alpha.values, b.alpha.values) and np.array_equal(a.kind.values, b.kind.values)
+        for v in ("local_s1", "local_s2", "strength"):
+            assert np.abs(a[v].values - b[v].values).max() < 1e-12
+        assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
+        assert np.abs(ea.model.field - eb.model.field).max() < 1e-12
+        took, n = ea.model.lo_taken
+        if effects == ["film_length_stress"]:
+            assert took == n == 6000
+        else:
+            assert (a.kind.values == 1).sum() > 0  # yields happened and were recorded
+            assert took == (a.kind.values == 0).sum() < n // 2  # the recorded coarsening events only
+
+
+def test_the_engine_splits_the_tables_at_l_1024_in_float64_only():
+    from mesofoam.lattice.models import ElasticModel
+
+    p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
+    m = ElasticModel(1024, p, fft_backend="numpy")
+    assert m.split and m.pairs is None and m.hi.dtype == np.float32 and m.block_size == 3 * 1024
+    assert not ElasticModel(1024, p, precision="float32", fft_backend="numpy").split
+    assert not ElasticModel(512, p, fft_backend="numpy").split
