@@ -363,15 +363,16 @@ def blocking(L: int) -> tuple[int, int, int]:
     "The exact fast update"): while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE``
     (L <= 512), flush every 4L events with the pending sums in event order; where the tables are split
     (:func:`split_tables`: L = 1024), flush every 3L, in event order (so also a float32 lattice's table of
-    that size, 6 L² bytes: 15 against 21 µs an event with the sub-blocks); beyond, flush every 6L with the
+    that size, 6 L² bytes: 15 against 21 µs an event with the sub-blocks); beyond, flush every 3L with the
     pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table
-    (rows of 48 (L//2 + 1) bytes)."""
+    (rows of 48 (L//2 + 1) bytes). (3L rather than 6L since FFTW's measured plans made the flush cheaper:
+    at L = 2048 65–67 against 75–78 µs an event, at 4096 176–182 against 190–209.)"""
     row = 48 * (L // 2 + 1)
     if row * (L // 2 + 1) <= BANDED_ABOVE:
         return 4 * L, 0, max(1, BAND_BYTES // row)
     if split_tables(L):
         return 3 * L, 0, max(1, BAND_BYTES // row)
-    return 6 * L, min(L, SUB_MAX), max(1, BAND_BYTES // row)
+    return 3 * L, min(L, SUB_MAX), max(1, BAND_BYTES // row)
 
 
 @nb.njit(cache=True)
