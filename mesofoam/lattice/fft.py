@@ -15,7 +15,8 @@ same bits, and at L = 1024 a forward and inverse transform pair takes 21 ms inst
 estimate. ``"estimate"`` forgets that wisdom and plans by FFTW's estimate alone (the plans before the
 wisdom, the benchmarks' baseline); ``"measure"`` and ``"patient"`` time candidate plans in the process
 (faster or not, but separate runs may then differ in their last bits). FFTW rejects wisdom of another
-FFTW version; then ``"wisdom"`` is FFTW's estimate (``WISDOM["loaded"]`` says which).
+FFTW version; then ``"wisdom"`` is FFTW's estimate (``WISDOM["loaded"]`` says which). The wisdom counts
+as taken only if both its double and single precision parts are (a part alone is not the shipped plans).
 """
 from __future__ import annotations
 

@@ -222,8 +222,11 @@ def split_table(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A float64 table as two float32 ones, hi = float32(q) and lo = float32(q − hi): |q − hi| ≤ 2⁻²⁴ |q|
     and |q − (hi + lo)| ≤ 2⁻⁴⁸ |q| (q − hi is exact in float64; rounding it to float32 loses 2⁻²⁴ of
     itself). The pending sums read hi, and lo only where hi's error could matter
-    (:func:`mesofoam.lattice.kernels.certified_block`)."""
+    (:func:`mesofoam.lattice.kernels.certified_block`). ValueError if an entry of hi is subnormal (the
+    relative bound would not hold; no kernel table measured has one: the smallest at L = 1024 is 2.6e-23)."""
     hi = q.astype(np.float32)
+    if np.any((hi != 0) & (np.abs(hi) < np.finfo(np.float32).tiny)):  # subnormal: the 2⁻²⁴ bound fails
+        raise ValueError("the table has entries below float32's normal range: not split")
     return hi, (q - hi.astype(np.float64)).astype(np.float32)
 
 

@@ -297,7 +297,8 @@ def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact
             p1, p2, b1, b2 = pair_sum_bound(hi, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
             s1 = f1 + p1
             s2 = f2 + p2
-            # hi's rounding of q and both sums' float64 round-off, on the terms' magnitudes
+            # on the terms' magnitudes: hi's rounding of q and one sum's float64 round-off (2i products);
+            # the factor 2 below covers the other sum's (hi + lo) and is a margin on the first
             tol = U32 * 1.001 + (i + 8) * 2.3e-16
             p, w1, w2 = _probability(rule, s1, s2, np.cos(2.0 * a0[i]), np.sin(2.0 * a0[i]))
             slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2)))  # forming s and P

@@ -103,8 +103,12 @@ class ElasticModel:
         # L = 1024 in float64: the quadrant table as two float32 tables, read by certified_block
         self.split = self.reads_pairs and dtype == np.float64 and K.split_tables(L)
         if self.split:
-            self.hi, self.lo = split_table(self.pairs)
-            self.pairs = None
+            try:
+                self.hi, self.lo = split_table(self.pairs)
+                self.pairs = None
+            except ValueError:  # entries float32 cannot hold relatively: the float64 table, in sub-blocks
+                self.split = False
+                self.block_size, self.sub_block = flush_every or 3 * L, min(L, K.SUB_MAX)
         self.lo_taken = [0, 0]  # events that read the lo table, events processed (split tables)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1

@@ -60,6 +60,7 @@ def test_wisdom_plans_give_the_same_bits_in_every_process_and_estimate_forgets_t
     assert b[0][2] != c[0][2]  # the measured plan is another plan (else this test would show nothing)
     d = _hashes("measure", "estimate", "wisdom")  # plans timed in the process are forgotten as well
     assert d[1] == c[0] and d[2] == b[0]
+    assert _hashes("measure", "wisdom")[1] == b[0]  # also with no estimate between
 
 
 def test_write_wisdom_writes_the_measured_plans_atomically(tmp_path):

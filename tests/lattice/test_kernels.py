@@ -87,6 +87,31 @@ def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     assert (sub == 0) == (L <= 512 or split) and sub <= min(L, K.SUB_MAX)
 
 
+@pytest.mark.parametrize("L", [16, 33])
+def test_split_pair_sums_match_the_reference_and_bound_their_error(rng, L):
+    """pair_sum_split (hi + lo) gives the float64 table's sum; pair_sum_bound (hi alone) is within
+    2⁻²⁴ of its own sum of magnitudes of it, and that sum is the sum of the terms' magnitudes."""
+    from mesofoam.lattice.greens import split_table
+
+    table = real_space_table(L, 0.7, 2.0, variant="fd", footprint=0.3)
+    hi, lo = split_table(quadrant_table(table))
+    n = 500
+    ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
+    e1, e2 = rng.normal(size=n), rng.normal(size=n)
+    for p0, p1 in [(0, n - 1), (5, 6), (7, 7)]:
+        ref = np.array(K.pair_sum_ref(table, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1))
+        split = np.array(K.pair_sum_split(hi, lo, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1))
+        assert np.allclose(split, ref, rtol=1e-13, atol=1e-15)
+        s1, s2, b1, b2 = K.pair_sum_bound(hi, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1)
+        g = table[(iy[-1] - iy[p0:p1]) % L, (ix[-1] - ix[p0:p1]) % L]
+        mag = np.array([np.sum(np.abs(g[:, 0] * e1[p0:p1]) + np.abs(g[:, 1] * e2[p0:p1])),
+                        np.sum(np.abs(g[:, 2] * e1[p0:p1]) + np.abs(g[:, 3] * e2[p0:p1]))])
+        assert np.allclose([b1, b2], mag, rtol=1e-6, atol=0)  # hi's magnitudes: q's to 6e-8
+        assert np.all(np.abs(np.array([s1, s2]) - ref) <= 2.0 ** -24 * 1.001 * np.array([b1, b2]) + 1e-15)
+        if p1 - p0 > 100:
+            assert np.abs(np.array([s1, s2]) - ref).max() > 1e-12  # hi alone is not the sum
+
+
 def test_mean_field_block_matches_reference(rng):
     n = 1000
     a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), np.full(n, 0.1)

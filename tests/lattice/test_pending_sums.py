@@ -180,11 +180,24 @@ def test_split_tables_with_the_film_length_factor_and_yielding(engine_factory):
             assert took == (a.kind.values == 0).sum() < n // 2  # the recorded coarsening events only
 
 
-def test_the_engine_splits_the_tables_at_l_1024_in_float64_only():
-    from mesofoam.lattice.models import ElasticModel
+def test_the_engine_splits_the_tables_at_l_1024_in_float64_only(monkeypatch):
+    from mesofoam.lattice import models
+    from mesofoam.lattice.greens import split_table
 
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
-    m = ElasticModel(1024, p, fft_backend="numpy")
+    m = models.ElasticModel(1024, p, fft_backend="numpy")
     assert m.split and m.pairs is None and m.hi.dtype == np.float32 and m.block_size == 3 * 1024
-    assert not ElasticModel(1024, p, precision="float32", fft_backend="numpy").split
-    assert not ElasticModel(512, p, fft_backend="numpy").split
+    assert not models.ElasticModel(1024, p, precision="float32", fft_backend="numpy").split
+    assert not models.ElasticModel(512, p, fft_backend="numpy").split
+    for cls in (models.PerEventFFTModel, models.PerEventAddModel):  # they never read the pending sums
+        assert not cls(1024, p, fft_backend="numpy").split
+    assert not models.TruncatedModel(1024, p, 8, fft_backend="numpy").split
+    # a table float32 cannot hold relatively (subnormal entries) is not split: float64, in sub-blocks
+    with pytest.raises(ValueError, match="normal range"):
+        split_table(np.array([1.0, 1e-40, 0.0]))
+
+    def refuse(q):
+        raise ValueError("below float32's normal range")
+    monkeypatch.setattr(models, "split_table", refuse)
+    m = models.ElasticModel(1024, p, fft_backend="numpy")
+    assert not m.split and m.pairs is not None and m.sub_block == 1024 and m.block_size == 3 * 1024
