@@ -122,12 +122,13 @@ def bench_mean_field(n):
 
 def bench_scaling(sizes, repeats, events=204_800):
     """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws a whole
-    number (>= 2) of the new scheme's flush intervals (4L or 6L, so also of the baseline's 2L), about
+    number (>= 4, so that the first block's first touch of the field's pages is not half the run) of the
+    new scheme's flush intervals (4L or 3L, so also of the baseline's 2L... where they divide), about
     ``events`` × min(1, 512/L)."""
     out = []
     for L in sizes:
         flush = K.blocking(L)[0]
-        n = flush * max(2, round(events * min(1.0, 512 / L) / flush))
+        n = flush * max(4, round(events * min(1.0, 512 / L) / flush))
         runs = {BASELINE: [], NEW: []}
         cpu = {BASELINE: [], NEW: []}
         setup = []
