@@ -296,7 +296,7 @@ class ElasticInteractions(Effect):
                             "same bits; 1.5x faster FFTs than estimate at L = 1024) | estimate (FFTW's estimate "
                             "alone) | measure, patient (plans timed in the process; separate runs may then "
                             "differ in the last bits)")
-    flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic: 4 L while the quadrant table is at most 4 MiB, L <= 590; 3 L beyond; 2 L for the truncated kernel)")
+    flush_every: int = param(0, Int(0), "events", "events between flushes (0 = automatic: 3 L, 4 L up to L = 64; 2 L for the truncated kernel)")
     footprint: str = param("bubble", Choice("bubble", "site", "measured"), "",
                            "bubble: an event spread over one bubble's area (a Gaussian, when a bubble covers "
                            "more than a site); site: a point eigenstrain on one site; measured: spread over the "

@@ -361,19 +361,19 @@ def split_tables(L: int) -> bool:
 
 def blocking(L: int) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
-    "The exact fast update"): while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE``
-    (L <= 512), flush every 4L events with the pending sums in event order; where the tables are split
-    (:func:`split_tables`: L = 1024), flush every 3L, in event order (so also a float32 lattice's table of
-    that size, 6 L² bytes: 15 against 21 µs an event with the sub-blocks); beyond, flush every 3L with the
-    pending sums in sub-blocks of min(L, ``SUB_MAX``) events read in bands of ``BAND_BYTES`` of table
-    (rows of 48 (L//2 + 1) bytes). (3L rather than 6L since FFTW's measured plans made the flush cheaper:
-    at L = 2048 65–67 against 75–78 µs an event, at 4096 176–182 against 190–209.)"""
+    "The exact fast update"): flush every 3L events, 4L up to L = 64 (with FFTW's measured plans, the best
+    of 2L, 3L, 4L: CPU µs an event at L = 64 1.37–1.44, 1.16, 1.12–1.14; at 256 3.4, 3.4, 3.8–4.0; at
+    2048 66, 65–67, 68; at 4096 176–182 against 190–209 at 6L); the pending sums in event order while the quadrant
+    table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 590) or where the tables are split
+    (:func:`split_tables`: L = 1024; so also a float32 lattice's table of that size, 6 L² bytes: 15
+    against 21 µs an event with the sub-blocks); beyond, in sub-blocks of min(L, ``SUB_MAX``) events read
+    in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""
     row = 48 * (L // 2 + 1)
-    if row * (L // 2 + 1) <= BANDED_ABOVE:
-        return 4 * L, 0, max(1, BAND_BYTES // row)
-    if split_tables(L):
-        return 3 * L, 0, max(1, BAND_BYTES // row)
-    return 3 * L, min(L, SUB_MAX), max(1, BAND_BYTES // row)
+    band = max(1, BAND_BYTES // row)
+    flush = (4 if L <= 64 else 3) * L
+    if row * (L // 2 + 1) <= BANDED_ABOVE or split_tables(L):
+        return flush, 0, band
+    return flush, min(L, SUB_MAX), band
 
 
 @nb.njit(cache=True)

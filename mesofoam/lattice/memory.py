@@ -26,7 +26,7 @@ def estimate_bytes(config, effects) -> float:
         item = 4 if getattr(field[0], "precision", "float64") == "float32" else 8
         spec = L * (L // 2 + 1)
         total += item * (2 * L * L + 2 * L * L + 4 * spec + 4 * L * L + 8 * L * L) + 2 * item * 2 * spec
-        block = getattr(field[0], "flush_every", 0) or 4 * L
+        block = getattr(field[0], "flush_every", 0) or 4 * L  # kernels.blocking: 3L or 4L (a bound)
     else:
         block = getattr(next((e for e in effects if e.role == "stress_model"), None), "block", 65536)
     total += BLOCK_BYTES * min(block, n)

@@ -83,7 +83,7 @@ def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     row = 48 * (L // 2 + 1)
     split = K.split_tables(L)
     assert split == (L == 1024)  # of these sizes only 1024's float32 table fits SPLIT_MAX, and not 4 MiB in float64
-    assert flush == (4 if L <= 512 else 3) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
+    assert flush == (4 if L <= 64 else 3) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
     assert (sub == 0) == (L <= 512 or split) and sub <= min(L, K.SUB_MAX)
 
 
