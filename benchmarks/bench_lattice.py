@@ -33,7 +33,7 @@ from mesofoam.lattice.greens import fourier_kernel
 from mesofoam.lattice.params import LatticeParams
 
 BASELINE = "today's look-ups (flush 2L, event order, full table, FFTW estimate)"
-NEW = "banded sub-blocks (kernels.blocking), shipped FFTW wisdom"
+NEW = "the default (kernels.blocking: split tables or sub-blocks), shipped FFTW plans"
 
 PARAMS = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, R=1.0, site_area=4.0)
 MF = ["coarsening_events", "stress_bias", "mean_field"]
@@ -122,8 +122,8 @@ def bench_mean_field(n):
 
 def bench_scaling(sizes, repeats, events=204_800):
     """Per L: the baseline and the new default, interleaved ``repeats`` times; each run draws a whole
-    number (>= 4, so that the first block's first touch of the field's pages is not half the run) of the
-    new scheme's flush intervals (4L or 3L, so also of the baseline's 2L... where they divide), about
+    number (>= 4, so that the first touch of the field's pages weighs little) of the new scheme's flush
+    intervals (3L, 4L up to L = 64), about
     ``events`` × min(1, 512/L)."""
     out = []
     for L in sizes:

@@ -359,7 +359,7 @@ def split_tables(L: int) -> bool:
     return 48 * entries > BANDED_ABOVE and 24 * entries <= SPLIT_MAX
 
 
-def blocking(L: int) -> tuple[int, int, int]:
+def blocking(L: int, float32_table: bool | None = None) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
     "The exact fast update"): flush every 3L events, 4L up to L = 64 (with FFTW's measured plans, the best
     of 2L, 3L, 4L: CPU µs an event at L = 64 1.37–1.44, 1.16, 1.12–1.14; at 256 3.4, 3.4, 3.8–4.0; at
@@ -367,11 +367,15 @@ def blocking(L: int) -> tuple[int, int, int]:
     table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 590) or where the tables are split
     (:func:`split_tables`: L = 1024; so also a float32 lattice's table of that size, 6 L² bytes: 15
     against 21 µs an event with the sub-blocks); beyond, in sub-blocks of min(L, ``SUB_MAX``) events read
-    in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""
+    in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes). ``float32_table``: whether the
+    pending sums read a float32 table (split tables, or a float32 lattice's); None: where the tables are
+    split."""
     row = 48 * (L // 2 + 1)
     band = max(1, BAND_BYTES // row)
     flush = (4 if L <= 64 else 3) * L
-    if row * (L // 2 + 1) <= BANDED_ABOVE or split_tables(L):
+    if float32_table is None:
+        float32_table = split_tables(L)
+    if row * (L // 2 + 1) <= BANDED_ABOVE or (float32_table and 24 * (L // 2 + 1) ** 2 <= SPLIT_MAX):
         return flush, 0, band
     return flush, min(L, SUB_MAX), band
 

@@ -87,9 +87,6 @@ class ElasticModel:
                  fft_threads=0, fft_effort="wisdom", flush_every=0, footprint="bubble"):
         dtype = np.dtype(precision)
         self.L, self.dtype = L, dtype
-        # flush interval, and the pending sums' sub-blocks and table bands (kernels.blocking)
-        default_flush, self.sub_block, self.band = K.blocking(L)
-        self.block_size = flush_every or default_flush
         # the event footprint (greens module docstring): one bubble's area, a point on one site, or measured
         if footprint == "measured":
             self.footprint = measured_footprint(params)
@@ -106,9 +103,11 @@ class ElasticModel:
             try:
                 self.hi, self.lo = split_table(self.pairs)
                 self.pairs = None
-            except ValueError:  # entries float32 cannot hold relatively: the float64 table, in sub-blocks
+            except ValueError:  # entries float32 cannot hold relatively: the float64 table
                 self.split = False
-                self.block_size, self.sub_block = flush_every or 3 * L, min(L, K.SUB_MAX)
+        # flush interval, and the pending sums' sub-blocks and table bands, for the table they read
+        default_flush, self.sub_block, self.band = K.blocking(L, float32_table=self.split or dtype == np.float32)
+        self.block_size = flush_every or default_flush
         self.lo_taken = [0, 0]  # events that read the lo table, events processed (split tables)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
