@@ -218,16 +218,45 @@ def quadrant_table(table: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(q.reshape(-1))
 
 
-def split_table(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A float64 table as two float32 ones, hi = float32(q) and lo = float32(q − hi): |q − hi| ≤ 2⁻²⁴ |q|
-    and |q − (hi + lo)| ≤ 2⁻⁴⁸ |q| (q − hi is exact in float64; rounding it to float32 loses 2⁻²⁴ of
-    itself). The pending sums read hi, and lo only where hi's error could matter
-    (:func:`mesofoam.lattice.kernels.certified_block`). ValueError if an entry of hi is subnormal (the
-    relative bound would not hold; no kernel table measured has one: the smallest at L = 1024 is 2.6e-23)."""
-    hi = q.astype(np.float32)
-    if np.any((hi != 0) & (np.abs(hi) < np.finfo(np.float32).tiny)):  # subnormal: the 2⁻²⁴ bound fails
-        raise ValueError("the table has entries below float32's normal range: not split")
-    return hi, (q - hi.astype(np.float64)).astype(np.float32)
+#: floats per cell of :func:`bounded_table`: the 6 numbers of a quadrant entry, the cell's bound, a pad
+CELL_FIELDS = 8
+
+
+def _bound_up(err: np.ndarray) -> np.ndarray:
+    """float32 values ≥ the float64 ``err`` (rounded up where float32 rounds down)."""
+    e = err.astype(np.float32)
+    return np.where(e.astype(np.float64) < err, np.nextafter(e, np.float32(np.inf)), e)
+
+
+def bounded_table(q: np.ndarray, L: int, shift: int, near: int) -> tuple[np.ndarray, int, int]:
+    """The quadrant table (:func:`quadrant_table`) coarse-grained, each value with a bound on its error:
+    (T, nc, near) with T flat float32, ``CELL_FIELDS`` numbers a cell.
+
+    Offsets (a, b) = (|dx|, |dy|) with a, b < near (``near`` clipped to L//2 + 1) have a cell of their own,
+    ``b * near + a``: float32(q) there; the others share cells of 2^shift × 2^shift offsets,
+    ``near² + (b >> shift) * nc + (a >> shift)``: float32 of the middle of each of the six numbers' range
+    over the cell. Number 6 of a cell bounds, for every offset it holds and each of the six numbers, |q −
+    value| (computed in float64 and rounded up to float32), so a pair term G e read there is within bound
+    · (|e1| + |e2|) of the exact one. 2^shift = 16 at L = 4096: 0.7 MB against q's 101 MB
+    (:func:`mesofoam.lattice.kernels.certified_block`)."""
+    H = L // 2
+    Q = q.reshape(H + 1, H + 1, QUADRANT_FIELDS)
+    h = 1 << shift
+    nc = (H + h) // h
+    P = np.pad(Q, ((0, nc * h - (H + 1)), (0, nc * h - (H + 1)), (0, 0)), mode="edge")  # edge: same ranges
+    P = P.reshape(nc, h, nc, h, QUADRANT_FIELDS)
+    hi, lo = P.max(axis=(1, 3)), P.min(axis=(1, 3))
+    del P
+    mid = (0.5 * (hi + lo)).astype(np.float32)
+    m = mid.astype(np.float64)
+    coarse = np.zeros((nc, nc, CELL_FIELDS), np.float32)
+    coarse[..., :QUADRANT_FIELDS] = mid
+    coarse[..., QUADRANT_FIELDS] = _bound_up(np.maximum(hi - m, m - lo).max(axis=-1))
+    near = min(near, H + 1)
+    own = np.zeros((near, near, CELL_FIELDS), np.float32)
+    own[..., :QUADRANT_FIELDS] = Q[:near, :near]
+    own[..., QUADRANT_FIELDS] = _bound_up(np.abs(Q[:near, :near] - own[..., :QUADRANT_FIELDS]).max(axis=-1))
+    return np.concatenate([own.reshape(-1), coarse.reshape(-1)]), nc, near
 
 
 def unfold_quadrant_ref(q: np.ndarray, L: int) -> np.ndarray:

@@ -225,61 +225,59 @@ def interacting_block(ix, iy, a0, u, amp, field, q, rule, smean, decay, out_e, o
 
 
 @nb.njit(cache=True, fastmath=True)
-def pair_sum_bound(h, L, xt, yt, xs, ys, e1, e2, p0, p1):
-    """:func:`pair_sum` on a float32 quadrant table ``h``, with the sums of the terms' magnitudes:
-    (s1, s2, Σ|terms of s1|, Σ|terms of s2|), which bound its error (:func:`certified_block`)."""
+def pair_sum_bounded(T, nc, shift, near, L, xt, yt, xs, ys, e1, e2, p0, p1):
+    """:func:`pair_sum` through the bounded table ``T`` (:func:`mesofoam.lattice.greens.bounded_table`, of
+    ``nc`` coarse cells a row of 2^``shift`` offsets and own cells below ``near``): (s1, s2, E) with E =
+    Σ bound · (|e1| + |e2|), which bounds |s − the exact sum| (round-off aside). Branch-free (selects)."""
     H = L // 2
+    base = near * near
     s1 = 0.0
     s2 = 0.0
-    b1 = 0.0
-    b2 = 0.0
+    E = 0.0
     xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]
     for p in range(xs.size):
-        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
-        t11 = np.float64(h[k]) * e1[p]
-        t12 = np.float64(h[k + o12]) * e2[p]
-        t21 = np.float64(h[k + o21]) * e1[p]
-        t22 = np.float64(h[k + np.uint64(1)]) * e2[p]
-        s1 += t11 + t12
-        s2 += t21 + t22
-        b1 += abs(t11) + abs(t12)
-        b2 += abs(t21) + abs(t22)
-    return s1, s2, b1, b2
+        dx = xt - xs[p]
+        dy = yt - ys[p]
+        nx = dx < 0
+        a = -dx if nx else dx
+        fx = a > H
+        a = L - a if fx else a
+        nx = nx != fx
+        ny = dy < 0
+        b = -dy if ny else dy
+        fy = b > H
+        b = L - b if fy else b
+        ny = ny != fy
+        o12 = np.uint64(2 + 2 * (nx != ny) + nx)
+        o21 = o12 ^ np.uint64(1)
+        own = (a < near) & (b < near)
+        k = np.uint64((b * near + a) if own else (base + (b >> shift) * nc + (a >> shift))) * np.uint64(8)
+        x1 = e1[p]
+        x2 = e2[p]
+        s1 += np.float64(T[k]) * x1 + np.float64(T[k + o12]) * x2
+        s2 += np.float64(T[k + o21]) * x1 + np.float64(T[k + np.uint64(1)]) * x2
+        E += np.float64(T[k + np.uint64(6)]) * (abs(x1) + abs(x2))
+    return s1, s2, E
 
 
-@nb.njit(cache=True, fastmath=True)
-def pair_sum_split(hi, lo, L, xt, yt, xs, ys, e1, e2, p0, p1):
-    """:func:`pair_sum` through the table hi + lo (:func:`mesofoam.lattice.greens.split_table`), both
-    read in one pass: the float64 table to 2⁻⁴⁸ of itself."""
-    H = L // 2
-    s1 = 0.0
-    s2 = 0.0
-    xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]
-    for p in range(xs.size):
-        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
-        k22 = k + np.uint64(1)
-        s1 += (np.float64(hi[k]) + lo[k]) * e1[p] + (np.float64(hi[k + o12]) + lo[k + o12]) * e2[p]
-        s2 += (np.float64(hi[k + o21]) + lo[k + o21]) * e1[p] + (np.float64(hi[k22]) + lo[k22]) * e2[p]
-    return s1, s2
-
-
-U32 = 2.0 ** -24  # unit round-off of float32
+EPS = 2.3e-16  # a little over float64's unit round-off 2^-53 (1.1e-16), twice
 
 
 @nb.njit(cache=True)
-def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact, out_e, out_s,
-                    out_sign):
-    """:func:`interacting_block` (all pairs in event order) with the quadrant table split in two float32
-    tables, ``hi`` = float32(q) and ``lo`` = float32(q − hi) (:func:`mesofoam.lattice.greens.split_table`):
-    hi + lo is q to 2⁻⁴⁸ of itself, and hi alone, half the bytes of q, to 2⁻²⁴. An event with ``exact[i]``
-    (its local stress is recorded), and every event when the eigenstrain depends on the local stress
-    (κ = rule[2] ≠ 0), takes its pending sum through hi + lo (:func:`pair_sum_split`). Any other takes it
-    through hi, with the sums of the terms' magnitudes that bound hi's error (:func:`pair_sum_bound`):
-    where |u − P| exceeds twice the bound on P's error plus the round-off of forming s and P, the event
-    is decided from hi (its orientation is the one the sum through hi + lo gives); otherwise it takes
-    hi + lo as well. So every orientation and eigenstrain, and every local stress of an exact event, is
-    the one hi + lo gives; the other events' out_s carry hi's error (≤ 6e-8 of the sum of magnitudes).
-    Returns how many events took hi + lo."""
+def certified_block(ix, iy, a0, u, amp, field, q, T, nc, shift, near, gmax, rule, smean, decay, exact,
+                    out_e, out_s, out_sign):
+    """:func:`interacting_block` (all pairs in event order), each event decided, where that is certain,
+    from the bounded table ``T`` (:func:`mesofoam.lattice.greens.bounded_table`: the quadrant table ``q``
+    coarse-grained to cells that fit in the cache, with per-cell error bounds), else from ``q``.
+
+    An event's pending sum goes through T (:func:`pair_sum_bounded`) with E, the bound on its error; where
+    |u − P| exceeds (|∂P/∂s1| + |∂P/∂s2|)(E + both sums' float64 round-off) plus the round-off of forming s
+    and P, the event's orientation is the one the sum through q gives, and it is decided from T. Every other
+    event, every event with ``exact[i]`` (its local stress is recorded) takes the sum through q
+    (:func:`pair_sum`); so every orientation and eigenstrain, and every recorded local stress, is that of
+    :func:`interacting_block`; the other events' out_s carry T's error (≤ E). ``gmax`` = max |q| (for the
+    round-off bound). Only for κ = rule[2] = 0 (with the film-length factor the eigenstrain depends on the
+    stress itself: :func:`interacting_block`). Returns how many events took the sum through q."""
     n = a0.size
     L = field.shape[1]
     e1 = np.empty(n)
@@ -287,28 +285,28 @@ def certified_block(ix, iy, a0, u, amp, field, hi, lo, rule, smean, decay, exact
     m1 = smean[0]
     m2 = smean[1]
     chi = abs(rule[1])
-    always = rule[2] != 0.0
     took = 0
+    S = 0.0  # Σ (|e1| + |e2|) over the events so far: gmax S + E bounds the sum of the terms' magnitudes
     for i in range(n):
         f1 = np.float64(field[0, iy[i], ix[i]]) + m1
         f2 = np.float64(field[1, iy[i], ix[i]]) + m2
         sure = False
-        if not (always or exact[i]):
-            p1, p2, b1, b2 = pair_sum_bound(hi, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+        if not exact[i]:
+            p1, p2, E = pair_sum_bounded(T, nc, shift, near, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
             s1 = f1 + p1
             s2 = f2 + p2
-            # on the terms' magnitudes: hi's rounding of q and one sum's float64 round-off (2i products);
-            # the factor 2 below covers the other sum's (hi + lo) and is a margin on the first
-            tol = U32 * 1.001 + (i + 8) * 2.3e-16
             p, w1, w2 = _probability(rule, s1, s2, np.cos(2.0 * a0[i]), np.sin(2.0 * a0[i]))
-            slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2)))  # forming s and P
-            sure = abs(u[i] - p) > 2.0 * tol * (w1 * b1 + w2 * b2) + slack
+            # E's own round-off (1.001), and both sums' float64 round-off (i terms each, reassociated)
+            r = 2.0 * (i + 8) * EPS * (gmax * S + E)
+            slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2) + 2.0 * E))  # forming s and P
+            sure = abs(u[i] - p) > (w1 + w2) * (1.001 * E + r) + slack
         if not sure:
-            p1, p2 = pair_sum_split(hi, lo, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+            p1, p2 = pair_sum(q, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
             s1 = f1 + p1
             s2 = f2 + p2
             took += 1
         e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
+        S += abs(e1[i]) + abs(e2[i])
         m1 -= decay * e1[i]
         m2 -= decay * e2[i]
     smean[0] = m1
@@ -344,38 +342,33 @@ def event_order_block(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_
     smean[1] = m2
 
 
-BANDED_ABOVE = 4 << 20  # bytes of quadrant table above which the pending sums go by sub-blocks
+BANDED_ABOVE = 4 << 20  # bytes of float64 quadrant table above which the pending sums leave it (L > 590)
 BAND_BYTES = 3 << 19  # a band of the quadrant table: 1.5 MiB, within the 2 MiB L2 of a core
 SUB_MAX = 2048  # sub-block size cap: the in-sub-block pairs are random look-ups
-SPLIT_MAX = 8 << 20  # bytes of float32 quadrant table up to which the pending sums read split tables
+EVENT_ORDER_F32_MAX = 8 << 20  # bytes of float32 quadrant table up to which exact sums stay in event order
+CELL_SHIFT, NEAR = 4, 64  # bounded tables: cells of 16 × 16 offsets beyond 64 (docs/lattice.md)
 
 
-def split_tables(L: int) -> bool:
-    """Whether the float64 pending sums read the quadrant table split in two float32 tables
-    (:func:`certified_block`): where the float64 table (12 L² bytes) is larger than ``BANDED_ABOVE`` but
-    the float32 one (6 L²) at most ``SPLIT_MAX`` (L = 1024: 12.6 against 6.3 MB, which the random
-    look-ups of event order find in the last-level cache; measured in docs/lattice.md)."""
-    entries = (L // 2 + 1) ** 2
-    return 48 * entries > BANDED_ABOVE and 24 * entries <= SPLIT_MAX
+def certified(L: int) -> bool:
+    """Whether the pending sums are certified through a bounded table (:func:`certified_block`): where the
+    float64 quadrant table (48 (L//2 + 1)² bytes) is larger than ``BANDED_ABOVE``, so that its random
+    look-ups leave the cache (L >= 1024 of the powers of two; measured in docs/lattice.md)."""
+    return 48 * (L // 2 + 1) ** 2 > BANDED_ABOVE
 
 
-def blocking(L: int, float32_table: bool | None = None) -> tuple[int, int, int]:
+def blocking(L: int, float32_table: bool = False) -> tuple[int, int, int]:
     """(flush_every, sub, band) for an L×L lattice, chosen from costs measured per L (docs/lattice.md,
     "The exact fast update"): flush every 3L events, 4L up to L = 64 (with FFTW's measured plans, the best
-    of 2L, 3L, 4L: CPU µs an event at L = 64 1.37–1.44, 1.16, 1.12–1.14; at 256 3.4, 3.4, 3.8–4.0; at
-    2048 66, 65–67, 68; at 4096 176–182 against 190–209 at 6L); the pending sums in event order while the quadrant
-    table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 590) or where the tables are split
-    (:func:`split_tables`: L = 1024; so also a float32 lattice's table of that size, 6 L² bytes: 15
+    of 2L, 3L, 4L: CPU µs an event at L = 64 1.37–1.44, 1.16, 1.12–1.14; at 256 3.4, 3.4, 3.8–4.0). The
+    exact pending sums (:func:`interacting_block`: with the film-length factor, or where the sums are not
+    certified) in event order while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 590)
+    or, for a float32 table (``float32_table``, 6 L² bytes), at most ``EVENT_ORDER_F32_MAX`` (L = 1024: 15
     against 21 µs an event with the sub-blocks); beyond, in sub-blocks of min(L, ``SUB_MAX``) events read
-    in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes). ``float32_table``: whether the
-    pending sums read a float32 table (split tables, or a float32 lattice's); None: where the tables are
-    split."""
+    in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""
     row = 48 * (L // 2 + 1)
     band = max(1, BAND_BYTES // row)
     flush = (4 if L <= 64 else 3) * L
-    if float32_table is None:
-        float32_table = split_tables(L)
-    if row * (L // 2 + 1) <= BANDED_ABOVE or (float32_table and 24 * (L // 2 + 1) ** 2 <= SPLIT_MAX):
+    if row * (L // 2 + 1) <= BANDED_ABOVE or (float32_table and 24 * (L // 2 + 1) ** 2 <= EVENT_ORDER_F32_MAX):
         return flush, 0, band
     return flush, min(L, SUB_MAX), band
 

@@ -6,8 +6,9 @@
   eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
   every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
   round-off. Cost per event ≈ F/k + c k/2 (F the flush, c the cost of a pending pair: 2–6 ns through
-  the quadrant table, split in two float32 tables at L = 1024 (kernels.certified_block), read band by
-  band at larger L); k, sub-blocks and bands from kernels.blocking.
+  the quadrant table; from L = 1024, where that table leaves the cache, ≈ 5 ns through a bounded table
+  of 16 × 16-offset cells with certified decisions, kernels.certified_block); k, sub-blocks and bands
+  from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
 
 Interface: ``block_size``; ``field`` ((2, L, L) zero-mean stress, or None); ``process(block, rule,
@@ -25,7 +26,7 @@ import numpy as np
 from ..core.errors import InputError
 from . import fft as fftmod
 from . import kernels as K
-from .greens import footprint_variance, fourier_kernel, quadrant_table, real_space_table, split_table
+from .greens import footprint_variance, fourier_kernel, bounded_table, quadrant_table, real_space_table
 from .params import LatticeParams
 
 COUNTERS = {"field_allocations": 0}  # L×L arrays made by stress models (tests check mean field makes none)
@@ -97,18 +98,16 @@ class ElasticModel:
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
         self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
-        # L = 1024 in float64: the quadrant table as two float32 tables, read by certified_block
-        self.split = self.reads_pairs and dtype == np.float64 and K.split_tables(L)
-        if self.split:
-            try:
-                self.hi, self.lo = split_table(self.pairs)
-                self.pairs = None
-            except ValueError:  # entries float32 cannot hold relatively: the float64 table
-                self.split = False
-        # flush interval, and the pending sums' sub-blocks and table bands, for the table they read
-        default_flush, self.sub_block, self.band = K.blocking(L, float32_table=self.split or dtype == np.float32)
+        # from L = 1024: the pending sums certified through a bounded table (kernels.certified_block)
+        self.bounded = None
+        if self.reads_pairs and K.certified(L):
+            T, nc, near = bounded_table(self.pairs, L, K.CELL_SHIFT, K.NEAR)
+            self.bounded = (T, nc, K.CELL_SHIFT, near)  # the table, its cells a row, their size, own cells
+            self.gmax = float(np.abs(self.pairs).max())
+        # flush interval, and the exact pending sums' sub-blocks and table bands
+        default_flush, self.sub_block, self.band = K.blocking(L, float32_table=dtype == np.float32)
         self.block_size = flush_every or default_flush
-        self.lo_taken = [0, 0]  # events that read the lo table, events processed (split tables)
+        self.exact_taken = [0, 0]  # events whose pending sum read the quadrant table, events (certified)
         # a second FFTW thread helps only on an idle machine (and never below L = 1024): see docs
         threads = fft_threads or 1
         if fft_backend == "auto":
@@ -118,11 +117,13 @@ class ElasticModel:
         COUNTERS["field_allocations"] += 1
 
     def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
-        if self.split:
+        if self.bounded is not None and rule[2] == 0.0:
+            T, nc, shift, near = self.bounded
             exact = np.ones(ev.a0.size, bool) if ev.recorded is None else ev.recorded
-            self.lo_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.hi,
-                                                  self.lo, rule, smean, decay, exact, out_e, out_s, out_sign)
-            self.lo_taken[1] += ev.a0.size
+            self.exact_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs,
+                                                     T, nc, shift, near, self.gmax, rule, smean, decay,
+                                                     exact, out_e, out_s, out_sign)
+            self.exact_taken[1] += ev.a0.size
             return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)

@@ -81,35 +81,29 @@ def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
 def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     flush, sub, band = K.blocking(L)
     row = 48 * (L // 2 + 1)
-    split = K.split_tables(L)
-    assert split == (L == 1024)  # of these sizes only 1024's float32 table fits SPLIT_MAX, and not 4 MiB in float64
+    assert K.certified(L) == (L >= 1024)  # where the float64 quadrant table passes 4 MiB
     assert flush == (4 if L <= 64 else 3) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
-    assert (sub == 0) == (L <= 512 or split) and sub <= min(L, K.SUB_MAX)
+    assert (sub == 0) == (L <= 512) and sub <= min(L, K.SUB_MAX)
+    assert (K.blocking(L, float32_table=True)[1] == 0) == (L <= 1024)  # 6.3 MB of float32 in event order
 
 
-@pytest.mark.parametrize("L", [16, 33])
-def test_split_pair_sums_match_the_reference_and_bound_their_error(rng, L):
-    """pair_sum_split (hi + lo) gives the float64 table's sum; pair_sum_bound (hi alone) is within
-    2⁻²⁴ of its own sum of magnitudes of it, and that sum is the sum of the terms' magnitudes."""
-    from mesofoam.lattice.greens import split_table
+@pytest.mark.parametrize("L, shift, near", [(16, 1, 2), (33, 2, 4), (64, 3, 8)])
+def test_bounded_pair_sums_are_within_their_bound_of_the_reference(rng, L, shift, near):
+    """pair_sum_bounded is within E (its own bound, round-off aside) of the full table's sum, and it is
+    not the sum itself (the cells are coarse)."""
+    from mesofoam.lattice.greens import bounded_table
 
     table = real_space_table(L, 0.7, 2.0, variant="fd", footprint=0.3)
-    hi, lo = split_table(quadrant_table(table))
+    T, nc, nr = bounded_table(quadrant_table(table), L, shift, near)
     n = 500
     ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
     e1, e2 = rng.normal(size=n), rng.normal(size=n)
     for p0, p1 in [(0, n - 1), (5, 6), (7, 7)]:
         ref = np.array(K.pair_sum_ref(table, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1))
-        split = np.array(K.pair_sum_split(hi, lo, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1))
-        assert np.allclose(split, ref, rtol=1e-13, atol=1e-15)
-        s1, s2, b1, b2 = K.pair_sum_bound(hi, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1)
-        g = table[(iy[-1] - iy[p0:p1]) % L, (ix[-1] - ix[p0:p1]) % L]
-        mag = np.array([np.sum(np.abs(g[:, 0] * e1[p0:p1]) + np.abs(g[:, 1] * e2[p0:p1])),
-                        np.sum(np.abs(g[:, 2] * e1[p0:p1]) + np.abs(g[:, 3] * e2[p0:p1]))])
-        assert np.allclose([b1, b2], mag, rtol=1e-6, atol=0)  # hi's magnitudes: q's to 6e-8
-        assert np.all(np.abs(np.array([s1, s2]) - ref) <= 2.0 ** -24 * 1.001 * np.array([b1, b2]) + 1e-15)
+        s1, s2, E = K.pair_sum_bounded(T, nc, shift, nr, L, ix[-1], iy[-1], ix, iy, e1, e2, p0, p1)
+        assert np.all(np.abs(np.array([s1, s2]) - ref) <= 1.001 * E + 1e-13)
         if p1 - p0 > 100:
-            assert np.abs(np.array([s1, s2]) - ref).max() > 1e-12  # hi alone is not the sum
+            assert np.abs(np.array([s1, s2]) - ref).max() > 1e-6 * E > 0  # coarse: not the sum
 
 
 def test_mean_field_block_matches_reference(rng):

@@ -59,52 +59,70 @@ def test_default_blocking_equals_event_order(engine_factory):
     assert np.abs(a.local_s2.values - b.local_s2.values).max() < 1e-10
 
 
-# -- split tables: float32 hi, lo certified (kernels.certified_block; L = 1024 in the engine, forced here)
-def _split(eng):
-    from mesofoam.lattice.greens import split_table
+# -- certified decisions through a bounded table (kernels.certified_block; L >= 1024 in the engine, forced
+# here with cells of 4 x 4 offsets beyond 4, so that the coarse cells, their bounds and the fall-back all run)
+def _bounded(eng, shift=2, near=4):
+    from mesofoam.lattice.greens import bounded_table
 
     m = eng.model
-    m.hi, m.lo = split_table(m.pairs)
-    m.split, m.pairs = True, None
+    T, nc, near = bounded_table(m.pairs, m.L, shift, near)
+    m.bounded, m.gmax = (T, nc, shift, near), float(np.abs(m.pairs).max())
     return eng
 
 
-def test_split_tables_are_the_table_to_2e_48():
-    t = real_space_table(64, 0.7, 3.0, variant="fd", footprint=0.4)
-    from mesofoam.lattice.greens import split_table
+@pytest.mark.parametrize("L, shift, near", [(64, 2, 8), (33, 3, 4), (1024, 4, 64)])
+def test_bounded_table_bounds_every_offset(L, shift, near):
+    """Every offset's cell holds the six numbers within the cell's bound (the bound is not loose: the
+    largest error is within 2⁻²⁰ of it); own cells are float32(q); coarse cells are shared."""
+    from mesofoam.lattice.greens import CELL_FIELDS, bounded_table
 
-    q = quadrant_table(t)
-    hi, lo = split_table(q)
-    assert hi.dtype == lo.dtype == np.float32 and hi.nbytes == q.nbytes // 2
-    assert np.all(np.abs(q - hi) <= 2.0 ** -24 * np.abs(q))
-    assert np.all(np.abs(q - (hi.astype(np.float64) + lo)) <= 2.0 ** -48 * np.abs(q))
-    assert np.abs(q - hi).max() > 2.0 ** -30 * np.abs(q).max()  # hi alone is not exact: lo matters
+    q = quadrant_table(real_space_table(L, 0.7, 3.0, variant="fd", footprint=0.4))
+    T, nc, nr = bounded_table(q, L, shift, near)
+    H = L // 2
+    Q = q.reshape(H + 1, H + 1, 6)
+    b, a = np.meshgrid(np.arange(H + 1), np.arange(H + 1), indexing="ij")
+    own = (a < nr) & (b < nr)
+    k = np.where(own, b * nr + a, nr * nr + (b >> shift) * nc + (a >> shift))
+    cells = T.reshape(-1, CELL_FIELDS)[k]
+    err = np.abs(Q - cells[..., :6].astype(np.float64)).max(axis=-1)
+    bound = cells[..., 6].astype(np.float64)
+    assert T.dtype == np.float32 and nr == min(near, H + 1) and np.all(err <= bound)
+    assert np.all(cells[own][:, :6] == Q[own].astype(np.float32))
+    assert np.all(bound[own] <= 2.0 ** -24 * np.abs(Q[own]).max(axis=-1) * 1.0001)
+    # a coarse cell's bound is the largest error over all its offsets (own ones too), to float32 rounding up
+    kc = nr * nr + (b >> shift) * nc + (a >> shift)
+    err_c = np.abs(Q - T.reshape(-1, CELL_FIELDS)[kc][..., :6].astype(np.float64)).max(axis=-1)
+    worst = np.zeros(len(T) // CELL_FIELDS)
+    np.maximum.at(worst, kc, err_c)
+    used = np.unique(k[~own])
+    assert np.all(T.reshape(-1, CELL_FIELDS)[used, 6] <= worst[used] * (1 + 2.0 ** -20) + 1e-300)
+    assert len(T) // CELL_FIELDS < (H + 1) ** 2 / 2 ** (2 * shift) + nr * nr + 2 * (H + 1)
 
 
 @pytest.mark.parametrize("control", ["stress", "strain"])
 @pytest.mark.parametrize("table", [1, 7])
-def test_split_tables_equal_the_per_event_references(engine_factory, control, table):
-    """The split tables on the engine's path: every orientation (the strain series to 1e-12, the final
-    field to 1e-10) and every recorded local stress (to 1e-10) as the per-event references; with an event
-    table of every 7th event most events are decided from the float32 table alone."""
+def test_certified_sums_equal_the_per_event_references(engine_factory, control, table):
+    """The certified decisions on the engine's path: every orientation (the strain series to 1e-12, the
+    final field to 1e-10) and every recorded local stress (to 1e-10) as the per-event references; with an
+    event table of every 7th event most events are decided from the bounded table alone."""
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
 
-    def run(model, split=False):
+    def run(model, bounded=False):
         eng = engine_factory(["coarsening_events", "stress_bias", model], params=p,
                              options={model: {"flush_every": 97}}, L=32, n_events=10_000, sigma=0.05,
                              control=control, seed=8, event_table_every=table)
-        if split:
-            _split(eng)
+        if bounded:
+            _bounded(eng)
         return eng.run(), eng
 
-    a, ea = run("elastic_interactions", split=True)
+    a, ea = run("elastic_interactions", bounded=True)
     b, eb = run("elastic_interactions_per_event_fft")
     assert np.array_equal(a.alpha.values, b.alpha.values)
     for v in ("local_s1", "local_s2"):
         assert np.abs(a[v].values - b[v].values).max() < 1e-10
     assert np.abs(ea.model.field - eb.model.field).max() < 1e-10
     assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
-    took, n = ea.model.lo_taken
+    took, n = ea.model.exact_taken
     assert n == 10_000 and a.local_s2.std() > 2 * 0.05
     if table == 1:
         assert took == n  # every local stress recorded: every event exact
@@ -113,15 +131,15 @@ def test_split_tables_equal_the_per_event_references(engine_factory, control, ta
 
 
 def test_certified_block_decides_near_ties_from_the_exact_sum():
-    """Where u is within 1e-11 of P, the float32 table cannot tell the orientation: the kernel takes the
-    lo table for exactly those events and decides as the float64 table does; elsewhere it needs no lo."""
+    """Where u is within 1e-11 of P, the bounded table cannot tell the orientation: the kernel takes the
+    quadrant table for exactly those events (and few others) and decides as it does."""
     from mesofoam.lattice import kernels as K
-    from mesofoam.lattice.greens import split_table
+    from mesofoam.lattice.greens import bounded_table
 
-    L, n = 32, 3000
+    L, n = 128, 1000
     rng = np.random.default_rng(4)
     q = quadrant_table(real_space_table(L, 1.0, np.inf, variant="fd"))
-    hi, lo = split_table(q)
+    T, nc, nr = bounded_table(q, L, 2, 16)
     ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
     a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), np.full(n, 0.05)
     field = np.zeros((2, L, L))
@@ -141,27 +159,28 @@ def test_certified_block_decides_near_ties_from_the_exact_sum():
     e_ref, s_ref, sign_ref = reference(u2)
     assert np.array_equal(sign_ref, sign)
     out = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-    took = K.certified_block(ix, iy, a0, u2, amp, field, hi, lo, rule, np.array([0.0, 0.05]), 0.0,
-                             np.zeros(n, bool), *out)
+    took = K.certified_block(ix, iy, a0, u2, amp, field, q, T, nc, 2, nr, float(np.abs(q).max()), rule,
+                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), *out)
     assert np.array_equal(out[2], sign_ref)
     assert np.abs(out[0] - e_ref).max() <= 1e-15
-    assert near.sum() <= took <= near.sum() + n // 100
+    assert near.sum() <= took <= near.sum() + n // 50
     err = np.abs(out[1] - s_ref).max(axis=1)
-    assert err.max() < 1e-7 * np.abs(s_ref).max()  # the others' local stresses: hi's error only
+    assert 1e-9 < err.max() < 1e-2 * np.abs(s_ref).max()  # the others' local stresses: the cells' error
 
 
-def test_split_tables_with_the_film_length_factor_and_yielding(engine_factory):
-    """With film_length_stress the eigenstrain depends on the local stress, so every event takes hi + lo;
-    with yielding, yield events are recorded too and the recorded mask still picks the coarsening events
-    of the table. Against the float64 table: the same event table, strain series and field."""
+def test_certified_sums_with_the_film_length_factor_and_yielding(engine_factory):
+    """With film_length_stress the eigenstrain depends on the local stress, so no event is certified (every
+    one takes the exact sums); with yielding, yield events are recorded too and the recorded mask still
+    picks the coarsening events of the table. Against the plain quadrant table: the same event table,
+    strain series and field."""
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0, sigma_y=0.3, lambda_alpha_coupling=0.5)
 
-    def run(effects, split, table):
+    def run(effects, bounded, table):
         eng = engine_factory(["coarsening_events", "stress_bias", "elastic_interactions", *effects], params=p,
                              options={"elastic_interactions": {"flush_every": 97}}, L=32, n_events=6000,
                              sigma=0.1, control="stress", seed=5, event_table_every=table)
-        if split:
-            _split(eng)
+        if bounded:
+            _bounded(eng)
         return eng.run(), eng
 
     for effects, table in ((["film_length_stress"], 9), (["yielding"], 7)):
@@ -172,32 +191,24 @@ def test_split_tables_with_the_film_length_factor_and_yielding(engine_factory):
             assert np.abs(a[v].values - b[v].values).max() < 1e-12
         assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
         assert np.abs(ea.model.field - eb.model.field).max() < 1e-12
-        took, n = ea.model.lo_taken
+        took, n = ea.model.exact_taken
         if effects == ["film_length_stress"]:
-            assert took == n == 6000
+            assert took == n == 0  # interacting_block for every block
         else:
             assert (a.kind.values == 1).sum() > 0  # yields happened and were recorded
-            assert took == (a.kind.values == 0).sum() < n // 2  # the recorded coarsening events only
+            assert (a.kind.values == 0).sum() <= took < n // 2  # the recorded coarsening events, few others
 
 
-def test_the_engine_splits_the_tables_at_l_1024_in_float64_only(monkeypatch):
+def test_the_engine_certifies_from_l_1024():
     from mesofoam.lattice import models
-    from mesofoam.lattice.greens import split_table
 
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
-    m = models.ElasticModel(1024, p, fft_backend="numpy")
-    assert m.split and m.pairs is None and m.hi.dtype == np.float32 and m.block_size == 3 * 1024
-    assert not models.ElasticModel(1024, p, precision="float32", fft_backend="numpy").split
-    assert not models.ElasticModel(512, p, fft_backend="numpy").split
+    for precision in ("float64", "float32"):
+        m = models.ElasticModel(1024, p, precision=precision, fft_backend="numpy")
+        T, nc, shift, near = m.bounded
+        assert (shift, near) == (4, 64) and T.dtype == np.float32 and T.nbytes < 0.03 * m.pairs.nbytes * 8 / m.pairs.itemsize
+        assert m.block_size == 3 * 1024 and m.gmax == np.abs(m.pairs).max()
+    assert models.ElasticModel(512, p, fft_backend="numpy").bounded is None
     for cls in (models.PerEventFFTModel, models.PerEventAddModel):  # they never read the pending sums
-        assert not cls(1024, p, fft_backend="numpy").split
-    assert not models.TruncatedModel(1024, p, 8, fft_backend="numpy").split
-    # a table float32 cannot hold relatively (subnormal entries) is not split: float64, in sub-blocks
-    with pytest.raises(ValueError, match="normal range"):
-        split_table(np.array([1.0, 1e-40, 0.0]))
-
-    def refuse(q):
-        raise ValueError("below float32's normal range")
-    monkeypatch.setattr(models, "split_table", refuse)
-    m = models.ElasticModel(1024, p, fft_backend="numpy")
-    assert not m.split and m.pairs is not None and m.sub_block == 1024 and m.block_size == 3 * 1024
+        assert cls(1024, p, fft_backend="numpy").bounded is None
+    assert models.TruncatedModel(1024, p, 8, fft_backend="numpy").bounded is None
