@@ -139,7 +139,8 @@ def bench_scaling(sizes, repeats, events=204_800):
                 cpu[name].append(eng.cpu_per_event)
                 setup.append(st)
         speedup = [b / a for a, b in zip(runs[BASELINE], runs[NEW])]
-        out.append(dict(L=L, n=n, flush=flush, sub=K.blocking(L)[1], runs=runs, setup=float(np.median(setup)),
+        how = "certified" if K.certified(L) else (f"sub-blocks of {K.blocking(L)[1]}" if K.blocking(L)[1] else "—")
+        out.append(dict(L=L, n=n, flush=flush, how=how, runs=runs, setup=float(np.median(setup)),
                         cpu={k: float(np.median(v)) for k, v in cpu.items()},
                         speedup=float(np.median(speedup)), speedups=speedup, load=os.getloadavg()[0]))
     return out
@@ -150,7 +151,7 @@ def scaling_table(rows):
     its value at L = 64 and at L = 128 (1 = the cost grows as √(N log N) from there)."""
     per = {name: {r["L"]: 1e6 / np.median(r["runs"][name]) for r in rows} for name in (BASELINE, NEW)}
     unit = {name: {L: c / np.sqrt(L * L * np.log(L * L)) for L, c in per[name].items()} for name in per}
-    lines = ["| L | events | flush every | sub-block | baseline events/s | new events/s | baseline µs/event | "
+    lines = ["| L | events | flush every | pending sums | baseline events/s | new events/s | baseline µs/event | "
              "new µs/event | new / baseline (median of repeats) | new ÷ √(N log N), ×(L=64) | ×(L=128) | "
              "baseline ×(L=64) | CPU µs/event baseline, new | load |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -158,7 +159,7 @@ def scaling_table(rows):
         L = r["L"]
         norm = [unit[NEW][L] / unit[NEW][L0] if L0 in unit[NEW] else float("nan") for L0 in (64, 128)]
         bnorm = unit[BASELINE][L] / unit[BASELINE][64] if 64 in unit[BASELINE] else float("nan")
-        lines.append(f"| {L} | {r['n']} | {r['flush']} | {r['sub'] if r['sub'] < r['flush'] else '—'} | "
+        lines.append(f"| {L} | {r['n']} | {r['flush']} | {r['how']} | "
                      f"{np.median(r['runs'][BASELINE]):.3g} | {np.median(r['runs'][NEW]):.3g} | "
                      f"{per[BASELINE][L]:.3g} | {per[NEW][L]:.3g} | **{r['speedup']:.2f}×** "
                      f"({', '.join(f'{x:.2f}' for x in r['speedups'])}) | {norm[0]:.2f} | {norm[1]:.2f} | "

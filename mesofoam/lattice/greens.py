@@ -237,16 +237,15 @@ def bounded_table(q: np.ndarray, L: int, shift: int, near: int) -> tuple[np.ndar
     ``near² + (b >> shift) * nc + (a >> shift)``: float32 of the middle of each of the six numbers' range
     over the cell. Number 6 of a cell bounds, for every offset it holds and each of the six numbers, |q −
     value| (computed in float64 and rounded up to float32), so a pair term G e read there is within bound
-    · (|e1| + |e2|) of the exact one. 2^shift = 16 at L = 4096: 0.7 MB against q's 101 MB
+    · (|e1| + |e2|) of the exact one. 2^shift = 16 at L = 4096: 0.7 MB against q's 201 MB
     (:func:`mesofoam.lattice.kernels.certified_block`)."""
     H = L // 2
     Q = q.reshape(H + 1, H + 1, QUADRANT_FIELDS)
     h = 1 << shift
     nc = (H + h) // h
-    P = np.pad(Q, ((0, nc * h - (H + 1)), (0, nc * h - (H + 1)), (0, 0)), mode="edge")  # edge: same ranges
-    P = P.reshape(nc, h, nc, h, QUADRANT_FIELDS)
-    hi, lo = P.max(axis=(1, 3)), P.min(axis=(1, 3))
-    del P
+    at = np.arange(0, H + 1, h)  # the cells' first rows and columns (no copy of q: 1/h of it at most)
+    hi = np.maximum.reduceat(np.maximum.reduceat(Q, at, axis=0), at, axis=1)
+    lo = np.minimum.reduceat(np.minimum.reduceat(Q, at, axis=0), at, axis=1)
     mid = (0.5 * (hi + lo)).astype(np.float32)
     m = mid.astype(np.float64)
     coarse = np.zeros((nc, nc, CELL_FIELDS), np.float32)
