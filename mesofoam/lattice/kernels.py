@@ -251,6 +251,7 @@ def pair_sum_bounded(T, nc, shift, near, L, xt, yt, xs, ys, e1, e2, p0, p1):
         o12 = np.uint64(2 + 2 * (nx != ny) + nx)
         o21 = o12 ^ np.uint64(1)
         own = (a < near) & (b < near)
+        # cells of greens.CELL_FIELDS = 8 numbers, the bound at 6 (tests/lattice/test_pending_sums.py)
         k = np.uint64((b * near + a) if own else (base + (b >> shift) * nc + (a >> shift))) * np.uint64(8)
         x1 = e1[p]
         x2 = e2[p]
@@ -342,18 +343,20 @@ def event_order_block(ix, iy, a0, u, amp, field, table, rule, smean, decay, out_
     smean[1] = m2
 
 
-BANDED_ABOVE = 4 << 20  # bytes of float64 quadrant table above which the pending sums leave it (L > 590)
+BANDED_ABOVE = 4 << 20  # bytes of float64 quadrant table above which the exact sums go by sub-blocks (L >= 590)
 BAND_BYTES = 3 << 19  # a band of the quadrant table: 1.5 MiB, within the 2 MiB L2 of a core
 SUB_MAX = 2048  # sub-block size cap: the in-sub-block pairs are random look-ups
 EVENT_ORDER_F32_MAX = 8 << 20  # bytes of float32 quadrant table up to which exact sums stay in event order
 CELL_SHIFT, NEAR = 4, 64  # bounded tables: cells of 16 × 16 offsets beyond 64 (docs/lattice.md)
+CERTIFIED_ABOVE = 2 << 20  # bytes of float64 quadrant table above which the pending sums are certified
 
 
 def certified(L: int) -> bool:
     """Whether the pending sums are certified through a bounded table (:func:`certified_block`): where the
-    float64 quadrant table (48 (L//2 + 1)² bytes) is larger than ``BANDED_ABOVE``, so that its random
-    look-ups leave the cache (L >= 1024 of the powers of two; measured in docs/lattice.md)."""
-    return 48 * (L // 2 + 1) ** 2 > BANDED_ABOVE
+    float64 quadrant table (48 (L//2 + 1)² bytes) is larger than ``CERTIFIED_ABOVE``, so that its random
+    look-ups leave the core's cache (L >= 512 of the powers of two: 1.13× at 512, 0.92× at 256, where the
+    table is 0.8 MB; docs/lattice.md)."""
+    return 48 * (L // 2 + 1) ** 2 > CERTIFIED_ABOVE
 
 
 def blocking(L: int, float32_table: bool = False) -> tuple[int, int, int]:
@@ -361,7 +364,7 @@ def blocking(L: int, float32_table: bool = False) -> tuple[int, int, int]:
     "The exact fast update"): flush every 3L events, 4L up to L = 64 (with FFTW's measured plans, the best
     of 2L, 3L, 4L: CPU µs an event at L = 64 1.37–1.44, 1.16, 1.12–1.14; at 256 3.4, 3.4, 3.8–4.0). The
     exact pending sums (:func:`interacting_block`: with the film-length factor, or where the sums are not
-    certified) in event order while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE`` (L <= 590)
+    certified) in event order while the quadrant table (12 L² bytes) is at most ``BANDED_ABOVE`` (L < 590)
     or, for a float32 table (``float32_table``, 6 L² bytes), at most ``EVENT_ORDER_F32_MAX`` (L = 1024: 15
     against 21 µs an event with the sub-blocks); beyond, in sub-blocks of min(L, ``SUB_MAX``) events read
     in bands of ``BAND_BYTES`` of table (rows of 48 (L//2 + 1) bytes)."""

@@ -6,7 +6,7 @@
   eigenstrains go into the field with one FFT pair. Same numbers as updating the whole field after
   every event (:class:`PerEventFFTModel`, :class:`PerEventAddModel`: the slow references) to
   round-off. Cost per event ≈ F/k + c k/2 (F the flush, c the cost of a pending pair: 2–6 ns through
-  the quadrant table; from L = 1024, where that table leaves the cache, ≈ 5 ns through a bounded table
+  the quadrant table; from L = 512, where that table leaves the core's cache, ≈ 5 ns through a bounded table
   of 16 × 16-offset cells with certified decisions, kernels.certified_block); k, sub-blocks and bands
   from kernels.blocking.
 * :class:`TruncatedModel` — approximate: pending events act on each other only within ``cutoff``.
@@ -79,6 +79,12 @@ def measured_footprint(params: LatticeParams) -> float:
     return max(0.0, 0.5 * (ws + wr) / params.site_area - 1.0 / 12.0)
 
 
+#: largest share of recorded events (exact local stresses) in a block for which the pending sums are
+#: certified; beyond it every sum goes through interacting_block (at L = 4096, CPU µs an event: every
+#: event recorded 260–264 certified against 173–200; every 4th 141–152 against 159–176)
+EXACT_SHARE_MAX = 0.4
+
+
 class ElasticModel:
     """The exact fast update: field at last flush + pending events through the real-space table."""
 
@@ -98,12 +104,10 @@ class ElasticModel:
         self.table = real_space_table(L, params.G, params.bulk_modulus, kernel, dtype=dtype,
                                       footprint=self.footprint)
         self.pairs = quadrant_table(self.table)  # what the pending sums read (2.7x smaller)
-        # from L = 1024: the pending sums certified through a bounded table (kernels.certified_block)
+        # from L = 512: the pending sums certified through a bounded table (kernels.certified_block), made
+        # at the first block that can use it (not with the film-length factor)
+        self.certify = self.reads_pairs and K.certified(L)
         self.bounded = None
-        if self.reads_pairs and K.certified(L):
-            T, nc, near = bounded_table(self.pairs, L, K.CELL_SHIFT, K.NEAR)
-            self.bounded = (T, nc, K.CELL_SHIFT, near)  # the table, its cells a row, their size, own cells
-            self.gmax = float(np.abs(self.pairs).max())
         # flush interval, and the exact pending sums' sub-blocks and table bands
         default_flush, self.sub_block, self.band = K.blocking(L, float32_table=dtype == np.float32)
         self.block_size = flush_every or default_flush
@@ -117,16 +121,24 @@ class ElasticModel:
         COUNTERS["field_allocations"] += 1
 
     def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
-        if self.bounded is not None and rule[2] == 0.0:
-            T, nc, shift, near = self.bounded
+        if self.certify and rule[2] == 0.0 and self._recorded_share(ev) <= EXACT_SHARE_MAX:
+            if self.bounded is None:
+                T, nc, near = bounded_table(self.pairs, self.L, K.CELL_SHIFT, K.NEAR)
+                # the table, its cells a row, their size, own cells; max |q| (the round-off bound; no temporary)
+                self.bounded = (T, nc, K.CELL_SHIFT, near, float(max(self.pairs.max(), -self.pairs.min())))
+            T, nc, shift, near, gmax = self.bounded
             exact = np.ones(ev.a0.size, bool) if ev.recorded is None else ev.recorded
             self.exact_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs,
-                                                     T, nc, shift, near, self.gmax, rule, smean, decay,
+                                                     T, nc, shift, near, gmax, rule, smean, decay,
                                                      exact, out_e, out_s, out_sign)
             self.exact_taken[1] += ev.a0.size
             return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
+
+    def _recorded_share(self, ev: Block) -> float:
+        """The share of the block's events whose local stress is recorded (1 if not known)."""
+        return 1.0 if ev.recorded is None else float(np.count_nonzero(ev.recorded)) / max(1, ev.recorded.size)
 
     def local(self, ix, iy, smean):
         """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""

@@ -81,7 +81,7 @@ def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
 def test_blocking_bands_fit_in_l2_and_sub_blocks_only_for_large_tables(L):
     flush, sub, band = K.blocking(L)
     row = 48 * (L // 2 + 1)
-    assert K.certified(L) == (L >= 1024)  # where the float64 quadrant table passes 4 MiB
+    assert K.certified(L) == (L >= 512)  # where the float64 quadrant table passes 2 MiB
     assert flush == (4 if L <= 64 else 3) * L and 1 <= band and band * row <= max(K.BAND_BYTES, row)
     assert (sub == 0) == (L <= 512) and sub <= min(L, K.SUB_MAX)
     assert (K.blocking(L, float32_table=True)[1] == 0) == (L <= 1024)  # 6.3 MB of float32 in event order

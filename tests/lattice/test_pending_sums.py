@@ -59,14 +59,14 @@ def test_default_blocking_equals_event_order(engine_factory):
     assert np.abs(a.local_s2.values - b.local_s2.values).max() < 1e-10
 
 
-# -- certified decisions through a bounded table (kernels.certified_block; L >= 1024 in the engine, forced
+# -- certified decisions through a bounded table (kernels.certified_block; L >= 512 in the engine, forced
 # here with cells of 4 x 4 offsets beyond 4, so that the coarse cells, their bounds and the fall-back all run)
 def _bounded(eng, shift=2, near=4):
     from mesofoam.lattice.greens import bounded_table
 
     m = eng.model
     T, nc, near = bounded_table(m.pairs, m.L, shift, near)
-    m.bounded, m.gmax = (T, nc, shift, near), float(np.abs(m.pairs).max())
+    m.certify, m.bounded = True, (T, nc, shift, near, float(np.abs(m.pairs).max()))
     return eng
 
 
@@ -99,13 +99,14 @@ def test_bounded_table_bounds_every_offset(L, shift, near):
     assert len(T) // CELL_FIELDS < (H + 1) ** 2 / 2 ** (2 * shift) + nr * nr + 2 * (H + 1)
 
 
-@pytest.mark.parametrize("control", ["stress", "strain"])
+@pytest.mark.parametrize("control, law", [("stress", "two_state"), ("strain", "two_state"), ("stress", "halves")])
 @pytest.mark.parametrize("table", [1, 7])
-def test_certified_sums_equal_the_per_event_references(engine_factory, control, table):
+def test_certified_sums_equal_the_per_event_references(engine_factory, control, law, table):
     """The certified decisions on the engine's path: every orientation (the strain series to 1e-12, the
-    final field to 1e-10) and every recorded local stress (to 1e-10) as the per-event references; with an
-    event table of every 7th event most events are decided from the bounded table alone."""
-    p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
+    final field to 1e-10) and every recorded local stress (to 1e-10) as the per-event references, for both
+    orientation laws; with an event table of every 7th event most events are decided from the bounded
+    table alone; with every event recorded the blocks go through interacting_block (EXACT_SHARE_MAX)."""
+    p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0, alpha_law=law)
 
     def run(model, bounded=False):
         eng = engine_factory(["coarsening_events", "stress_bias", model], params=p,
@@ -123,11 +124,65 @@ def test_certified_sums_equal_the_per_event_references(engine_factory, control, 
     assert np.abs(ea.model.field - eb.model.field).max() < 1e-10
     assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
     took, n = ea.model.exact_taken
-    assert n == 10_000 and a.local_s2.std() > 2 * 0.05
+    assert a.local_s2.std() > 2 * 0.05
     if table == 1:
-        assert took == n  # every local stress recorded: every event exact
+        assert took == n == 0  # every local stress recorded: interacting_block for every block
     else:
-        assert n // table <= took < n // 2  # the recorded ones, and few others
+        assert n == 10_000 and n // table <= took < n // 2  # the recorded ones, and few others
+
+
+def _margin_case(law, L=64, n=400, seed=3):
+    """A block whose events but the last are recorded (exact), and the last one's pending sum through the
+    bounded table (cells of 4 × 4 beyond 8), its E computed here with numpy from the cells' bounds."""
+    from mesofoam.lattice import kernels as K
+    from mesofoam.lattice.greens import CELL_FIELDS, bounded_table
+
+    rng = np.random.default_rng(seed)
+    q = quadrant_table(real_space_table(L, 1.0, np.inf, variant="fd"))
+    T, nc, nr = bounded_table(q, L, 2, 8)
+    ix, iy = rng.integers(0, L, n), rng.integers(0, L, n)
+    a0, u, amp = rng.random(n) * np.pi / 2, rng.random(n), np.full(n, 0.05)
+    rule = K.make_rule(law, 3.0)
+    args = (ix, iy, a0, u, amp, np.zeros((2, L, L)), q, T, nc, 2, nr, float(np.abs(q).max()), rule)
+    out = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    K.certified_block(*args, np.array([0.0, 0.05]), 0.0, np.ones(n, bool), *out)
+    e = out[0]
+    dx, dy = np.abs(ix[-1] - ix[:-1]), np.abs(iy[-1] - iy[:-1])
+    a, b = np.minimum(dx, L - dx), np.minimum(dy, L - dy)
+    k = np.where((a < nr) & (b < nr), b * nr + a, nr * nr + (b >> 2) * nc + (a >> 2))
+    E = np.sum(T.reshape(-1, CELL_FIELDS)[k, 6].astype(np.float64) * (np.abs(e[:-1, 0]) + np.abs(e[:-1, 1])))
+    s1, s2, E_kernel = K.pair_sum_bounded(T, nc, 2, nr, L, ix[-1], iy[-1], ix, iy, e[:, 0], e[:, 1], 0, n - 1)
+    c, sn = np.cos(2 * a0[-1]), np.sin(2 * a0[-1])
+    s1, s2 = s1, s2 + 0.05
+    if law == K.TWO_STATE:
+        P, w = 0.5 * (1 + 3.0 * (s1 * c + s2 * sn)), 0.5 * 3.0 * (abs(c) + abs(sn))
+    else:
+        P, w = 0.5 * (1 + 3.0 * s2), 0.5 * 3.0
+    return args, out, E, E_kernel, P, w
+
+
+@pytest.mark.parametrize("law", [0, 1])
+def test_certified_margin_is_the_bound_it_states(law):
+    """The bound E of a pending sum is Σ bound · (|e1| + |e2|) over the cells read (numpy, from the table),
+    and an event is decided from the bounded table exactly when |u − P| exceeds (|∂P/∂s1| + |∂P/∂s2|) E
+    (to 1 %: the round-off terms are far smaller here): u at 0.99 of that margin takes the quadrant
+    table, at 1.01 it does not; both laws."""
+    from mesofoam.lattice import kernels as K
+
+    args, out, E, E_kernel, P, w = _margin_case(law)
+    assert E > 0 and abs(E_kernel - E) <= 1e-12 * E
+    n = args[0].size
+    assert 1e-3 < w * E < 0.1 and 0.1 < P < 0.9  # a margin to place u in, within (0, 1)
+    for factor, exact_last in ((0.99, True), (1.01, False)):
+        for side in (-1.0, 1.0):
+            u = args[3].copy()
+            u[-1] = P + side * factor * w * E
+            mask = np.ones(n, bool)
+            mask[-1] = False
+            o = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+            took = K.certified_block(*args[:3], u, *args[4:], np.array([0.0, 0.05]), 0.0, mask, *o)
+            assert took == n - 1 + exact_last
+            assert o[2][-1] == (1.0 if side > 0 else -1.0) * -1.0  # u above P: the other orientation
 
 
 def test_certified_block_decides_near_ties_from_the_exact_sum():
@@ -166,6 +221,23 @@ def test_certified_block_decides_near_ties_from_the_exact_sum():
     assert near.sum() <= took <= near.sum() + n // 50
     err = np.abs(out[1] - s_ref).max(axis=1)
     assert 1e-9 < err.max() < 1e-2 * np.abs(s_ref).max()  # the others' local stresses: the cells' error
+    # ties with E = 0 (every pair in own cells of a float32 table: exact): u = P exactly is decided as the
+    # quadrant table decides it, from it (the round-off slack alone sends it there)
+    q32 = q.astype(np.float32)
+    T32, nc32, nr32 = bounded_table(q32, L, 2, L // 2 + 1)
+    assert nr32 == L // 2 + 1 and np.all(T32.reshape(-1, 8)[: nr32 * nr32, 6] == 0)  # own cells only
+    o32 = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    K.interacting_block(ix, iy, a0, u, amp, field, q32, rule, np.array([0.0, 0.05]), 0.0, *o32)
+    P32 = 0.5 * (1 + 3.0 * (o32[1][:, 0] * c + o32[1][:, 1] * sn))
+    tie = near & (o32[2] < 0)  # u = P decides −1 (u < P fails), as these events did: the same sequence
+    u3 = np.where(tie, P32, u)
+    ref3 = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    K.interacting_block(ix, iy, a0, u3, amp, field, q32, rule, np.array([0.0, 0.05]), 0.0, *ref3)
+    o3 = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    took = K.certified_block(ix, iy, a0, u3, amp, field, q32, T32, nc32, 2, nr32, float(np.abs(q32).max()), rule,
+                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), *o3)
+    assert np.array_equal(ref3[2], o32[2]) and np.array_equal(o3[2], ref3[2])
+    assert tie.sum() > 50 and took >= tie.sum()  # every tie (and maybe others) from the quadrant table
 
 
 def test_certified_sums_with_the_film_length_factor_and_yielding(engine_factory):
@@ -192,6 +264,7 @@ def test_certified_sums_with_the_film_length_factor_and_yielding(engine_factory)
         assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
         assert np.abs(ea.model.field - eb.model.field).max() < 1e-12
         took, n = ea.model.exact_taken
+        assert ea.model.certify and (ea.model.bounded is not None)
         if effects == ["film_length_stress"]:
             assert took == n == 0  # interacting_block for every block
         else:
@@ -199,16 +272,29 @@ def test_certified_sums_with_the_film_length_factor_and_yielding(engine_factory)
             assert (a.kind.values == 0).sum() <= took < n // 2  # the recorded coarsening events, few others
 
 
-def test_the_engine_certifies_from_l_1024():
+def test_the_engine_certifies_from_l_512():
     from mesofoam.lattice import models
 
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0)
+    from mesofoam.lattice import kernels as K
+    from mesofoam.lattice.models import Block
+
+    rule = K.make_rule(K.TWO_STATE, 3.0)
     for precision in ("float64", "float32"):
         m = models.ElasticModel(1024, p, precision=precision, fft_backend="numpy")
-        T, nc, shift, near = m.bounded
-        assert (shift, near) == (4, 64) and T.dtype == np.float32 and T.nbytes < 0.03 * m.pairs.nbytes * 8 / m.pairs.itemsize
-        assert m.block_size == 3 * 1024 and m.gmax == np.abs(m.pairs).max()
-    assert models.ElasticModel(512, p, fft_backend="numpy").bounded is None
+        assert m.certify and m.bounded is None and m.block_size == 3 * 1024  # made at the first block
+        rng = np.random.default_rng(1)
+        n = 50
+        ev = Block(t=np.zeros(n), a0=rng.random(n), u=rng.random(n), strength=np.ones(n), amp=np.full(n, 0.01))
+        ev.ix, ev.iy = rng.integers(0, 1024, n), rng.integers(0, 1024, n)
+        ev.recorded = np.zeros(n, bool)
+        out = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        m.process(ev, rule, np.zeros(2), 0.0, *out)
+        T, nc, shift, near, gmax = m.bounded
+        assert (shift, near) == (4, 64) and T.dtype == np.float32 and T.nbytes < 0.02 * m.pairs.size * 8
+        assert gmax == np.abs(m.pairs).max() and m.exact_taken[1] == n
+    assert models.ElasticModel(512, p, fft_backend="numpy").certify
+    assert not models.ElasticModel(256, p, fft_backend="numpy").certify
     for cls in (models.PerEventFFTModel, models.PerEventAddModel):  # they never read the pending sums
-        assert cls(1024, p, fft_backend="numpy").bounded is None
-    assert models.TruncatedModel(1024, p, 8, fft_backend="numpy").bounded is None
+        assert not cls(1024, p, fft_backend="numpy").certify
+    assert not models.TruncatedModel(1024, p, 8, fft_backend="numpy").certify
