@@ -33,7 +33,7 @@ from mesofoam.lattice.greens import fourier_kernel
 from mesofoam.lattice.params import LatticeParams
 
 BASELINE = "today's look-ups (flush 2L, event order, full table, FFTW estimate)"
-NEW = "the default (certified through a bounded table from L = 1024, kernels.certified_block), shipped FFTW plans"
+NEW = "the default (certified through a bounded table from L = 512, kernels.certified_block), shipped FFTW plans"
 
 PARAMS = dict(G=0.42, c=1.25, lambda_mean=0.3, chi=8.3, R=1.0, site_area=4.0)
 MF = ["coarsening_events", "stress_bias", "mean_field"]
