@@ -127,17 +127,17 @@ class ElasticModel:
                 # the table, its cells a row, their size, own cells; max |q| (the round-off bound; no temporary)
                 self.bounded = (T, nc, K.CELL_SHIFT, near, float(max(self.pairs.max(), -self.pairs.min())))
             T, nc, shift, near, gmax = self.bounded
-            exact = np.ones(ev.a0.size, bool) if ev.recorded is None else ev.recorded
             self.exact_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs,
                                                      T, nc, shift, near, gmax, rule, smean, decay,
-                                                     exact, out_e, out_s, out_sign)
+                                                     ev.recorded, out_e, out_s, out_sign)
             self.exact_taken[1] += ev.a0.size
             return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
 
     def _recorded_share(self, ev: Block) -> float:
-        """The share of the block's events whose local stress is recorded (1 if not known)."""
+        """The share of the block's events whose local stress is recorded (1 if not known: then every
+        sum is exact, through interacting_block)."""
         return 1.0 if ev.recorded is None else float(np.count_nonzero(ev.recorded)) / max(1, ev.recorded.size)
 
     def local(self, ix, iy, smean):
