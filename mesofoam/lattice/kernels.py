@@ -115,27 +115,10 @@ def pair_sum(q, L, xt, yt, xs, ys, e1, e2, p0, p1):
     return s1, s2
 
 
-@nb.njit(cache=True, fastmath=True)
-def pair_sum_before(q, L, xt, yt, xs, ys, e1, e2, js, t, p0, p1):
-    """:func:`pair_sum` over the sources p0 <= p < p1 with js[p] < t only (the events before event t)."""
-    H = L // 2
-    s1 = 0.0
-    s2 = 0.0
-    xs, ys, e1, e2, js = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1], js[p0:p1]
-    for p in range(xs.size):
-        k, o12, o21 = _entry(L, H, xt - xs[p], yt - ys[p])
-        before = js[p] < t
-        x1 = e1[p] if before else 0.0
-        x2 = e2[p] if before else 0.0
-        s1 += q[k] * x1 + q[k + o12] * x2
-        s2 += q[k + o21] * x1 + q[k + np.uint64(1)] * x2
-    return s1, s2
-
-
 @nb.njit(cache=True)
-def sort_by_row(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s, js):
-    """Events [0, n) sorted by y (stable counting sort) into xs, ys, e1s, e2s, and their indices into js;
-    ``rows`` (L + 1,) gets the row starts: the events of row y are [rows[y], rows[y + 1])."""
+def sort_by_row(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s):
+    """Events [0, n) sorted by y (stable counting sort) into xs, ys, e1s, e2s; ``rows`` (L + 1,) gets
+    the row starts: the events of row y are [rows[y], rows[y + 1])."""
     L = rows.size - 1
     rows[:] = 0
     for j in range(n):
@@ -150,46 +133,44 @@ def sort_by_row(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s, js):
         ys[p] = iy[j]
         e1s[p] = e1[j]
         e2s[p] = e2[j]
-        js[p] = j
 
 
 @nb.njit(cache=True, inline="always")
-def _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, js, t, lo, hi):
-    """pair_sum_before over the row-sorted sources in the cyclic rows lo..hi (lo <= hi < lo + L)."""
+def _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, lo, hi):
+    """pair_sum over the row-sorted sources in the cyclic rows lo..hi (lo <= hi < lo + L)."""
     lo %= L
     hi %= L
     if lo <= hi:
-        return pair_sum_before(q, L, xt, yt, xs, ys, e1s, e2s, js, t, rows[lo], rows[hi + 1])
-    a, b = pair_sum_before(q, L, xt, yt, xs, ys, e1s, e2s, js, t, rows[lo], rows[L])
-    c, d = pair_sum_before(q, L, xt, yt, xs, ys, e1s, e2s, js, t, rows[0], rows[hi + 1])
+        return pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[lo], rows[hi + 1])
+    a, b = pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[lo], rows[L])
+    c, d = pair_sum(q, L, xt, yt, xs, ys, e1s, e2s, rows[0], rows[hi + 1])
     return a + c, b + d
 
 
 @nb.njit(cache=True)
-def banded_sum(ix, iy, targets, q, L, rows, xs, ys, e1s, e2s, js, band, acc):
-    """acc[k] += Σ_p G(r_t − r_p) e_p for each target t = targets[k] over the row-sorted sources p
-    (:func:`sort_by_row`) before it (js[p] < t), in bands of ``band`` rows of the quadrant table ``q``
-    (row = |dy|): every target takes its sources in one band (the source rows yt ∓ |dy|) before the next
-    band is read, so the table is read once per call, a band at a time, rather than at random (a band of
-    ≲ 1.5 MiB stays in L2); the targets go by row, so that consecutive ones read the same sources."""
+def banded_sum(ix, iy, t0, t1, q, L, rows, xs, ys, e1s, e2s, band, acc):
+    """acc[t − t0] += Σ_p G(r_t − r_p) e_p for targets t0 <= t < t1 over all row-sorted sources p
+    (:func:`sort_by_row`), in bands of ``band`` rows of the quadrant table ``q`` (row = |dy|): every
+    target takes its sources in one band (the source rows yt ∓ |dy|) before the next band is read, so
+    the table is read once per call, a band at a time, rather than at random (a band of ≲ 1.5 MiB
+    stays in L2); the targets go by row, so that consecutive ones read the same sources."""
     H = L // 2
-    order = np.argsort(iy[targets])  # targets by row: consecutive ones share their sources
+    order = t0 + np.argsort(iy[t0:t1])  # targets by row: consecutive ones share their sources
     up = (L - 1) // 2  # rows above the target: |dy| <= up (for even L, dy = L/2 is one row, below)
     for b0 in range(0, H + 1, band):
         b1 = min(b0 + band, H + 1)  # |dy| in [b0, b1)
-        for k in order:
-            t = targets[k]
+        for t in order:
             xt = ix[t]
             yt = iy[t]
-            a, b = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, js, t, yt - (b1 - 1), yt - b0)
+            a, b = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, yt - (b1 - 1), yt - b0)
             lo = max(b0, 1)
             hi = min(b1 - 1, up)
             if lo <= hi:
-                c, d = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, js, t, yt + lo, yt + hi)
+                c, d = _rows_sum(q, L, xt, yt, rows, xs, ys, e1s, e2s, yt + lo, yt + hi)
                 a += c
                 b += d
-            acc[k, 0] += a
-            acc[k, 1] += b
+            acc[t - t0, 0] += a
+            acc[t - t0, 1] += b
 
 
 @nb.njit(cache=True, inline="always")
@@ -223,15 +204,15 @@ def interacting_block(ix, iy, a0, u, amp, field, q, rule, smean, decay, out_e, o
     e2 = np.empty(n)
     rows = np.zeros(L + 1, np.int64)
     m = n if sub < n else 0
-    xs, ys, e1s, e2s, js = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m), np.empty(m, np.int64)
+    xs, ys, e1s, e2s = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m)
     acc = np.zeros((sub, 2))
     m1 = smean[0]
     m2 = smean[1]
     for t0 in range(0, n, sub):
         if t0 > 0:
             acc[:] = 0.0
-            sort_by_row(ix, iy, e1, e2, t0, rows, xs, ys, e1s, e2s, js)
-            banded_sum(ix, iy, np.arange(t0, min(t0 + sub, n)), q, L, rows, xs, ys, e1s, e2s, js, band, acc)
+            sort_by_row(ix, iy, e1, e2, t0, rows, xs, ys, e1s, e2s)
+            banded_sum(ix, iy, t0, min(t0 + sub, n), q, L, rows, xs, ys, e1s, e2s, band, acc)
         for i in range(t0, min(t0 + sub, n)):
             p1, p2 = pair_sum(q, L, ix[i], iy[i], ix, iy, e1, e2, t0, i)
             s1 = np.float64(field[0, iy[i], ix[i]]) + m1 + acc[i - t0, 0] + p1
@@ -284,8 +265,8 @@ EPS = 2.3e-16  # a little over float64's unit round-off 2^-53 (1.1e-16), twice
 
 
 @nb.njit(cache=True)
-def certified_block(ix, iy, a0, u, amp, field, q, T, nc, shift, near, gmax, rule, smean, decay, recorded,
-                    band, out_e, out_s, out_sign):
+def certified_block(ix, iy, a0, u, amp, field, q, T, nc, shift, near, gmax, rule, smean, decay, exact,
+                    out_e, out_s, out_sign):
     """:func:`interacting_block` (all pairs in event order), each event decided, where that is certain,
     from the bounded table ``T`` (:func:`mesofoam.lattice.greens.bounded_table`: the quadrant table ``q``
     coarse-grained to cells that fit in the cache, with per-cell error bounds), else from ``q``.
@@ -293,13 +274,11 @@ def certified_block(ix, iy, a0, u, amp, field, q, T, nc, shift, near, gmax, rule
     An event's pending sum goes through T (:func:`pair_sum_bounded`) with E, the bound on its error; where
     |u − P| exceeds (|∂P/∂s1| + |∂P/∂s2|)(E + both sums' float64 round-off) plus the round-off of forming s
     and P, the event's orientation is the one the sum through q gives, and it is decided from T. Every other
-    event takes the sum through q in event order (:func:`pair_sum`); so every orientation and eigenstrain is
-    that of :func:`interacting_block`. The local stress of an event with ``recorded[i]`` decided from T is
-    then made exact: its sum through q over the events before it, for all of them at once after the block
-    (:func:`banded_sum`, ``band`` rows of q at a time); the other events' out_s carry T's error (≤ E).
-    ``gmax`` = max |q| (for the round-off bound). Only for κ = rule[2] = 0 (with the film-length factor the
-    eigenstrain depends on the stress itself: :func:`interacting_block`). Returns how many events took the
-    sum through q in event order."""
+    event, every event with ``exact[i]`` (its local stress is recorded) takes the sum through q
+    (:func:`pair_sum`); so every orientation and eigenstrain, and every recorded local stress, is that of
+    :func:`interacting_block`; the other events' out_s carry T's error (≤ E). ``gmax`` = max |q| (for the
+    round-off bound). Only for κ = rule[2] = 0 (with the film-length factor the eigenstrain depends on the
+    stress itself: :func:`interacting_block`). Returns how many events took the sum through q."""
     n = a0.size
     L = field.shape[1]
     e1 = np.empty(n)
@@ -308,44 +287,31 @@ def certified_block(ix, iy, a0, u, amp, field, q, T, nc, shift, near, gmax, rule
     m2 = smean[1]
     chi = abs(rule[1])
     took = 0
-    fix = np.zeros(n, np.bool_)  # recorded events decided from T: their local stress made exact after
     S = 0.0  # Σ (|e1| + |e2|) over the events so far: gmax S + E bounds the sum of the terms' magnitudes
     for i in range(n):
         f1 = np.float64(field[0, iy[i], ix[i]]) + m1
         f2 = np.float64(field[1, iy[i], ix[i]]) + m2
-        p1, p2, E = pair_sum_bounded(T, nc, shift, near, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
-        s1 = f1 + p1
-        s2 = f2 + p2
-        p, w1, w2 = _probability(rule, s1, s2, np.cos(2.0 * a0[i]), np.sin(2.0 * a0[i]))
-        # E's own round-off (1.001), and both sums' float64 round-off (i terms each, reassociated)
-        r = 2.0 * (i + 8) * EPS * (gmax * S + E)
-        slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2) + 2.0 * E))  # forming s and P
-        if not abs(u[i] - p) > (w1 + w2) * (1.001 * E + r) + slack:
+        sure = False
+        if not exact[i]:
+            p1, p2, E = pair_sum_bounded(T, nc, shift, near, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
+            s1 = f1 + p1
+            s2 = f2 + p2
+            p, w1, w2 = _probability(rule, s1, s2, np.cos(2.0 * a0[i]), np.sin(2.0 * a0[i]))
+            # E's own round-off (1.001), and both sums' float64 round-off (i terms each, reassociated)
+            r = 2.0 * (i + 8) * EPS * (gmax * S + E)
+            slack = 2e-15 * (1.0 + chi * (abs(f1) + abs(f2) + abs(p1) + abs(p2) + 2.0 * E))  # forming s and P
+            sure = abs(u[i] - p) > (w1 + w2) * (1.001 * E + r) + slack
+        if not sure:
             p1, p2 = pair_sum(q, L, ix[i], iy[i], ix, iy, e1, e2, 0, i)
             s1 = f1 + p1
             s2 = f2 + p2
             took += 1
-        elif recorded[i]:
-            fix[i] = True
         e1[i], e2[i] = _decide(i, s1, s2, a0, u, amp, rule, out_e, out_s, out_sign)
-        if fix[i]:
-            out_s[i, 0] = f1  # the field and mean part; the exact pending sum is added below
-            out_s[i, 1] = f2
         S += abs(e1[i]) + abs(e2[i])
         m1 -= decay * e1[i]
         m2 -= decay * e2[i]
     smean[0] = m1
     smean[1] = m2
-    targets = np.flatnonzero(fix)
-    if targets.size:
-        rows = np.zeros(L + 1, np.int64)
-        xs, ys, e1s, e2s, js = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64)
-        sort_by_row(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s, js)
-        acc = np.zeros((targets.size, 2))
-        banded_sum(ix, iy, targets, q, L, rows, xs, ys, e1s, e2s, js, band, acc)
-        for k in range(targets.size):
-            out_s[targets[k], 0] += acc[k, 0]
-            out_s[targets[k], 1] += acc[k, 1]
     return took
 
 
@@ -485,18 +451,16 @@ def pair_sum_ref(table, xt, yt, xs, ys, e1, e2, p0, p1):
     return float(s[0]), float(s[1])
 
 
-def sort_by_row_ref(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s, js):
+def sort_by_row_ref(ix, iy, e1, e2, n, rows, xs, ys, e1s, e2s):
     order = np.argsort(iy[:n], kind="stable")
     rows[:] = np.searchsorted(iy[:n][order], np.arange(rows.size), side="left")
-    xs[:n], ys[:n], e1s[:n], e2s[:n], js[:n] = ix[:n][order], iy[:n][order], e1[:n][order], e2[:n][order], order
+    xs[:n], ys[:n], e1s[:n], e2s[:n] = ix[:n][order], iy[:n][order], e1[:n][order], e2[:n][order]
 
 
-def banded_sum_ref(ix, iy, targets, table, rows, xs, ys, e1s, e2s, js, acc):
-    """numpy reference of :func:`banded_sum` (full table, each target's earlier sources at once)."""
-    for k, t in enumerate(targets):
-        before = js[: rows[-1]] < t
-        acc[k] += pair_sum_ref(table, ix[t], iy[t], xs[before], ys[before], e1s[before], e2s[before], 0,
-                               int(before.sum()))
+def banded_sum_ref(ix, iy, t0, t1, table, rows, xs, ys, e1s, e2s, acc):
+    """numpy reference of :func:`banded_sum` (full table, all sources at once)."""
+    for t in range(t0, t1):
+        acc[t - t0] += pair_sum_ref(table, ix[t], iy[t], xs, ys, e1s, e2s, 0, rows[-1])
 
 
 def scatter_add_ref(ix, iy, e, out):

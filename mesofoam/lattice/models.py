@@ -79,6 +79,12 @@ def measured_footprint(params: LatticeParams) -> float:
     return max(0.0, 0.5 * (ws + wr) / params.site_area - 1.0 / 12.0)
 
 
+#: largest share of recorded events (exact local stresses) in a block for which the pending sums are
+#: certified; beyond it every sum goes through interacting_block (at L = 4096, CPU µs an event: every
+#: event recorded 260–264 certified against 173–200; every 4th 141–152 against 159–176)
+EXACT_SHARE_MAX = 0.4
+
+
 class ElasticModel:
     """The exact fast update: field at last flush + pending events through the real-space table."""
 
@@ -115,20 +121,24 @@ class ElasticModel:
         COUNTERS["field_allocations"] += 1
 
     def process(self, ev: Block, rule, smean, decay, out_e, out_s, out_sign):
-        if self.certify and rule[2] == 0.0:
+        if self.certify and rule[2] == 0.0 and self._recorded_share(ev) <= EXACT_SHARE_MAX:
             if self.bounded is None:
                 T, nc, near = bounded_table(self.pairs, self.L, K.CELL_SHIFT, K.NEAR)
                 # the table, its cells a row, their size, own cells; max |q| (the round-off bound; no temporary)
                 self.bounded = (T, nc, K.CELL_SHIFT, near, float(max(self.pairs.max(), -self.pairs.min())))
             T, nc, shift, near, gmax = self.bounded
-            recorded = np.ones(ev.a0.size, bool) if ev.recorded is None else ev.recorded
             self.exact_taken[0] += K.certified_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs,
                                                      T, nc, shift, near, gmax, rule, smean, decay,
-                                                     recorded, self.band, out_e, out_s, out_sign)
+                                                     ev.recorded, out_e, out_s, out_sign)
             self.exact_taken[1] += ev.a0.size
             return
         K.interacting_block(ev.ix, ev.iy, ev.a0, ev.u, ev.amp, self.field, self.pairs, rule,
                             smean, decay, out_e, out_s, out_sign, self.sub_block, self.band)
+
+    def _recorded_share(self, ev: Block) -> float:
+        """The share of the block's events whose local stress is recorded (1 if not known: then every
+        sum is exact, through interacting_block)."""
+        return 1.0 if ev.recorded is None else float(np.count_nonzero(ev.recorded)) / max(1, ev.recorded.size)
 
     def local(self, ix, iy, smean):
         """Stress (n, 2) at the sites as of the last flush (fixed time steps)."""

@@ -61,28 +61,20 @@ def test_pair_sum_sort_by_row_and_banded_sum_match_references(rng, L, variant):
     srt, ref = [], []
     for fn, out in ((K.sort_by_row, srt), (K.sort_by_row_ref, ref)):
         rows = np.zeros(L + 1, np.int64)
-        xs, ys, e1s, e2s, js = np.empty(ns, np.int64), np.empty(ns, np.int64), np.empty(ns), np.empty(ns), np.empty(ns, np.int64)
-        fn(ix, iy, e1, e2, ns, rows, xs, ys, e1s, e2s, js)
-        out.extend((rows, xs, ys, e1s, e2s, js))
+        xs, ys, e1s, e2s = np.empty(ns, np.int64), np.empty(ns, np.int64), np.empty(ns), np.empty(ns)
+        fn(ix, iy, e1, e2, ns, rows, xs, ys, e1s, e2s)
+        out.extend((rows, xs, ys, e1s, e2s))
     for a, b in zip(srt, ref):
         assert np.array_equal(a, b)
-    rows, xs, ys, e1s, e2s, js = srt
-    assert np.all(np.diff(ys) >= 0) and rows[-1] == ns and np.array_equal(np.sort(js), np.arange(ns))
-    assert np.array_equal(xs, ix[js]) and np.array_equal(e1s, e1[js])
-    # targets after every source (the sub-blocks' use), and targets among the sources (the recorded
-    # events' exact stresses: only the sources before each target count)
-    for targets in (np.arange(ns, ns + nt), np.array([0, 3, 57, 200, 201, ns - 1, 17])):
-        want = np.zeros((targets.size, 2))
-        K.banded_sum_ref(ix, iy, targets, table, rows, xs, ys, e1s, e2s, js, want)
-        assert np.abs(want[1:]).max() > 0.1
-        if targets[0] == 0:
-            assert np.all(want[0] == 0)  # nothing before the first event
-            direct = np.array(K.pair_sum_ref(table, ix[57], iy[57], ix, iy, e1, e2, 0, 57))
-            assert np.allclose(want[2], direct, rtol=1e-13, atol=1e-15)
-        for band in (1, 5, 7, L // 2 + 1, 100):
-            acc = np.zeros((targets.size, 2))
-            K.banded_sum(ix, iy, targets, q, L, rows, xs, ys, e1s, e2s, js, band, acc)
-            assert np.allclose(acc, want, rtol=0, atol=1e-13)
+    rows, xs, ys, e1s, e2s = srt
+    assert np.all(np.diff(ys) >= 0) and rows[-1] == ns
+    want = np.zeros((nt, 2))
+    K.banded_sum_ref(ix, iy, ns, ns + nt, table, rows, xs, ys, e1s, e2s, want)
+    assert np.abs(want).max() > 0.1
+    for band in (1, 5, 7, L // 2 + 1, 100):
+        acc = np.zeros((nt, 2))
+        K.banded_sum(ix, iy, ns, ns + nt, q, L, rows, xs, ys, e1s, e2s, band, acc)
+        assert np.allclose(acc, want, rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("L", [4, 16, 64, 512, 1024, 4096])

@@ -104,8 +104,8 @@ def test_bounded_table_bounds_every_offset(L, shift, near):
 def test_certified_sums_equal_the_per_event_references(engine_factory, control, law, table):
     """The certified decisions on the engine's path: every orientation (the strain series to 1e-12, the
     final field to 1e-10) and every recorded local stress (to 1e-10) as the per-event references, for both
-    orientation laws; the recorded events are decided from the bounded table too (where certain) and their
-    local stresses made exact after each block (banded_sum), every event or every 7th."""
+    orientation laws; with an event table of every 7th event most events are decided from the bounded
+    table alone; with every event recorded the blocks go through interacting_block (EXACT_SHARE_MAX)."""
     p = LatticeParams(G=1.0, c=1.0, lambda_mean=0.4, chi=3.0, R=1.0, alpha_law=law)
 
     def run(model, bounded=False):
@@ -125,9 +125,10 @@ def test_certified_sums_equal_the_per_event_references(engine_factory, control, 
     assert np.abs(a.strain.values - b.strain.values).max() < 1e-12
     took, n = ea.model.exact_taken
     assert a.local_s2.std() > 2 * 0.05
-    # the recorded ones are certified too (their stresses made exact after each block): most events are
-    # decided from the (here very coarse: 4 x 4 cells beyond 4 on 32 x 32) bounded table alone
-    assert n == 10_000 and 0 < took < n // 2
+    if table == 1:
+        assert took == n == 0  # every local stress recorded: interacting_block for every block
+    else:
+        assert n == 10_000 and n // table <= took < n // 2  # the recorded ones, and few others
 
 
 def _margin_case(law, L=64, n=400, seed=3):
@@ -144,7 +145,7 @@ def _margin_case(law, L=64, n=400, seed=3):
     rule = K.make_rule(law, 3.0)
     args = (ix, iy, a0, u, amp, np.zeros((2, L, L)), q, T, nc, 2, nr, float(np.abs(q).max()), rule)
     out = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-    K.certified_block(*args, np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), 3, *out)
+    K.certified_block(*args, np.array([0.0, 0.05]), 0.0, np.ones(n, bool), *out)
     e = out[0]
     dx, dy = np.abs(ix[-1] - ix[:-1]), np.abs(iy[-1] - iy[:-1])
     a, b = np.minimum(dx, L - dx), np.minimum(dy, L - dy)
@@ -172,14 +173,15 @@ def test_certified_margin_is_the_bound_it_states(law):
     assert E > 0 and abs(E_kernel - E) <= 1e-12 * E
     n = args[0].size
     assert 1e-3 < w * E < 0.1 and 0.1 < P < 0.9  # a margin to place u in, within (0, 1)
-    before = K.certified_block(*args, np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), 3, *out)  # the others
     for factor, exact_last in ((0.99, True), (1.01, False)):
         for side in (-1.0, 1.0):
             u = args[3].copy()
             u[-1] = P + side * factor * w * E
+            mask = np.ones(n, bool)
+            mask[-1] = False
             o = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-            took = K.certified_block(*args[:3], u, *args[4:], np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), 3, *o)
-            assert took == before - (1 if abs(args[3][-1] - P) <= w * E else 0) + exact_last
+            took = K.certified_block(*args[:3], u, *args[4:], np.array([0.0, 0.05]), 0.0, mask, *o)
+            assert took == n - 1 + exact_last
             assert o[2][-1] == (1.0 if side > 0 else -1.0) * -1.0  # u above P: the other orientation
 
 
@@ -213,7 +215,7 @@ def test_certified_block_decides_near_ties_from_the_exact_sum():
     assert np.array_equal(sign_ref, sign)
     out = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     took = K.certified_block(ix, iy, a0, u2, amp, field, q, T, nc, 2, nr, float(np.abs(q).max()), rule,
-                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), 5, *out)
+                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), *out)
     assert np.array_equal(out[2], sign_ref)
     assert np.abs(out[0] - e_ref).max() <= 1e-15
     assert near.sum() <= took <= near.sum() + n // 50
@@ -233,7 +235,7 @@ def test_certified_block_decides_near_ties_from_the_exact_sum():
     K.interacting_block(ix, iy, a0, u3, amp, field, q32, rule, np.array([0.0, 0.05]), 0.0, *ref3)
     o3 = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     took = K.certified_block(ix, iy, a0, u3, amp, field, q32, T32, nc32, 2, nr32, float(np.abs(q32).max()), rule,
-                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), 5, *o3)
+                             np.array([0.0, 0.05]), 0.0, np.zeros(n, bool), *o3)
     assert np.array_equal(ref3[2], o32[2]) and np.array_equal(o3[2], ref3[2])
     assert tie.sum() > 50 and took >= tie.sum()  # every tie (and maybe others) from the quadrant table
 
@@ -267,7 +269,7 @@ def test_certified_sums_with_the_film_length_factor_and_yielding(engine_factory)
             assert took == n == 0  # interacting_block for every block
         else:
             assert (a.kind.values == 1).sum() > 0  # yields happened and were recorded
-            assert 0 < took < n // 2  # recorded or not, most are decided from the bounded table
+            assert (a.kind.values == 0).sum() <= took < n // 2  # the recorded coarsening events, few others
 
 
 def test_the_engine_certifies_from_l_512():
