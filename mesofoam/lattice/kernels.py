@@ -80,10 +80,11 @@ def mean_field_block(a0, u, amp, rule, smean, decay, out_e, out_s, out_sign):
 
 
 @nb.njit(cache=True, inline="always")
-def _entry(L, H, dx, dy):
-    """Where the quadrant table (:func:`mesofoam.lattice.greens.quadrant_table`) holds the kernel at the
-    periodic offset (dx, dy), |dx|, |dy| < L: (k, o12, o21), the entry's first index and the offsets of
-    its G12 and G21 there (P, Q, R or S by the side). Branch-free (selects), unsigned indices."""
+def _fold(L, H, dx, dy):
+    """The periodic offset (dx, dy), |dx|, |dy| < L, folded onto the quadrant: (a, b, o12, o21) with
+    a = |dx|, b = |dy| of the nearer periodic image and o12, o21 the offsets of G12 and G21 in a
+    quadrant entry (P, Q, R or S by the side; :func:`mesofoam.lattice.greens.quadrant_table`).
+    Branch-free (selects), unsigned offsets."""
     nx = dx < 0
     a = -dx if nx else dx
     fx = a > H  # the periodic image on the other side is nearer
@@ -94,9 +95,17 @@ def _entry(L, H, dx, dy):
     fy = b > H
     b = L - b if fy else b
     ny = ny != fy
-    k = np.uint64((b * (H + 1) + a) * 6)  # unsigned: no negative-index wraparound code
     o12 = np.uint64(2 + 2 * (nx != ny) + nx)
-    return k, o12, o12 ^ np.uint64(1)
+    return a, b, o12, o12 ^ np.uint64(1)
+
+
+@nb.njit(cache=True, inline="always")
+def _entry(L, H, dx, dy):
+    """Where the quadrant table (:func:`mesofoam.lattice.greens.quadrant_table`) holds the kernel at the
+    periodic offset (dx, dy), |dx|, |dy| < L: (k, o12, o21), the entry's first index and the offsets of
+    its G12 and G21 there (:func:`_fold`). Unsigned indices."""
+    a, b, o12, o21 = _fold(L, H, dx, dy)
+    return np.uint64((b * (H + 1) + a) * 6), o12, o21  # unsigned: no negative-index wraparound code
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -236,20 +245,7 @@ def pair_sum_bounded(T, nc, shift, near, L, xt, yt, xs, ys, e1, e2, p0, p1):
     E = 0.0
     xs, ys, e1, e2 = xs[p0:p1], ys[p0:p1], e1[p0:p1], e2[p0:p1]
     for p in range(xs.size):
-        dx = xt - xs[p]
-        dy = yt - ys[p]
-        nx = dx < 0
-        a = -dx if nx else dx
-        fx = a > H
-        a = L - a if fx else a
-        nx = nx != fx
-        ny = dy < 0
-        b = -dy if ny else dy
-        fy = b > H
-        b = L - b if fy else b
-        ny = ny != fy
-        o12 = np.uint64(2 + 2 * (nx != ny) + nx)
-        o21 = o12 ^ np.uint64(1)
+        a, b, o12, o21 = _fold(L, H, xt - xs[p], yt - ys[p])
         own = (a < near) & (b < near)
         # cells of greens.CELL_FIELDS = 8 numbers, the bound at 6 (tests/lattice/test_pending_sums.py)
         k = np.uint64((b * near + a) if own else (base + (b >> shift) * nc + (a >> shift))) * np.uint64(8)
