@@ -421,6 +421,8 @@ class Coarsening:
                     err = exc
                     continue
                 _adopt(f, trial)
+                if self.lin.prob is not None:
+                    self.lin.prob.foam = f  # the trial's problem, now of the run's foam (the same arrays)
                 self.state.flips[quad] = nflip + 1
                 # one T1 per event, so each has its own strain jump; others due follow at once
                 self._finish_event("t1", pre, [done] + res.t1s, g0, s0, self._next_group(), after_t2=False)
@@ -499,8 +501,10 @@ class Coarsening:
         finally:
             self.lin.invalidate()
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
-        # preconditions the linear response that follows
+        # preconditions the linear response that follows, and its problem is the one of the new topology
+        # (``_adopt`` hands it the run's foam when the relaxation ran on a trial copy)
         self.lin.anchor = res.info.factor
+        self.lin.prob = res.info.prob if self._fast else None  # (the baseline builds its own, as before)
         return res
 
     def _remap(self) -> None:
@@ -510,12 +514,13 @@ class Coarsening:
             self.lin.invalidate()
 
     def _stress_now(self) -> float:
-        return float(self.sigma) if self.mode == "stress" else _shear_stress(self.foam)
+        return float(self.sigma) if self.mode == "stress" else _shear_stress(self.foam, self._fast)
 
     def _point(self, kind: str) -> None:
         f = self.foam
+        eb = self.lin.prob.eb if self._fast and self.lin.prob is not None else None
         self.records.series.append(SeriesPoint(self.time, self.strain, f.n_bubbles, f.box.area / f.n_bubbles,
-                                               _shear_stress(f), kind))
+                                               _shear_stress(f, self._fast, eb), kind))
 
     def _fix_degenerate(self) -> None:
         """Films of zero length (4-fold vertices) have no direction: swap them before any solve."""
@@ -535,8 +540,16 @@ class Coarsening:
             self.lin.invalidate()
 
 
-def _shear_stress(foam: Foam) -> float:
-    """σ12 (T/√⟨A⟩) of Eq. 5: the pressure term is isotropic, so it is left out (a third of the cost)."""
+def _shear_stress(foam: Foam, compiled: bool = False, eb: np.ndarray | None = None) -> float:
+    """σ12 (T/√⟨A⟩) of Eq. 5: the pressure term is isotropic, so it is left out (a third of the cost);
+    ``compiled``: by ``kernels.shear_stress`` (the same sum, to round-off), with the films' bubbles ``eb``
+    if known (``foam.edge_bubbles()``)."""
+    if compiled:
+        from . import kernels
+
+        eb = foam.edge_bubbles() if eb is None else eb
+        return float(kernels.shear_stress(np.ascontiguousarray(foam.pos), foam.pressure, foam.box.H, foam.edges,
+                                          foam.shift, eb, foam.box.area))
     return float(stress_tensor(foam, pressure_term=False)[0, 1])
 
 

@@ -51,6 +51,8 @@ class SolveInfo:
     shrinking: tuple = ()  # films below ``watch_length`` that shrank in the last step (early stop)
     roundoff: bool = False  # stopped within 1000 tol because no step reduced the residual further
     factor: object = field(default=None, repr=False, compare=False)  # the last factorisation used
+    # the EquilibriumProblem solved (at the foam's topology; its Jacobian pattern is built once per topology)
+    prob: object = field(default=None, repr=False, compare=False)
 
 
 class EquilibriumProblem:
@@ -279,8 +281,15 @@ class EquilibriumProblem:
 
     # --- admissibility ------------------------------------------------------------------------
     def admissible(self, X: np.ndarray, c_ref: np.ndarray, R=None):
-        """Whether a trial state is a valid foam: arcs exist, areas positive, no film flipped."""
+        """Whether a trial state is a valid foam: every arc exists (with 2 % to spare in curvature) and no
+        chord turned by a right angle or more from ``c_ref``'s (compiled: ``kernels.admissible``)."""
         pos, p, gamma = self.unpack(X)
+        if self.compiled:
+            from . import kernels
+
+            f = self.foam
+            return kernels.admissible(np.ascontiguousarray(pos), p, shear_matrix(gamma) @ f.box.H0, f.edges,
+                                      f.shift, self.eb, c_ref)
         c = self._chords(pos, gamma)
         kappa = p[self.eb[:, 0]] - p[self.eb[:, 1]]
         if not np.all(arc_valid(c, kappa * 1.02)):
@@ -361,10 +370,11 @@ class SolveOptions:
 
 @dataclass
 class _Trial:
-    """A candidate iterate: state vector, full residual, arc geometry, areas, reduced residual norm."""
+    """A candidate iterate: state vector, full residual, chords, arc geometry, areas, reduced residual norm."""
 
     X: np.ndarray
     R: np.ndarray
+    c: np.ndarray
     geo: object
     areas: np.ndarray
     nrm: float
@@ -442,11 +452,11 @@ class NewtonSolver:
         while t >= t_min:
             Xt = self.X + t * step
             if self.prob.admissible(Xt, self.c):
-                Rt, _, _, geot, areast = self.prob.evaluate(Xt)
+                Rt, _, ct, geot, areast = self.prob.evaluate(Xt)
                 nt = np.linalg.norm(Rt[self.keep])
                 nr = nt if rows is None else np.linalg.norm(Rt[rows])
                 if np.isfinite(nr) and nr < bound(t) * now:
-                    return "ok", _Trial(Xt, Rt, geot, areast, nt), t
+                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt), t
             t *= 0.5
         return "fail", None, None
 
@@ -515,13 +525,13 @@ class NewtonSolver:
         for _ in range(40):
             Xt = self.X + move()
             if self.prob.admissible(Xt, self.c):
-                Rt, _, _, geot, areast = self.prob.evaluate(Xt)
+                Rt, _, ct, geot, areast = self.prob.evaluate(Xt)
                 Mt = self._merit(geot, areast, Xt)
                 nt = np.linalg.norm(Rt[self.keep])
                 if np.isfinite(Mt) and (Mt < self.M or nt < 0.5 * self.nrm):
                     self.fallbacks += 1
                     self.tau = min(2.0 * self.tau, 1.0)
-                    return "ok", _Trial(Xt, Rt, geot, areast, nt)
+                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt)
             self.tau *= 0.5
             corr *= 0.5
         return "fail", None
@@ -564,8 +574,7 @@ class NewtonSolver:
         """Move to ``trial``; True if the solve must stop there (a watched film left collapsing)."""
         prob = self.prob
         L_old = self.geo.L
-        self.X, self.R, self.geo, self.areas = trial.X, trial.R, trial.geo, trial.areas
-        self.c = prob._chords(*prob.unpack(self.X)[::2])
+        self.X, self.R, self.c, self.geo, self.areas = trial.X, trial.R, trial.c, trial.geo, trial.areas
         self.J = None
         self.nrm = np.linalg.norm(self.R[self.keep])
         self.M = self._merit(self.geo, self.areas, self.X)
@@ -612,7 +621,7 @@ class NewtonSolver:
         converged = bool(max(fr, ar, st) < self.opt.tol) or self.roundoff
         self.prob.store(self.X)
         info = SolveInfo(it, float(self.nrm), float(fr), float(ar), float(st), self.fallbacks, converged,
-                         self.shrinking, self.roundoff, factor=self.factor)
+                         self.shrinking, self.roundoff, factor=self.factor, prob=self.prob)
         if not converged and not self.shrinking and self.opt.raise_on_fail:
             raise ConvergenceError(
                 f"equilibrium not reached after {it} iterations (force {fr:.2e}, area {ar:.2e}, "

@@ -35,6 +35,40 @@ def _fg(beta):
 
 
 @nb.njit(cache=True)
+def admissible(pos, p, H, edges, shift, eb, c_ref):
+    """``EquilibriumProblem.admissible``: every film's arc exists at 1.02 × its curvature (|κ| L < 2,
+    L > 0) and its chord (as :func:`evaluate` forms it) has a positive dot product with ``c_ref``'s."""
+    for e in range(edges.shape[0]):
+        a, b = edges[e, 0], edges[e, 1]
+        s0, s1 = shift[e, 0], shift[e, 1]
+        cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
+        cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
+        L = math.hypot(cx, cy)
+        k = (p[eb[e, 0]] - p[eb[e, 1]]) * 1.02
+        if not (abs(k) * L < 2.0 and L > 0):
+            return False
+        if cx * c_ref[e, 0] + cy * c_ref[e, 1] <= 0:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def shear_stress(pos, p, H, edges, shift, eb, area):
+    """σ12 of Eq. 5 without its isotropic pressure term (``coarsen._shear_stress``), T/sqrt<A>: Σ over the
+    films of ∫ t1 t2 dl = cos β cx cy / L (β = arcsin(κ L / 2)), over the box area."""
+    s = 0.0
+    for e in range(edges.shape[0]):
+        a, b = edges[e, 0], edges[e, 1]
+        s0, s1 = shift[e, 0], shift[e, 1]
+        cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
+        cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
+        L = math.hypot(cx, cy)
+        sb = min(max(0.5 * (p[eb[e, 0]] - p[eb[e, 1]]) * L, -1.0), 1.0)
+        s += math.cos(math.asin(sb)) * cx * cy / L
+    return s / area
+
+
+@nb.njit(cache=True)
 def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_start, ptr, target,
              sigma, area, stress, jac, index, R, c, L, beta, length, seg, t_tail, t_head, areas, rows, cols, vals):
     """Fill R (n,), the chords c and tangents t_tail, t_head (E, 2), the film arrays L, beta, length, seg

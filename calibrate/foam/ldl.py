@@ -49,15 +49,34 @@ class Pattern:
         counts = np.bincount(col[up], minlength=m)
         self.k_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.k_indices = A.indices[up].astype(np.int32)
-        key = col * n + row  # increasing: CSC with sorted indices
         self.offdiag = np.flatnonzero(inside & (row != col))
-        mirror = row[self.offdiag] * n + col[self.offdiag]  # the key of (j, i) for each (i, j)
-        at = np.minimum(np.searchsorted(key, mirror), len(key) - 1)
-        self.mirror = np.where(key[at] == mirror, at, -1)
+        self.mirror = _mirror(A, inside, row, col, m, self.offdiag)
         self.border_at = np.flatnonzero(~inside)
         self.border_row, self.border_col = row[self.border_at], col[self.border_at]
         self.m, self.border = m, border
         self.spare: list = []
+
+
+def _mirror(A: sp.csc_matrix, inside: np.ndarray, row: np.ndarray, col: np.ndarray, m: int,
+            offdiag: np.ndarray) -> np.ndarray:
+    """The position in A of the mirror (j, i) of each entry (i, j) at ``offdiag`` (−1 if none). K's entries
+    (``inside``) are numbered by their positions in A and transposed (scipy's CSR → CSC, O(nnz)): where
+    K's pattern is symmetric, as the Jacobian's is, the transpose's numbers in K's own order are the
+    mirrors. Else by binary search of the keys."""
+    at = np.flatnonzero(inside)
+    k_indptr = np.concatenate([[0], np.cumsum(np.bincount(col[inside], minlength=m))])
+    k_indices = A.indices[inside]
+    T = sp.csr_matrix((at, k_indices, k_indptr), shape=(m, m)).tocsc()  # T[i, j] = position of (j, i)
+    T.sort_indices()
+    if np.array_equal(T.indptr, k_indptr) and np.array_equal(T.indices, k_indices):
+        where = np.empty(len(A.indices), np.int64)
+        where[at] = T.data
+        return where[offdiag]
+    n = A.shape[0]
+    key = col * n + row  # increasing: CSC with sorted indices
+    mirror = row[offdiag] * n + col[offdiag]  # the key of (j, i) for each (i, j)
+    pos = np.minimum(np.searchsorted(key, mirror), len(key) - 1)
+    return np.where(key[pos] == mirror, pos, -1)
 
 
 _PATTERNS: dict = {}
@@ -121,6 +140,8 @@ class BorderedLDL:
                 self.release()
                 raise ValueError("singular border (Schur complement)")
             self._W, self._C, self._Sinv = W, C, np.linalg.inv(S)
+            if border == 1:  # the creep runs' border (σ12 row, γ column): scalars and vectors
+                self._w, self._c, self._s = W[:, 0].copy(), C[0].copy(), float(self._Sinv[0, 0])
 
     def solve(self, f: np.ndarray) -> np.ndarray:
         """x with A x = f (unverified; f of length n)."""
@@ -128,6 +149,13 @@ class BorderedLDL:
         z = self._solver.solve(np.ascontiguousarray(f[:m]))
         if m == len(f):
             return z
+        if len(f) == m + 1:
+            y = self._s * (f[m] - self._c @ z)
+            x = np.empty(m + 1)
+            np.multiply(self._w, -y, out=x[:m])
+            x[:m] += z
+            x[m] = y
+            return x
         y = self._Sinv @ (f[m:] - self._C @ z)
         return np.concatenate([z - self._W @ y, y])
 

@@ -21,6 +21,7 @@ columns that changed (:class:`LowRankFactor`, the Woodbury identity).
 """
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -151,6 +152,13 @@ class Factor:
         except RuntimeError:
             self._lu, self._kind = None, None
 
+    def unverified(self):
+        """The fastest x = A⁻¹ b, unverified and not checked for finiteness (GMRES's preconditioner): the
+        LDLᵀ solve itself, else :meth:`solve` with ``verify=False`` (None if singular)."""
+        if self._kind == "ldl":
+            return self._ldl.solve
+        return lambda b: self.solve(b, verify=False)
+
     def solve(self, b: np.ndarray, verify: bool = True, check: float = 1e-8) -> np.ndarray | None:
         """x with A x = b, or None if A is singular."""
         if self._kind is None:
@@ -264,6 +272,10 @@ class LowRankFactor:
 
     def __setstate__(self, state):
         self.__init__(state["base"], state["J"], state["S"])
+
+    def unverified(self):
+        """x = P⁻¹ b unverified (GMRES's preconditioner), as :meth:`Factor.unverified`."""
+        return self.solve
 
     def solve(self, b: np.ndarray, verify: bool = False, check: float = 1e-8) -> np.ndarray | None:
         """x = P⁻¹ b (Woodbury); ``verify``: checked against P as :meth:`Factor.solve` does."""
@@ -395,8 +407,9 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
     whose numbers it gives to round-off): Arnoldi by classical Gram–Schmidt twice
     on a preallocated basis (matrix products), the least squares by Givens rotations updated each
-    iteration, so an iteration costs one triangular solve, one product with A and O(k n) flops. Returns
-    (x, iterations) or (None, iterations) if not converged. Deterministic."""
+    iteration (on Python floats), so an iteration costs one triangular solve (``factor.unverified``),
+    one product with A and O(k n) flops. Returns (x, iterations) or (None, iterations) if not converged
+    or not finite. Deterministic."""
     if not KRYLOV:
         return None, 0
     n = len(b)
@@ -404,30 +417,35 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     if bn == 0.0:
         return np.zeros_like(b), 0
     goal = rtol * bn + atol
+    apply = factor.unverified()
     Q = np.empty((maxiter + 1, n))
     Z = np.empty((maxiter, n))
     R = np.zeros((maxiter, maxiter))  # the rotated Hessenberg matrix (upper triangular)
-    cs, sn = np.zeros(maxiter), np.zeros(maxiter)
-    g = np.zeros(maxiter + 1)
+    cs, sn = [0.0] * maxiter, [0.0] * maxiter
+    g = [0.0] * (maxiter + 1)
     g[0] = bn
-    Q[0] = b / bn
+    np.multiply(b, 1.0 / bn, out=Q[0])
     k = 0
     converged = False
     while k < maxiter:
-        z = factor.solve(Q[k], verify=False)
+        z = apply(Q[k])
         if z is None:
             return None, k
         Z[k] = z
         w = A @ z
-        h = Q[:k + 1] @ w
-        v = w - h @ Q[:k + 1]
-        h2 = Q[:k + 1] @ v
-        v -= h2 @ Q[:k + 1]
+        Qk = Q[:k + 1]
+        h = Qk @ w
+        v = w - h @ Qk
+        h2 = Qk @ v
+        v -= h2 @ Qk
         h += h2
-        hn = float(np.linalg.norm(v))
+        hn = math.sqrt(float(v @ v))
+        if not math.isfinite(hn):  # a non-finite preconditioned vector
+            return None, k + 1
+        h = h.tolist()
         for i in range(k):  # the earlier rotations
             h[i], h[i + 1] = cs[i] * h[i] + sn[i] * h[i + 1], -sn[i] * h[i] + cs[i] * h[i + 1]
-        r = float(np.hypot(h[k], hn))
+        r = math.hypot(h[k], hn)
         cs[k], sn[k] = (1.0, 0.0) if r == 0.0 else (h[k] / r, hn / r)
         h[k] = r
         R[:k + 1, k] = h
@@ -437,10 +455,10 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
         if abs(g[k]) <= goal or hn <= 1e-14 * bn:
             converged = True
             break
-        Q[k] = v / hn
+        np.multiply(v, 1.0 / hn, out=Q[k])
     if not converged:
         return None, k
-    y = np.linalg.solve(R[:k, :k], g[:k])
+    y = np.linalg.solve(R[:k, :k], np.array(g[:k]))
     x = y @ Z[:k]
     if np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= 2 * goal:
         return x, k

@@ -120,3 +120,31 @@ def test_low_rank_updated_anchor_is_the_baseline_run(foams, monkeypatch):
     np.testing.assert_allclose([p.time for p in cf.series], [p.time for p in cb.series], rtol=1e-9)
     np.testing.assert_allclose([p.strain for p in cf.series], [p.strain for p in cb.series], rtol=0, atol=1e-9)
     np.testing.assert_allclose([r.shear_modulus for r in cf.t1s], [r.shear_modulus for r in cb.t1s], rtol=1e-8)
+
+
+def test_the_problem_of_an_events_relaxation_is_the_runs_next_problem(foams):
+    """The fast path keeps the equilibrium problem its relaxation after an event built (its Jacobian
+    pattern is made once per topology): after every T1 and T2 it is the run's problem, of the run's foam
+    (not of the trial copy the T1 was relaxed on), with the incidence of a problem built afresh, and
+    storing a state through it moves the run's foam."""
+    from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
+
+    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
+    seen = set()
+    while len(seen) < 2:
+        kind = c.advance()
+        if kind == "step":
+            continue
+        seen.add(kind)
+        prob = c.lin.prob
+        assert prob is not None and prob.foam is c.foam
+        fresh = EquilibriumProblem(c.foam, "stress", 0.03, compiled=True)
+        for k in ("eb", "loop_e", "loop_s", "loop_start", "keep"):
+            np.testing.assert_array_equal(getattr(prob, k), getattr(fresh, k))
+        X = prob.pack()
+        X[2] += 1e-9
+        prob.store(X)
+        assert c.foam.pos[1, 0] == X[2]
+        X[2] -= 1e-9
+        prob.store(X)
+    assert seen == {"t1", "t2"}

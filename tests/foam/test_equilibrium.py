@@ -222,3 +222,41 @@ def test_compiled_kernels_equal_the_numpy_reference(mode, curved):
             assert abs(Jb - Ja).max() <= 1e-13 * abs(Ja).max()
     small = np.mean(np.abs(ga.beta) < 1e-3)  # both branches of the arc formulas are exercised
     assert small < 0.1 if curved else small == 1.0
+
+
+@pytest.mark.parametrize("curved", [False, True])
+def test_compiled_admissibility_and_shear_stress_equal_the_numpy_reference(curved):
+    """kernels.admissible decides as EquilibriumProblem.admissible's numpy reference on trial states that
+    pass and that fail both ways (an arc too curved to exist, a film turned over), and
+    kernels.shear_stress is σ12 of geometry.stress_tensor (without its pressure term) to round-off."""
+    from mesofoam.calibrate.foam import coarsen
+
+    f = voronoi_foam(60, 4, areas="voronoi")
+    relax(f, tol=1e-11)
+    f.box.gamma = 0.17
+    f.pressure = np.random.default_rng(2).normal(0.0, 0.2, f.n_bubbles) if curved else np.zeros(f.n_bubbles)
+    ref = EquilibriumProblem(f, "stress", 0.03, compiled=False)
+    new = EquilibriumProblem(f, "stress", 0.03, compiled=True)
+    X = ref.pack()
+    c = ref._chords(*ref.unpack(X)[::2])
+    L = np.hypot(*c.T)
+    e = int(np.argmin(L))
+    a, b = f.edges[e]
+    rng = np.random.default_rng(5)
+    trials = [X + 0.01 * L.min() * rng.normal(size=len(X)) for _ in range(3)]
+    turned = X.copy()  # the shortest film's head moved past its tail: the chord turns over
+    turned[2 * b: 2 * b + 2] -= 2.0 * c[e]
+    bent = X.copy()  # a pressure jump across a film larger than 2 / L: no arc spans it
+    pl, pr = ref.eb[int(np.argmax(L))]
+    bent[2 * ref.V + pl] += 2.5 / L.max()
+    bent[2 * ref.V + pr] -= 2.5 / L.max()
+    decided = []
+    for Xt in trials + [turned, bent]:
+        want = ref.admissible(Xt, c)
+        assert new.admissible(Xt, c) == want
+        decided.append(want)
+    assert decided == [True, True, True, False, False]
+    sig = coarsen._shear_stress(f)
+    assert abs(coarsen._shear_stress(f, compiled=True) - sig) <= 1e-14 * max(1.0, abs(sig))
+    assert abs(coarsen._shear_stress(f, True, new.eb) - sig) <= 1e-14 * max(1.0, abs(sig))
+    assert abs(sig) > 1e-3  # the sheared cell carries a stress: the comparison is not of zeros

@@ -167,3 +167,27 @@ def test_a_failed_ldl_solve_is_rescued_by_gmres_on_its_factors(monkeypatch):
     assert out[True][0] == out[False][0] > 0
     assert out[True][1] == pytest.approx(out[False][1], rel=1e-12)
     np.testing.assert_allclose(out[True][2], out[False][2], atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_pattern_mirrors_are_those_of_a_key_search(mode):
+    """ldl.Pattern finds the mirror (j, i) of every off-diagonal entry of K by transposing K's numbered
+    pattern; that is the binary search of the keys for the Jacobian's symmetric pattern and, through the
+    search it falls back on, for a pattern that lost one entry (its mirror then absent: −1)."""
+    prob, J, _ = _jacobian(mode, True, moved=0.01)
+    col3 = J.indices[J.indptr[3]:J.indptr[4]]
+    r = int(col3[col3 != 3][0])  # an off-diagonal entry (r, 3) of K
+    C = J.tocoo()
+    keep = ~((C.col == 3) & (C.row == r))
+    D = sp.csc_matrix((C.data[keep], (C.row[keep], C.col[keep])), shape=J.shape)
+    D.sort_indices()
+    for A, absent in ((J, 0), (D, 1)):
+        p = ldl.Pattern(A, prob.border)
+        n = A.shape[0]
+        col = np.repeat(np.arange(n), np.diff(A.indptr))
+        row = A.indices.astype(np.int64)
+        key = col * n + row
+        want = row[p.offdiag] * n + col[p.offdiag]
+        at = np.minimum(np.searchsorted(key, want), len(key) - 1)
+        np.testing.assert_array_equal(p.mirror, np.where(key[at] == want, at, -1))
+        assert (p.mirror < 0).sum() == absent
