@@ -96,25 +96,26 @@ def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_st
         cx_[e], cy_[e] = cx, cy
         kap = p[eb[e, 0]] - p[eb[e, 1]]
         Le = math.hypot(cx, cy)
-        phi = math.atan2(cy, cx)
         sb = min(1.0, max(-1.0, 0.5 * kap * Le))
         be = math.asin(sb)
         f, fp, g, gp = _fg(be)
         L[e], beta[e], length[e], seg[e] = Le, be, Le * f, Le * Le * g
-        cm, sm = math.cos(phi - be), math.sin(phi - be)
-        cp, sp = math.cos(phi + be), math.sin(phi + be)
+        # the tangents at φ ∓ β (φ the chord's angle) from cos φ = cx/L, sin φ = cy/L, sin β = sb and cos β
+        # (as the numpy reference: cos(arcsin 1) is 6e-17, not 0), without φ itself
+        cosb = math.cos(be)
+        ux, uy = cx / Le, cy / Le
+        cm, sm = ux * cosb + uy * sb, uy * cosb - ux * sb
+        cp, sp = ux * cosb - uy * sb, uy * cosb + ux * sb
         t_tail[e, 0], t_tail[e, 1] = cm, sm
         t_head[e, 0], t_head[e, 1] = -cp, -sp
         R[2 * a] += cm
         R[2 * a + 1] += sm
         R[2 * b] -= cp
         R[2 * b + 1] -= sp
-        cosb = math.cos(be)
         if stress:
             hsum += cosb * cx * cy / Le
         if not jac:
             continue
-        ux, uy = cx / Le, cy / Le
         gphi0, gphi1 = -uy / Le, ux / Le
         gb0, gb1, gb2 = 0.5 * kap * ux / cosb, 0.5 * kap * uy / cosb, 0.5 * Le / cosb
         dseg[e, 0] = 2 * Le * g * ux + Le * Le * gp * gb0
@@ -136,7 +137,7 @@ def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_st
                                   stress, gamma_col, dsh[e, 0], dsh[e, 1], index)
         if stress:  # stress row: h = cos β cx cy / L per film, over the cell area
             q = cx * cy / Le
-            sbe = math.sin(be)
+            sbe = sb
             L3 = Le * Le * Le
             dq0 = cy / Le - cx * cx * cy / L3
             dq1 = cx / Le - cx * cy * cy / L3
