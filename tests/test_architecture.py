@@ -144,6 +144,8 @@ DEFERRED = {
     ("mesofoam.scene", "mesofoam.lattice.engine"): "numba loads when a run is built, not when a scene is read",
     ("mesofoam.lattice.effects", "mesofoam.lattice"): "numba kernels and FFT plans load when a run is built",
     ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",
+    ("mesofoam.calibrate.foam.linsolve", "mesofoam.calibrate.foam"): "numba only on the compiled path (gmres_ldl)",
+    ("mesofoam.calibrate.foam.coarsen", "mesofoam.calibrate.foam"): "numba only on the compiled path (kernels)",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.foam.relax"): "scipy loads when a run starts, not when a "
                                                                      "scene naming effects is read",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.frames"): "xarray loads when a run records frames, not "

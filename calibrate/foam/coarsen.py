@@ -77,10 +77,10 @@ RESPONSE_RTOL, RESPONSE_RTOL_FAST = 1e-10, 1e-8
 
 
 def _gmres(fast, J, b, factor):
-    """J x = b by GMRES preconditioned with ``factor``: ``fast``, by ``linsolve.gmres`` to
-    RESPONSE_RTOL_FAST; else by the baseline's ``linsolve.krylov`` to RESPONSE_RTOL."""
+    """J x = b by GMRES preconditioned with ``factor``: ``fast``, by ``linsolve.gmres`` (compiled, as every
+    fast run is) to RESPONSE_RTOL_FAST; else by the baseline's ``linsolve.krylov`` to RESPONSE_RTOL."""
     if fast:
-        return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL_FAST)
+        return linsolve.gmres(J, b, factor, rtol=RESPONSE_RTOL_FAST, compiled=True)
     return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
 
 

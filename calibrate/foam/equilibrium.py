@@ -20,6 +20,7 @@ block); :func:`is_stable` checks a minimum, not a saddle, from the inertia of th
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -352,7 +353,8 @@ class SolveOptions:
     factorisation (False, the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
     equilibrium both reach the same one; from a raw start the damped path, and so the T1s on the way and
     the local minimum reached, can differ: relaxations of raw starts keep the default;
-    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``);
+    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``) and, on the fast path,
+    the compiled GMRES (``linsolve.gmres(compiled=True)``);
     ldl: fresh factorisations by bordered LDLᵀ (``linsolve.Factor``'s ``border``: SuperLU's solution to
     round-off, about half its cost) on the default path too; the fast path always has it.
     """
@@ -396,7 +398,7 @@ class NewtonSolver:
         self.upset = upset  # bubbles an event just upset: the fast path relaxes the patch around them first
         self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
-        self.gmres = linsolve.gmres if options.fast else linsolve.krylov
+        self.gmres = functools.partial(linsolve.gmres, compiled=options.compiled) if options.fast else linsolve.krylov
         self.keep = prob.keep
         self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
         self.npr = prob.F - 1

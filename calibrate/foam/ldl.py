@@ -125,6 +125,7 @@ class BorderedLDL:
             raise ValueError(f"LDLᵀ failed: {exc}") from None
         self._p, self._solver = p, solver
         self.m = m
+        self.border = border
         if border:
             full = np.zeros((A.shape[0], border))  # the last border columns, and the last rows below
             rows = np.zeros((border, m))
@@ -158,6 +159,21 @@ class BorderedLDL:
             return x
         y = self._Sinv @ (f[m:] - self._C @ z)
         return np.concatenate([z - self._W @ y, y])
+
+    def arrays(self):
+        """QDLDL's factors for the compiled solves (``gmres_ldl``): (Lp, Li as uint32 views, Lx, 1/D, P as
+        uint32, w, c, s of the border, ``gmres_ldl.ldl_solve``); None for a border wider than 1. Copied out
+        once, on first use (QDLDL's solver may be refactorised for another matrix after ``release``)."""
+        if self.border > 1:
+            return None
+        if getattr(self, "_arrays", None) is None:
+            L, D, P = self._solver.factors()
+            L = L.tocsc()
+            empty = np.zeros(0)
+            w, c, s = (self._w, self._c, self._s) if self.border else (empty, empty, 0.0)
+            self._arrays = (L.indptr.astype(np.int32).view(np.uint32), L.indices.astype(np.int32).view(np.uint32),
+                            np.ascontiguousarray(L.data), 1.0 / D, np.asarray(P, np.int32).view(np.uint32), w, c, s)
+        return self._arrays
 
     def release(self) -> None:
         """Give the QDLDL solver back to its pattern (its factorisation is not used any more)."""

@@ -152,6 +152,11 @@ class Factor:
         except RuntimeError:
             self._lu, self._kind = None, None
 
+    def ldl_arrays(self):
+        """The LDLᵀ factors as arrays for the compiled GMRES (``ldl.BorderedLDL.arrays``), or None if this
+        factorisation is not an LDLᵀ one."""
+        return self._ldl.arrays() if self._kind == "ldl" else None
+
     def unverified(self):
         """The fastest x = A⁻¹ b, unverified and not checked for finiteness (GMRES's preconditioner): the
         LDLᵀ solve itself, else :meth:`solve` with ``verify=False`` (None if singular)."""
@@ -402,14 +407,21 @@ def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, at
     return None, maxiter
 
 
+def _u32(a: np.ndarray) -> np.ndarray:
+    """Non-negative indices as uint32 (a view of int32 ones)."""
+    return np.ascontiguousarray(a, np.int32).view(np.uint32)
+
+
 def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
-          maxiter: int = KRYLOV_MAXITER) -> tuple[np.ndarray | None, int]:
+          maxiter: int = KRYLOV_MAXITER, compiled: bool = False) -> tuple[np.ndarray | None, int]:
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
     whose numbers it gives to round-off): Arnoldi by classical Gram–Schmidt twice
     on a preallocated basis (matrix products), the least squares by Givens rotations updated each
     iteration (on Python floats), so an iteration costs one triangular solve (``factor.unverified``),
-    one product with A and O(k n) flops. Returns (x, iterations) or (None, iterations) if not converged
-    or not finite. Deterministic."""
+    one product with A and O(k n) flops. ``compiled`` (the runs that load numba anyway), with an LDLᵀ
+    ``factor`` and A in CSC: all of it in one compiled call (:mod:`gmres_ldl`: the same iterates, 1.3–1.5×
+    faster at 400 bubbles). Returns (x, iterations) or (None, iterations) if not converged or not
+    finite. Deterministic."""
     if not KRYLOV:
         return None, 0
     n = len(b)
@@ -417,6 +429,14 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     if bn == 0.0:
         return np.zeros_like(b), 0
     goal = rtol * bn + atol
+    arrays = factor.ldl_arrays() if compiled and isinstance(factor, Factor) and sp.isspmatrix_csc(A) else None
+    if arrays is not None:
+        from . import gmres_ldl  # numba: only the fast path gets here
+
+        x = np.empty(n)
+        k = gmres_ldl.gmres(_u32(A.indptr), _u32(A.indices), np.ascontiguousarray(A.data, float),
+                            np.ascontiguousarray(b, float), *arrays, float(goal), int(maxiter), x)
+        return (x, k) if k > 0 else (None, -k)
     apply = factor.unverified()
     Q = np.empty((maxiter + 1, n))
     Z = np.empty((maxiter, n))

@@ -192,3 +192,35 @@ def test_woodbury_update_pickles_and_refuses_large_ranks(monkeypatch):
     monkeypatch.setattr(linsolve, "LOWRANK_MAX", 4)
     assert linsolve.follow(linsolve.factorize(Ja), J) is None
     assert linsolve.follow(linsolve.factorize(Ja[:-1, :-1]), J) is None  # other unknowns
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_compiled_gmres_is_the_python_gmres(mode):
+    """With an LDLᵀ preconditioner linsolve.gmres runs compiled (gmres_ldl): the same iterations and
+    solution to round-off as its Python loop, with and without the border (imposed stress and strain);
+    not converged within maxiter, or a non-finite preconditioner, gives None as there."""
+    from mesofoam.calibrate.foam.relax import relax
+
+    f = voronoi_foam(80, 5, areas="voronoi")
+    relax(f, mode, 0.01)
+    prob = EquilibriumProblem(f, mode, 0.01, compiled=True)
+    X = prob.pack()
+    J0 = prob.evaluate(X, jacobian=True)[1]
+    X[: 2 * prob.V] += 1e-3 * np.random.default_rng(1).standard_normal(2 * prob.V)
+    R, J, *_ = prob.evaluate(X, jacobian=True)
+    M = linsolve.factorize(J0, prob.border)
+    assert M._kind == "ldl" and M.ldl_arrays() is not None
+    b = -R[prob.keep]
+    out = {}
+    for compiled in (False, True):
+        out[compiled] = [linsolve.gmres(J, b, M, rtol=r, compiled=compiled) for r in (1e-6, 1e-12)] + \
+            [linsolve.gmres(J, b, M, rtol=1e-12, maxiter=2, compiled=compiled), linsolve.gmres(J, 0 * b, M)]
+    for (xa, na), (xb, nb) in zip(out[False][:2], out[True][:2]):
+        assert na == nb > 1
+        np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-12 * np.abs(xa).max())
+    assert out[True][2] == (None, 2) and out[False][2] == (None, 2)
+    assert out[True][3][1] == 0 and not out[True][3][0].any()
+    bad = linsolve.factorize(J0, prob.border)
+    Lp, Li, Lx, Dinv, *rest = bad.ldl_arrays()
+    Dinv[0] = np.nan  # a spoiled factorisation: not finite
+    assert linsolve.gmres(J, b, bad, rtol=1e-6, compiled=True)[0] is None
