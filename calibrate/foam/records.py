@@ -152,7 +152,7 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
         iL, iR = pre_index[ids[0]], pre_index[ids[1]]
         small, other = (0, 1) if pre_area[iL] <= pre_area[iR] else (1, 0)
         order = [ids[small], ids[other], ids[2], ids[3]]
-        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]]))
+        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]], pre_geo))
         alpha_b = float(fold_angle(np.arctan2(v[1, -1], v[0, -1])))
         film = _film_between(post_eb, now_index[ids[2]], now_index[ids[3]], r.film)
         c = f.chords()[film]
