@@ -118,6 +118,8 @@ def gmres(Ap, Ai, Ax, b, Lp, Li, Lx, Dinv, P, w, c, s, goal, maxiter, x):
         if abs(g[k]) <= goal or hn <= 1e-14 * bn:
             y = np.empty(k)  # R y = g by back substitution
             for i in range(k - 1, -1, -1):
+                if R[i, i] == 0.0:  # a singular least-squares system (A z = 0): no solution
+                    return -k
                 acc = g[i]
                 for j in range(i + 1, k):
                     acc -= R[i, j] * y[j]

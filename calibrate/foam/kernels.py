@@ -63,8 +63,9 @@ def shear_stress(pos, p, H, edges, shift, eb, area):
         cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
         cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
         L = math.hypot(cx, cy)
-        sb = min(max(0.5 * (p[eb[e, 0]] - p[eb[e, 1]]) * L, -1.0), 1.0)
-        s += math.cos(math.asin(sb)) * cx * cy / L
+        if L > 0:  # a zero chord carries no stress
+            sb = min(max(0.5 * (p[eb[e, 0]] - p[eb[e, 1]]) * L, -1.0), 1.0)
+            s += math.cos(math.asin(sb)) * cx * cy / L
     return s / area
 
 
@@ -103,7 +104,7 @@ def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_st
         # the tangents at φ ∓ β (φ the chord's angle) from cos φ = cx/L, sin φ = cy/L, sin β = sb and cos β
         # (as the numpy reference: cos(arcsin 1) is 6e-17, not 0), without φ itself
         cosb = math.cos(be)
-        ux, uy = cx / Le, cy / Le
+        ux, uy = (cx / Le, cy / Le) if Le > 0 else (1.0, 0.0)  # a zero chord: φ = 0, as atan2(0, 0)
         cm, sm = ux * cosb + uy * sb, uy * cosb - ux * sb
         cp, sp = ux * cosb - uy * sb, uy * cosb + ux * sb
         t_tail[e, 0], t_tail[e, 1] = cm, sm
@@ -112,7 +113,7 @@ def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_st
         R[2 * a + 1] += sm
         R[2 * b] -= cp
         R[2 * b + 1] -= sp
-        if stress:
+        if stress and Le > 0:
             hsum += cosb * cx * cy / Le
         if not jac:
             continue

@@ -429,7 +429,8 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
     if bn == 0.0:
         return np.zeros_like(b), 0
     goal = rtol * bn + atol
-    arrays = factor.ldl_arrays() if compiled and isinstance(factor, Factor) and sp.isspmatrix_csc(A) else None
+    arrays = factor.ldl_arrays() if (compiled and isinstance(factor, Factor) and sp.isspmatrix_csc(A)
+                                     and A.shape == factor.A.shape == (n, n)) else None
     if arrays is not None:
         from . import gmres_ldl  # numba: only the fast path gets here
 

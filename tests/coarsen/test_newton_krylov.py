@@ -131,7 +131,9 @@ def test_the_problem_of_an_events_relaxation_is_the_runs_next_problem(foams):
 
     c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
     seen = set()
-    while len(seen) < 2:
+    for _ in range(400):
+        if len(seen) == 2:
+            break
         kind = c.advance()
         if kind == "step":
             continue

@@ -250,13 +250,27 @@ def test_compiled_admissibility_and_shear_stress_equal_the_numpy_reference(curve
     pl, pr = ref.eb[int(np.argmax(L))]
     bent[2 * ref.V + pl] += 2.5 / L.max()
     bent[2 * ref.V + pr] -= 2.5 / L.max()
+    margin = X.copy()  # an arc that exists (|κ| L = 2 / 1.01 < 2) but not with the 2 % to spare
+    pl, pr = ref.eb[int(np.argmax(L))]
+    jump = 2.0 / 1.01 / L.max() - (X[2 * ref.V + pl] - X[2 * ref.V + pr])
+    margin[2 * ref.V + pl] += 0.5 * jump
+    margin[2 * ref.V + pr] -= 0.5 * jump
     decided = []
-    for Xt in trials + [turned, bent]:
+    for Xt in trials + [turned, bent, margin]:
         want = ref.admissible(Xt, c)
         assert new.admissible(Xt, c) == want
         decided.append(want)
-    assert decided == [True, True, True, False, False]
+    assert decided == [True, True, True, False, False, False]
     sig = coarsen._shear_stress(f)
     assert abs(coarsen._shear_stress(f, compiled=True) - sig) <= 1e-14 * max(1.0, abs(sig))
     assert abs(coarsen._shear_stress(f, True, new.eb) - sig) <= 1e-14 * max(1.0, abs(sig))
     assert abs(sig) > 1e-3  # the sheared cell carries a stress: the comparison is not of zeros
+    # a film of zero length (its head on its tail): no division by its length, as in the numpy reference
+    f.pos[b] = f.pos[a] - f.shift[e] @ f.box.H.T
+    assert coarsen._shear_stress(f, compiled=True) == pytest.approx(coarsen._shear_stress(f), abs=1e-14)
+    for mode in ("strain", "stress"):
+        Y = EquilibriumProblem(f, mode, 0.03, compiled=False).pack()
+        with np.errstate(invalid="ignore"):  # the reference's stress row is 0/0 there (not compared)
+            Ra = EquilibriumProblem(f, mode, 0.03, compiled=False).evaluate(Y)[0]
+        Rb = EquilibriumProblem(f, mode, 0.03, compiled=True).evaluate(Y)[0]
+        np.testing.assert_allclose(Rb[: 2 * ref.V], Ra[: 2 * ref.V], rtol=0, atol=1e-13)

@@ -170,7 +170,7 @@ def test_a_failed_ldl_solve_is_rescued_by_gmres_on_its_factors(monkeypatch):
 
 
 @pytest.mark.parametrize("mode", ["strain", "stress"])
-def test_pattern_mirrors_are_those_of_a_key_search(mode):
+def test_pattern_mirrors_are_those_of_a_key_search(mode, monkeypatch):
     """ldl.Pattern finds the mirror (j, i) of every off-diagonal entry of K by transposing K's numbered
     pattern; that is the binary search of the keys for the Jacobian's symmetric pattern and, through the
     search it falls back on, for a pattern that lost one entry (its mirror then absent: −1)."""
@@ -182,7 +182,12 @@ def test_pattern_mirrors_are_those_of_a_key_search(mode):
     D = sp.csc_matrix((C.data[keep], (C.row[keep], C.col[keep])), shape=J.shape)
     D.sort_indices()
     for A, absent in ((J, 0), (D, 1)):
-        p = ldl.Pattern(A, prob.border)
+        if absent:
+            p = ldl.Pattern(A, prob.border)
+        else:  # the symmetric pattern by the transpose alone: no key search
+            with monkeypatch.context() as m:
+                m.setattr(np, "searchsorted", lambda *a, **k: pytest.fail("searched a symmetric pattern"))
+                p = ldl.Pattern(A, prob.border)
         n = A.shape[0]
         col = np.repeat(np.arange(n), np.diff(A.indptr))
         row = A.indices.astype(np.int64)

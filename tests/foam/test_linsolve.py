@@ -214,7 +214,7 @@ def test_compiled_gmres_is_the_python_gmres(mode):
     out = {}
     for compiled in (False, True):
         out[compiled] = [linsolve.gmres(J, b, M, rtol=r, compiled=compiled) for r in (1e-6, 1e-12)] + \
-            [linsolve.gmres(J, b, M, rtol=1e-12, maxiter=2, compiled=compiled), linsolve.gmres(J, 0 * b, M)]
+            [linsolve.gmres(J, b, M, rtol=1e-12, maxiter=2, compiled=compiled), linsolve.gmres(J, 0 * b, M, compiled=compiled)]
     for (xa, na), (xb, nb) in zip(out[False][:2], out[True][:2]):
         assert na == nb > 1
         np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-12 * np.abs(xa).max())
@@ -224,3 +224,6 @@ def test_compiled_gmres_is_the_python_gmres(mode):
     Lp, Li, Lx, Dinv, *rest = bad.ldl_arrays()
     Dinv[0] = np.nan  # a spoiled factorisation: not finite
     assert linsolve.gmres(J, b, bad, rtol=1e-6, compiled=True)[0] is None
+    small = linsolve.factorize(J0[:-3, :-3].tocsc(), prob.border)  # a factorisation of another size:
+    with pytest.raises(Exception):  # not read as this one (the Python loop's error, as before)
+        linsolve.gmres(J, b, small, rtol=1e-6, compiled=True)
