@@ -34,15 +34,21 @@ def _fg(beta):
     return beta / s, (s - beta * math.cos(beta)) / (s * s), num / (8 * s * s), 0.5 - s2b * num / (8 * s ** 4)
 
 
+@nb.njit(cache=True, inline="always")
+def _chord(pos, H, edges, shift, e):
+    """Film e's chord, head − tail with the tail's period shift through the box matrix H (sqrt<A>)."""
+    a, b = edges[e, 0], edges[e, 1]
+    s0, s1 = shift[e, 0], shift[e, 1]
+    return (pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0],
+            pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1])
+
+
 @nb.njit(cache=True)
 def admissible(pos, p, H, edges, shift, eb, c_ref):
     """``EquilibriumProblem.admissible``: every film's arc exists at 1.02 × its curvature (|κ| L < 2,
     L > 0) and its chord (as :func:`evaluate` forms it) has a positive dot product with ``c_ref``'s."""
     for e in range(edges.shape[0]):
-        a, b = edges[e, 0], edges[e, 1]
-        s0, s1 = shift[e, 0], shift[e, 1]
-        cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
-        cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
+        cx, cy = _chord(pos, H, edges, shift, e)
         L = math.hypot(cx, cy)
         k = (p[eb[e, 0]] - p[eb[e, 1]]) * 1.02
         if not (abs(k) * L < 2.0 and L > 0):
@@ -58,10 +64,7 @@ def shear_stress(pos, p, H, edges, shift, eb, area):
     films of ∫ t1 t2 dl = cos β cx cy / L (β = arcsin(κ L / 2)), over the box area."""
     s = 0.0
     for e in range(edges.shape[0]):
-        a, b = edges[e, 0], edges[e, 1]
-        s0, s1 = shift[e, 0], shift[e, 1]
-        cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
-        cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
+        cx, cy = _chord(pos, H, edges, shift, e)
         L = math.hypot(cx, cy)
         if L > 0:  # a zero chord carries no stress
             sb = min(max(0.5 * (p[eb[e, 0]] - p[eb[e, 1]]) * L, -1.0), 1.0)
@@ -90,8 +93,7 @@ def evaluate(pos, p, H, DH, gamma_col, edges, shift, eb, loop_e, loop_s, loop_st
     for e in range(E):
         a, b = edges[e, 0], edges[e, 1]
         s0, s1 = shift[e, 0], shift[e, 1]
-        cx = pos[b, 0] + s0 * H[0, 0] + s1 * H[0, 1] - pos[a, 0]
-        cy = pos[b, 1] + s0 * H[1, 0] + s1 * H[1, 1] - pos[a, 1]
+        cx, cy = _chord(pos, H, edges, shift, e)
         dsh[e, 0] = s0 * DH[0, 0] + s1 * DH[0, 1]
         dsh[e, 1] = s0 * DH[1, 0] + s1 * DH[1, 1]
         cx_[e], cy_[e] = cx, cy

@@ -79,6 +79,12 @@ def _mirror(A: sp.csc_matrix, inside: np.ndarray, row: np.ndarray, col: np.ndarr
     return np.where(key[pos] == mirror, pos, -1)
 
 
+def u32(a: np.ndarray) -> np.ndarray:
+    """Non-negative indices as uint32 (a view of int32 ones, copied to int32 first if they are not): the
+    compiled solves' index arrays (``gmres_ldl``)."""
+    return np.ascontiguousarray(a, np.int32).view(np.uint32)
+
+
 _PATTERNS: dict = {}
 _LOCK = threading.Lock()
 
@@ -171,8 +177,7 @@ class BorderedLDL:
             L = L.tocsc()
             empty = np.zeros(0)
             w, c, s = (self._w, self._c, self._s) if self.border else (empty, empty, 0.0)
-            self._arrays = (L.indptr.astype(np.int32).view(np.uint32), L.indices.astype(np.int32).view(np.uint32),
-                            np.ascontiguousarray(L.data), 1.0 / D, np.asarray(P, np.int32).view(np.uint32), w, c, s)
+            self._arrays = (u32(L.indptr), u32(L.indices), np.ascontiguousarray(L.data), 1.0 / D, u32(P), w, c, s)
         return self._arrays
 
     def release(self) -> None:

@@ -27,7 +27,7 @@ import os
 import numpy as np
 import scipy.sparse as sp
 
-from .ldl import BorderedLDL
+from .ldl import BorderedLDL, u32
 
 #: systems with more unknowns than this use PARDISO when it is installed. With Newton–Krylov most solves
 #: are triangular solves, where SuperLU is quicker: a 5 000-bubble creep run (25 000 unknowns, 30 T1s)
@@ -407,11 +407,6 @@ def krylov(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, at
     return None, maxiter
 
 
-def _u32(a: np.ndarray) -> np.ndarray:
-    """Non-negative indices as uint32 (a view of int32 ones)."""
-    return np.ascontiguousarray(a, np.int32).view(np.uint32)
-
-
 def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, atol: float = 0.0,
           maxiter: int = KRYLOV_MAXITER, compiled: bool = False) -> tuple[np.ndarray | None, int]:
     """x with |A x − b| ≤ rtol |b| + atol by GMRES right-preconditioned with ``factor`` (as :func:`krylov`,
@@ -435,7 +430,7 @@ def gmres(A: sp.spmatrix, b: np.ndarray, factor: Factor, rtol: float = 1e-6, ato
         from . import gmres_ldl  # numba: only the fast path gets here
 
         x = np.empty(n)
-        k = gmres_ldl.gmres(_u32(A.indptr), _u32(A.indices), np.ascontiguousarray(A.data, float),
+        k = gmres_ldl.gmres(u32(A.indptr), u32(A.indices), np.ascontiguousarray(A.data, float),
                             np.ascontiguousarray(b, float), *arrays, float(goal), int(maxiter), x)
         return (x, k) if k > 0 else (None, -k)
     apply = factor.unverified()
