@@ -285,15 +285,14 @@ class Coarsening:
         """Do the events due now, or else one coarsening step. Returns "t2", "t1" or "step"."""
         resp = self.response()
         b = self.t2_due(resp)
+        cand = self.t1_due(resp) if b is None else []
+        del resp  # an event's relaxation frees the present topology's factors before it makes its own
         if b is not None:
             self._do_t2(b)
             return "t2"
-        cand = self.t1_due(resp)
-        if cand:
-            if self._do_t1(cand):
-                return "t1"
-            resp = self.response()
-        self._step(resp)
+        if cand and self._do_t1(cand):
+            return "t1"
+        self._step(self.response())
         return "step"
 
     def problem(self) -> EquilibriumProblem:
@@ -494,12 +493,12 @@ class Coarsening:
     # --- helpers ------------------------------------------------------------------------------
     def _relax(self, foam: Foam | None = None, factor=None, upset=()):
         p = self.params
-        try:
-            res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
-                                 t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                                 compiled=self._fast, fast=self._fast, factor=factor, upset=upset)
-        finally:
-            self.lin.invalidate()
+        # nothing cached is valid after it: dropped first, so that the present topology's problem and
+        # factors (≈ 60 MiB at 5 000 bubbles) are not alive beside the new topology's
+        self.lin.invalidate()
+        res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
+                             t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
+                             compiled=self._fast, fast=self._fast, factor=factor, upset=upset)
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
         # preconditions the linear response that follows, and its problem is the one of the new topology
         # (``_adopt`` hands it the run's foam when the relaxation ran on a trial copy)

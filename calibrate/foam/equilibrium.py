@@ -95,7 +95,8 @@ class EquilibriumProblem:
         self.area = foam.box.area
         self.compiled = compiled
         self._pattern = None
-        self._coo = None  # the compiled path's triplet buffers (rows, cols, vals) and CSC slots
+        self._csc = None  # the compiled path's CSC structure (slot of every triplet, indices, indptr)
+        self._vals = None  # and its buffer of triplet values
 
     # --- state <-> vector ---------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -143,21 +144,26 @@ class EquilibriumProblem:
         R, c = np.empty(self.n), np.empty((E, 2))
         L, beta, length, seg = np.empty(E), np.empty(E), np.empty(E), np.empty(E)
         t_tail, t_head, areas = np.empty((E, 2)), np.empty((E, 2)), np.empty(self.F)
-        if jacobian and self._coo is None:
+        index = jacobian and self._csc is None  # the first Jacobian at this topology: its triplets' indices too
+        rows, cols, vals = _NO_INT, _NO_INT, _NO_FLOAT
+        if jacobian:
             m = kernels.max_entries(E, len(f.loops), stress)
-            self._coo = [np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), None]
-        rows, cols, vals, pattern = self._coo if jacobian else (_NO_INT, _NO_INT, _NO_FLOAT, None)
+            if self._vals is None:
+                self._vals = np.empty(m)
+            vals = self._vals
+            if index:  # (freed once the CSC structure is made from them)
+                rows, cols = np.empty(m, np.int64), np.empty(m, np.int64)
         k = kernels.evaluate(np.ascontiguousarray(pos), p, H, _DS @ H0, self.n - 1, f.edges, f.shift, self.eb,
                              self.loop_e, self.loop_s, self.loop_start, f.ptr, f.target_area, self.sigma,
-                             self.area, stress, jacobian, jacobian and pattern is None, R, c, L, beta, length,
-                             seg, t_tail, t_head, areas, rows, cols, vals)
+                             self.area, stress, jacobian, index, R, c, L, beta, length, seg, t_tail, t_head,
+                             areas, rows, cols, vals)
         geo = ArcGeometry(L, None, beta, length, seg, t_tail, t_head)
         if not jacobian:
             return R, None, c, geo, areas
         nred = int(self.keep.sum())
-        if self._coo[3] is None:  # the pattern depends on the topology only: build it once
-            self._coo[3] = kernels.csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
-        slot, indices, indptr = self._coo[3]
+        if index:  # the pattern depends on the topology only: build it once
+            self._csc = kernels.csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
+        slot, indices, indptr = self._csc
         data = np.empty(len(indices))
         kernels.scatter(slot, vals, k, data)
         return R, sp.csc_matrix((data, indices, indptr), shape=(nred, nred)), c, geo, areas

@@ -26,9 +26,12 @@ import scipy.sparse as sp
 
 #: largest asymmetry |K_ij − K_ji| accepted, relative to max |K| (the Jacobian's is ≈ 1e-16)
 SYMMETRY_TOL = 1e-10
-#: sparsity patterns whose index maps (and spare solvers) are kept, and spare solvers kept per pattern
-PATTERNS_KEPT = 4
-SPARES_KEPT = 2
+#: sparsity patterns whose index maps (and spare solvers) are kept, and spare solvers kept per pattern. One
+#: of each: a run refactorises at its present topology only (the relaxation of a 1 600-bubble Voronoi start:
+#: 19 fresh factorisations and 12 refactorisations with 4 and 2 or with 1 and 1), and each spare holds a
+#: whole factor (≈ 19 MiB at 5 000 bubbles: the relaxation's peak 352 → 247 MiB; docs/benchmarks.md)
+PATTERNS_KEPT = 1
+SPARES_KEPT = 1
 
 
 class Pattern:

@@ -150,3 +150,40 @@ def test_the_problem_of_an_events_relaxation_is_the_runs_next_problem(foams):
         X[2] -= 1e-9
         prob.store(X)
     assert seen == {"t1", "t2"}
+
+
+def test_an_events_relaxation_starts_with_the_old_topologys_factors_freed(foams, monkeypatch):
+    """Peak memory: when a T1's or T2's relaxation starts, the factorisation, linear response and problem of
+    the topology before are no longer alive (at 5 000 bubbles ≈ 60 MiB beside the new topology's; the run
+    refactorises at the new topology in any case, so they are not used again)."""
+    import gc
+    import weakref
+
+    from mesofoam.calibrate.foam import coarsen
+
+    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
+    refs = {}
+    real = coarsen.relax_topology
+    checked = []
+
+    def relax_topology(*a, **k):
+        if refs:
+            gc.collect()
+            alive = [name for name, r in refs.items() if r() is not None]
+            assert not alive, f"still alive when the event's relaxation starts: {alive}"
+            checked.append(True)
+        return real(*a, **k)
+
+    monkeypatch.setattr(coarsen, "relax_topology", relax_topology)
+    kinds = set()
+    for _ in range(400):
+        resp = c.response()  # the present topology's, as advance() makes it
+        refs.clear()
+        refs.update(anchor=weakref.ref(c.lin.anchor), response=weakref.ref(resp), problem=weakref.ref(c.lin.prob))
+        del resp
+        kind = c.advance()
+        if kind != "step":
+            kinds.add(kind)
+        if kinds == {"t1", "t2"}:
+            break
+    assert kinds == {"t1", "t2"} and len(checked) >= 2
