@@ -5,7 +5,9 @@ rotations updated each iteration — in one compiled call, with the precondition
 with QDLDL's factors, ``ldl.BorderedLDL.arrays``, and the border's Schur complement) and the product with
 A (CSC) inside it: no Python between iterations. The same iterates as ``linsolve.gmres`` to round-off
 (tests/foam/test_linsolve.py). Index arrays are unsigned (views of the int32 ones): numba then needs no
-negative-index wrap-around, and the triangular solves run as fast as QDLDL's own.
+negative-index wrap-around, and the triangular solves run as fast as QDLDL's own; the backward solve's
+dot products are summed in four partial sums (one sum is bound by the latency of its additions: 0.30 →
+0.20 ms at 1 600 bubbles, 1.23 → 0.90 ms at 5 000; the same solution to round-off, not the same bits).
 """
 from __future__ import annotations
 
@@ -27,11 +29,19 @@ def ldl_solve(Lp, Li, Lx, Dinv, P, w, c, s, q, x, out):
         xj = x[j]
         for p in range(Lp[j], Lp[j + 1]):
             x[Li[p]] -= Lx[p] * xj
-    for j in range(m - 1, -1, -1):
-        t = x[j] * Dinv[j]
-        for p in range(Lp[j], Lp[j + 1]):
-            t -= Lx[p] * x[Li[p]]
-        x[j] = t
+    for j in range(m - 1, -1, -1):  # Lᵀ x = D⁻¹ x: a dot product per column, in four partial sums
+        t0 = t1 = t2 = t3 = 0.0
+        p, end = Lp[j], Lp[j + 1]
+        while p + 3 < end:
+            t0 += Lx[p] * x[Li[p]]
+            t1 += Lx[p + 1] * x[Li[p + 1]]
+            t2 += Lx[p + 2] * x[Li[p + 2]]
+            t3 += Lx[p + 3] * x[Li[p + 3]]
+            p += 4
+        while p < end:
+            t0 += Lx[p] * x[Li[p]]
+            p += 1
+        x[j] = x[j] * Dinv[j] - ((t0 + t1) + (t2 + t3))
     for i in range(m):
         out[P[i]] = x[i]
     if q.shape[0] > m:
@@ -42,6 +52,24 @@ def ldl_solve(Lp, Li, Lx, Dinv, P, w, c, s, q, x, out):
         for i in range(m):
             out[i] -= y * w[i]
         out[m] = y
+
+
+@nb.njit(cache=True, inline="always")
+def _dot(a, b):
+    """a · b in four partial sums (one sum is bound by the latency of its additions)."""
+    n = a.shape[0]
+    t0 = t1 = t2 = t3 = 0.0
+    j = 0
+    while j + 3 < n:
+        t0 += a[j] * b[j]
+        t1 += a[j + 1] * b[j + 1]
+        t2 += a[j + 2] * b[j + 2]
+        t3 += a[j + 3] * b[j + 3]
+        j += 4
+    while j < n:
+        t0 += a[j] * b[j]
+        j += 1
+    return (t0 + t1) + (t2 + t3)
 
 
 @nb.njit(cache=True, inline="always")
@@ -61,10 +89,7 @@ def gmres(Ap, Ai, Ax, b, Lp, Li, Lx, Dinv, P, w, c, s, goal, maxiter, x):
     on success."""
     n = b.shape[0]
     m = P.shape[0]
-    bn = 0.0
-    for i in range(n):
-        bn += b[i] * b[i]
-    bn = math.sqrt(bn)
+    bn = math.sqrt(_dot(b, b))
     Q = np.empty((maxiter + 1, n))
     Z = np.empty((maxiter, n))
     R = np.zeros((maxiter, maxiter))
@@ -84,20 +109,14 @@ def gmres(Ap, Ai, Ax, b, Lp, Li, Lx, Dinv, P, w, c, s, goal, maxiter, x):
         _csc_matvec(Ap, Ai, Ax, Z[k], v)
         for rep in range(2):  # classical Gram–Schmidt, twice
             for i in range(k + 1):
-                acc = 0.0
-                for j in range(n):
-                    acc += Q[i, j] * v[j]
-                h2[i] = acc
+                h2[i] = _dot(Q[i], v)
             for i in range(k + 1):
                 hi = h2[i]
                 for j in range(n):
                     v[j] -= hi * Q[i, j]
             for i in range(k + 1):
                 h[i] = h2[i] if rep == 0 else h[i] + h2[i]
-        hn = 0.0
-        for j in range(n):
-            hn += v[j] * v[j]
-        hn = math.sqrt(hn)
+        hn = math.sqrt(_dot(v, v))
         if not math.isfinite(hn):
             return -(k + 1)
         for i in range(k):  # the earlier rotations
