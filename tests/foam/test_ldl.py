@@ -196,3 +196,34 @@ def test_pattern_mirrors_are_those_of_a_key_search(mode, monkeypatch):
         at = np.minimum(np.searchsorted(key, want), len(key) - 1)
         np.testing.assert_array_equal(p.mirror, np.where(key[at] == want, at, -1))
         assert (p.mirror < 0).sum() == absent
+
+
+def test_compiled_ldl_solve_equals_a_dense_solve_for_every_column_length():
+    """gmres_ldl.ldl_solve (the backward solve's dot products in four partial sums, with a remainder loop)
+    solves K x = q as a dense solve does, for columns of L of every length from 0 to beyond 8, with and
+    without the border of one row and column."""
+    from mesofoam.calibrate.foam.gmres_ldl import ldl_solve
+
+    rng = np.random.default_rng(3)
+    m = 40
+    K = np.diag(rng.uniform(2.0, 3.0, m) * rng.choice([-1.0, 1.0], m))
+    for j in range(m):  # column j of K below the diagonal: j % 10 entries, so L's columns take every length
+        rows = rng.choice(np.arange(j + 1, m), size=min(j % 10, m - j - 1), replace=False) if j < m - 1 else []
+        for i in rows:
+            K[i, j] = K[j, i] = 0.1 * rng.standard_normal()
+    Ks = sp.csc_matrix(K)
+    F = ldl.BorderedLDL(Ks, 0)
+    Lp, Li, Lx, Dinv, P, w, c, s = F.arrays()
+    assert set(np.diff(Lp.astype(np.int64))) >= set(range(9))
+    q = rng.standard_normal(m)
+    x, out = np.empty(m), np.empty(m)
+    ldl_solve(Lp, Li, Lx, Dinv, P, w, c, s, q, x, out)
+    np.testing.assert_allclose(out, np.linalg.solve(K, q), rtol=0, atol=1e-12 * np.abs(out).max())
+    B = np.zeros((m + 1, m + 1))  # with a border: [[K, b], [cᵀ, d]]
+    B[:m, :m] = K
+    B[:m, m], B[m, :m], B[m, m] = rng.standard_normal(m), rng.standard_normal(m), 5.0
+    Fb = ldl.BorderedLDL(sp.csc_matrix(B), 1)
+    qb = rng.standard_normal(m + 1)
+    outb = np.empty(m + 1)
+    ldl_solve(*Fb.arrays(), qb, np.empty(m), outb)
+    np.testing.assert_allclose(outb, np.linalg.solve(B, qb), rtol=0, atol=1e-12 * np.abs(outb).max())
