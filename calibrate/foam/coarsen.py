@@ -286,7 +286,8 @@ class Coarsening:
         resp = self.response()
         b = self.t2_due(resp)
         cand = self.t1_due(resp) if b is None else []
-        del resp  # an event's relaxation frees the present topology's factors before it makes its own
+        del resp  # an event's relaxation frees the present topology's factors before it makes its own (but
+        # follow_t1's, whose anchor it updates)
         if b is not None:
             self._do_t2(b)
             return "t2"
@@ -386,7 +387,6 @@ class Coarsening:
         rec = dict(time=self.time, x=float(x[0]), y=float(x[1]), area=float(f.target_area[b]),
                    sides=int(f.sides()[b]), bubble_id=int(f.bubble_id[b]), stress=s0)
         neigh = t2(f, b)
-        self.lin.invalidate()
         res = self._relax(upset=np.flatnonzero(np.isin(f.bubble_id, neigh)))
         group = self._next_group()
         self.records.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))

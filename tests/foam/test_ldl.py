@@ -227,3 +227,24 @@ def test_compiled_ldl_solve_equals_a_dense_solve_for_every_column_length():
     outb = np.empty(m + 1)
     ldl_solve(*Fb.arrays(), qb, np.empty(m), outb)
     np.testing.assert_allclose(outb, np.linalg.solve(B, qb), rtol=0, atol=1e-12 * np.abs(outb).max())
+
+
+def test_compiled_dot_in_partial_sums_is_the_sum_for_every_length():
+    """gmres_ldl._dot (four partial sums and a remainder) is the dot product for lengths 0 to 9, and a NaN or
+    an inf anywhere comes out as one."""
+    import numba as nb
+
+    from mesofoam.calibrate.foam.gmres_ldl import _dot
+
+    dot = nb.njit(lambda a, b: _dot(a, b))
+    rng = np.random.default_rng(5)
+    for n in range(10):
+        a, b = rng.standard_normal(n), rng.standard_normal(n)
+        assert dot(a, b) == pytest.approx(float(np.dot(a, b)), rel=1e-14, abs=1e-15)
+        for i in range(n):
+            c = a.copy()
+            c[i] = np.nan
+            assert np.isnan(dot(c, b))
+            c[i] = np.inf
+            assert not np.isfinite(dot(c, b))
+    assert dot(np.zeros(0), np.zeros(0)) == 0.0
