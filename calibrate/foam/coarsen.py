@@ -84,7 +84,8 @@ def _gmres(fast, J, b, factor):
     return linsolve.krylov(J, b, factor, rtol=RESPONSE_RTOL)
 
 
-def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False) -> Response:
+def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fast: bool = False,
+                    order=None) -> Response:
     """Rates of change of the equilibrium when the target areas move at ``rates`` (one sparse LU).
 
     Differentiating R(X, A0) = 0 in time: J dX/dt = −∂R/∂t, and the area rows are A(X) − A0, so
@@ -95,7 +96,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     then solved by GMRES preconditioned with it (a few triangular solves after a coarsening step; to
     ``RESPONSE_RTOL_FAST`` by :func:`linsolve.gmres` if ``fast``, else to ``RESPONSE_RTOL`` by the
     baseline's :func:`linsolve.krylov`), and factorised afresh only if GMRES does not converge within
-    ``linsolve.KRYLOV_MAXITER`` iterations.
+    ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: by supernodes, in ``order`` if given).
     """
     foam = prob.foam
     X = prob.pack()
@@ -108,7 +109,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     if factor is not None and factor.A.shape == J.shape:
         sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
     if sol is None:
-        factor = linsolve.factorize(J, prob.border if fast else None)
+        factor = linsolve.factorize(J, prob.border if fast else None, fast, getattr(factor, "order", None) or order)
         sol = factor.solve(rhs[prob.keep])
     if sol is None:
         raise ConvergenceError("singular equilibrium Jacobian in the linear response")
@@ -187,25 +188,33 @@ class RunState:
 class Linearisation:
     """The cache of a run at its present topology: the equilibrium problem, the linear response of the
     present equilibrium, and the anchor — the last fresh factorisation at this topology, the
-    preconditioner of later solves. Only the anchor is kept in a checkpoint (``__getstate__``: as its
-    matrix, factorised again on loading: the same factors), so a resumed run repeats the uninterrupted
-    one exactly."""
+    preconditioner of later solves; and ``order``, the LDLᵀ ordering of the run's last fresh
+    factorisation (fast path: ``ldl.Order``), handed on to the next topology's (a T1 keeps the
+    unknowns). Only the anchor and the ordering are kept in a checkpoint (``__getstate__``: the anchor as
+    its matrix, factorised again on loading in its ordering: the same factors), so a resumed run repeats the
+    uninterrupted one exactly."""
 
     def __init__(self):
         self.prob: EquilibriumProblem | None = None
         self.resp: Response | None = None
         self.anchor = None
+        self.order = None
 
     def invalidate(self) -> None:
-        """After a change of topology or box: nothing cached is valid."""
+        """After a change of topology or box: nothing cached is valid (the ordering is handed on)."""
         self.prob = self.resp = self.anchor = None
 
+    def adopt(self, factor) -> None:
+        """``factor`` is the anchor now; its ordering, if it has one, the run's."""
+        self.anchor = factor
+        self.order = getattr(factor, "order", None) or self.order
+
     def __getstate__(self):
-        return {"anchor": self.anchor}
+        return {"anchor": self.anchor, "order": self.order}
 
     def __setstate__(self, state):
         self.__init__()
-        self.anchor = state["anchor"]
+        self.anchor, self.order = state["anchor"], state.get("order")
 
 
 class Coarsening:
@@ -307,8 +316,8 @@ class Coarsening:
         lin = self.lin
         if lin.resp is None:
             lin.resp = linear_response(self.problem(), von_neumann_rates(self.foam, self.params.kappa),
-                                       factor=lin.anchor, fast=self._fast)
-            lin.anchor = lin.resp.factor
+                                       factor=lin.anchor, fast=self._fast, order=lin.order)
+            lin.adopt(lin.resp.factor)
         return lin.resp
 
     def modulus(self) -> float:
@@ -498,11 +507,12 @@ class Coarsening:
         self.lin.invalidate()
         res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                              t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                             compiled=self._fast, fast=self._fast, factor=factor, upset=upset)
+                             compiled=self._fast, fast=self._fast, factor=factor, upset=upset,
+                             order=self.lin.order if self._fast else None)
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
         # preconditions the linear response that follows, and its problem is the one of the new topology
         # (``_adopt`` hands it the run's foam when the relaxation ran on a trial copy)
-        self.lin.anchor = res.info.factor
+        self.lin.adopt(res.info.factor)
         self.lin.prob = res.info.prob if self._fast else None  # (the baseline builds its own, as before)
         return res
 

@@ -399,8 +399,11 @@ class NewtonSolver:
     lowers the residual.
     """
 
-    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, upset=()):
+    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, upset=(), order=None):
         self.prob, self.opt = prob, options
+        # the fast path's LDLᵀ ordering handed on from the topology before (``ldl.Order``), else the
+        # ordering of the factorisation in hand
+        self.order = order
         self.upset = upset  # bubbles an event just upset: the fast path relaxes the patch around them first
         self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
@@ -493,9 +496,12 @@ class NewtonSolver:
     def newton_step(self):
         """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
         J = self._jacobian()
+        order = getattr(self.factor, "order", None) or self.order
         self.factor = None  # free the old factors first: one factorisation alive at a time
-        # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``)
-        self.factor = linsolve.factorize(J, self.prob.border if (self.opt.fast or self.opt.ldl) else None)
+        # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``), by
+        # supernodes when compiled, in the ordering handed on
+        fast = self.opt.fast or self.opt.ldl
+        self.factor = linsolve.factorize(J, self.prob.border if fast else None, fast and self.opt.compiled, order)
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
@@ -638,7 +644,7 @@ class NewtonSolver:
 
 
 def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
-          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, upset=(),
+          factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, upset=(), order=None,
           **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
@@ -654,6 +660,8 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
     linear-response solve), is tried first. ``upset``: bubbles around which an event (T1, T2) just upset
     the equilibrium; the fast path first relaxes the rings around them (:meth:`NewtonSolver.patch_steps`).
+    ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``, the compiled fast path),
+    for fresh factorisations when ``factor`` gives none.
 
     Raises :class:`ConvergenceError` if ``tol`` is not reached within ``maxiter`` (unless
     ``raise_on_fail`` is False). In large foams the round-off floor of the residual can sit above
@@ -667,7 +675,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     """
     options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
     prob = EquilibriumProblem(foam, mode, sigma, options.compiled) if prob is None else prob
-    return NewtonSolver(prob, options, factor, upset).run()
+    return NewtonSolver(prob, options, factor, upset, order).run()
 
 
 def shear_modulus(foam: Foam, compiled: bool = False) -> float:

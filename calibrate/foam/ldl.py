@@ -34,6 +34,30 @@ PATTERNS_KEPT = 1
 SPARES_KEPT = 1
 
 
+#: an ordering handed on is kept while its fill stays within this factor of the fill AMD gave it
+FILL_SLACK = 1.1
+
+
+class Order:
+    """An elimination ordering of m unknowns handed from one factorisation to the next (the compiled path):
+    ``perm`` (new → old) and ``fill``, nnz(L) where AMD made it. A T1 changes the Jacobian's pattern near
+    two vertices but not its unknowns, so the ordering of the topology before serves the one after with
+    about the same fill, and AMD is not paid again; beyond ``FILL_SLACK`` times its fill AMD orders afresh.
+    An ordering travels with its run (its factorisations, its checkpoints), so that a run's round-off never
+    depends on what else its process ran."""
+
+    __slots__ = ("perm", "fill")
+
+    def __init__(self, perm: np.ndarray, fill: int):
+        self.perm, self.fill = perm, int(fill)
+
+    def __getstate__(self):
+        return {"perm": self.perm, "fill": self.fill}
+
+    def __setstate__(self, state):
+        self.perm, self.fill = state["perm"], state["fill"]
+
+
 class Pattern:
     """Index maps of one sparsity pattern (CSC, sorted indices) with a border of ``border`` rows/columns:
     the entries of K's upper triangle (``upper``, with K's own ``k_indptr``, ``k_indices``); every
@@ -58,6 +82,25 @@ class Pattern:
         self.border_row, self.border_col = row[self.border_at], col[self.border_at]
         self.m, self.border = m, border
         self.spare: list = []
+        self.symbolic = None  # the compiled path's supernodal analysis (``supernodal.Symbolic``), and the
+        self.symbolic_from = None  # ordering it was asked for
+
+    def analysis(self, order: Order | None = None):
+        """The supernodal analysis of K (``supernodal.Symbolic``) and its :class:`Order`: in ``order`` if it
+        orders these unknowns within ``FILL_SLACK`` of its fill, else in AMD's (a new Order); kept for the
+        last ordering asked for."""
+        from . import supernodal  # numba: the compiled path only
+
+        if self.symbolic is None or self.symbolic_from is not order:
+            sym, used = None, None
+            if order is not None and len(order.perm) == self.m:
+                sym = supernodal.Symbolic(self.k_indptr, self.k_indices, self.m, order.perm)
+                used = order if sym.nnz <= FILL_SLACK * order.fill else None
+            if used is None:
+                sym = supernodal.Symbolic(self.k_indptr, self.k_indices, self.m)
+                used = Order(sym.perm, sym.nnz)
+            self.symbolic, self.symbolic_from = (sym, used), order
+        return self.symbolic
 
 
 def _mirror(A: sp.csc_matrix, inside: np.ndarray, row: np.ndarray, col: np.ndarray, m: int,
@@ -88,6 +131,7 @@ def u32(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, np.int32).view(np.uint32)
 
 
+_EMPTY = np.zeros(0)
 _PATTERNS: dict = {}
 _LOCK = threading.Lock()
 
@@ -108,9 +152,14 @@ def pattern(A: sp.csc_matrix, border: int) -> Pattern:
 class BorderedLDL:
     """A x = f for A (CSC, sorted indices) symmetric but for its last ``border`` rows and columns; see the
     module docstring. Raises ``ValueError`` if A is not symmetric there or K has a zero pivot (then
-    factorise otherwise). ``solve(f)`` returns x (unverified)."""
+    factorise otherwise). ``solve(f)`` returns x (unverified).
 
-    def __init__(self, A: sp.csc_matrix, border: int):
+    ``compiled`` (the runs that load numba anyway): K factorised by supernodes (``supernodal.py``: the
+    same ordering as QDLDL's, the same factors to round-off, 1.6× faster at 1 600 bubbles, 2× at 5 000), in
+    ``order`` (an :class:`Order` handed on from the topology before, e.g. across a T1; None: AMD's);
+    ``self.order`` is the ordering used, to hand on."""
+
+    def __init__(self, A: sp.csc_matrix, border: int, compiled: bool = False, order=None):
         if not 0 <= border < A.shape[0] or not A.has_sorted_indices:
             raise ValueError("a border outside the matrix, or unsorted indices")
         p = pattern(A, border)
@@ -120,21 +169,35 @@ class BorderedLDL:
         if len(asym) and asym.max() > SYMMETRY_TOL * scale:
             raise ValueError("the matrix is not symmetric outside its border")
         m = p.m
-        K = sp.csc_matrix((d[p.upper], p.k_indices, p.k_indptr), shape=(m, m))
-        try:
-            solver = p.spare.pop()  # atomic: never handed to two factorisations
-        except IndexError:
-            solver = None
-        try:
-            if solver is None:
-                solver = _qdldl.Solver(K, upper=True)
-            else:
-                solver.update(K, upper=True)
-        except Exception as exc:  # a zero pivot in the AMD order
-            raise ValueError(f"LDLᵀ failed: {exc}") from None
-        self._p, self._solver = p, solver
+        self._p, self._solver, self._arrays, self.order = p, None, None, None
         self.m = m
         self.border = border
+        if compiled:
+            from . import gmres_ldl, supernodal
+
+            sym, self.order = p.analysis(order)
+            res = supernodal.factor(sym, d[p.upper])
+            if res is None:
+                raise ValueError("LDLᵀ failed: a zero or non-finite pivot")
+            Lx, D = res
+            empty = np.zeros(0)
+            self._arrays = [u32(sym.Lp), u32(sym.Li), Lx, 1.0 / D, u32(sym.perm), empty, empty, 0.0]
+            self._work = np.empty(m)
+            self._ldl_solve = gmres_ldl.ldl_solve
+        else:
+            K = sp.csc_matrix((d[p.upper], p.k_indices, p.k_indptr), shape=(m, m))
+            try:
+                solver = p.spare.pop()  # atomic: never handed to two factorisations
+            except IndexError:
+                solver = None
+            try:
+                if solver is None:
+                    solver = _qdldl.Solver(K, upper=True)
+                else:
+                    solver.update(K, upper=True)
+            except Exception as exc:  # a zero pivot in the AMD order
+                raise ValueError(f"LDLᵀ failed: {exc}") from None
+            self._solver = solver
         if border:
             full = np.zeros((A.shape[0], border))  # the last border columns, and the last rows below
             rows = np.zeros((border, m))
@@ -142,7 +205,7 @@ class BorderedLDL:
             full[p.border_row[bc], p.border_col[bc] - m] = d[p.border_at[bc]]
             rows[p.border_row[~bc] - m, p.border_col[~bc]] = d[p.border_at[~bc]]
             B, C, D = full[:m], rows, full[m:]
-            W = np.column_stack([solver.solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
+            W = np.column_stack([self._k_solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
             S = D - C @ W
             size = np.abs(D).max() + np.abs(C).max() * np.abs(W).max() if np.all(np.isfinite(W)) else np.inf
             if not (np.isfinite(size) and np.all(np.isfinite(S))) or np.linalg.cond(S) > 1e12 or \
@@ -152,11 +215,23 @@ class BorderedLDL:
             self._W, self._C, self._Sinv = W, C, np.linalg.inv(S)
             if border == 1:  # the creep runs' border (σ12 row, γ column): scalars and vectors
                 self._w, self._c, self._s = W[:, 0].copy(), C[0].copy(), float(self._Sinv[0, 0])
+                if self._arrays is not None:
+                    self._arrays[5:] = [self._w, self._c, self._s]
+
+    def _k_solve(self, f: np.ndarray) -> np.ndarray:
+        """K⁻¹ f (f of length m)."""
+        if self._arrays is None:
+            return self._solver.solve(f)
+        out = np.empty(self.m)
+        a = self._arrays
+        self._ldl_solve(a[0], a[1], a[2], a[3], a[4], _EMPTY, _EMPTY, 0.0, np.ascontiguousarray(f, float),
+                        self._work, out)
+        return out
 
     def solve(self, f: np.ndarray) -> np.ndarray:
         """x with A x = f (unverified; f of length n)."""
         m = self.m
-        z = self._solver.solve(np.ascontiguousarray(f[:m]))
+        z = self._k_solve(np.ascontiguousarray(f[:m]))
         if m == len(f):
             return z
         if len(f) == m + 1:
@@ -175,13 +250,15 @@ class BorderedLDL:
         once, on first use (QDLDL's solver may be refactorised for another matrix after ``release``)."""
         if self.border > 1:
             return None
-        if getattr(self, "_arrays", None) is None:
+        if self._arrays is not None:
+            return tuple(self._arrays)
+        if getattr(self, "_qarrays", None) is None:
             L, D, P = self._solver.factors()
             L = L.tocsc()
             empty = np.zeros(0)
             w, c, s = (self._w, self._c, self._s) if self.border else (empty, empty, 0.0)
-            self._arrays = (u32(L.indptr), u32(L.indices), np.ascontiguousarray(L.data), 1.0 / D, u32(P), w, c, s)
-        return self._arrays
+            self._qarrays = (u32(L.indptr), u32(L.indices), np.ascontiguousarray(L.data), 1.0 / D, u32(P), w, c, s)
+        return self._qarrays
 
     def release(self) -> None:
         """Give the QDLDL solver back to its pattern (its factorisation is not used any more)."""

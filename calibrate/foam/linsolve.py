@@ -88,11 +88,14 @@ class Factor:
     ``border``: A is symmetric but for its last ``border`` rows and columns (the equilibrium Jacobian:
     ``EquilibriumProblem.border``); then it is factorised as :class:`ldl.BorderedLDL` (see there),
     SuperLU where that fails. None: a general matrix (SuperLU, or PARDISO above ``PARDISO_MIN_SIZE``),
-    the baseline's path."""
+    the baseline's path. ``compiled``, ``order``: the LDLᵀ by supernodes, in an ordering handed on
+    (``ldl.BorderedLDL``; ``self.order`` the one used, None for SuperLU)."""
 
-    def __init__(self, A: sp.spmatrix, border: int | None = None):
+    def __init__(self, A: sp.spmatrix, border: int | None = None, compiled: bool = False, order=None):
         self.A = A.tocsc()
         self.border = border
+        self.compiled = compiled
+        self.order = None  # the LDLᵀ's ordering (compiled), to hand on to the next topology's
         self._lu = None
         self._kind = None
         self._pardiso = None
@@ -102,8 +105,9 @@ class Factor:
             if not self.A.has_sorted_indices:
                 self.A = self.A.sorted_indices()  # a copy: the caller's matrix is left as it is
             try:
-                self._ldl = BorderedLDL(self.A, border)
+                self._ldl = BorderedLDL(self.A, border, compiled, order)
                 self._kind = "ldl"
+                self.order = self._ldl.order
             except ValueError:
                 self._ldl = None
         if self._kind is None and _pypardiso is not None and n >= PARDISO_MIN_SIZE:
@@ -123,13 +127,15 @@ class Factor:
                 self._safe()
 
     def __getstate__(self):
-        """Pickled as its matrix and kind: factorised again the same way on loading (deterministically the
-        same factors, also after a fall-back)."""
-        return {"A": self.A, "border": self.border, "kind": self._kind}
+        """Pickled as its matrix, kind and ordering: factorised again the same way on loading
+        (deterministically the same factors, also after a fall-back)."""
+        return {"A": self.A, "border": self.border, "kind": self._kind, "compiled": self.compiled,
+                "order": self.order}
 
     def __setstate__(self, state):
         kind = state.get("kind")
-        self.__init__(state["A"], state.get("border") if kind in (None, "ldl") else None)
+        self.__init__(state["A"], state.get("border") if kind in (None, "ldl") else None,
+                      state.get("compiled", False), state.get("order"))
         self.border = state.get("border")
         if kind == "superlu_safe" and self._kind != kind:
             self._lu = None
@@ -201,9 +207,9 @@ class Factor:
         return x if np.all(np.isfinite(x)) else None
 
 
-def factorize(A: sp.spmatrix, border: int | None = None) -> Factor:
-    """A :class:`Factor` of A (``border``: see there)."""
-    return Factor(A, border)
+def factorize(A: sp.spmatrix, border: int | None = None, compiled: bool = False, order=None) -> Factor:
+    """A :class:`Factor` of A (``border``, ``compiled``, ``order``: see there)."""
+    return Factor(A, border, compiled, order)
 
 
 #: largest rank of the correction :func:`follow` puts on a factorisation (beyond it: factorise afresh).

@@ -167,6 +167,7 @@ def relax_topology(
     factor=None,
     ldl: bool = False,
     upset=(),
+    order=None,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
@@ -178,7 +179,8 @@ def relax_topology(
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
     ``upset``: bubbles around which an event just before upset the equilibrium (``patch.bubbles_of`` a
     T1's); on the fast path each solve first relaxes the rings around these, then around the bubbles of
-    each round's own T1s (``NewtonSolver.patch_steps``).
+    each round's own T1s (``NewtonSolver.patch_steps``). ``order``: the LDLᵀ ordering of the topology
+    before (``ldl.Order``), handed from round to round as the last factorisation's.
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
@@ -195,9 +197,11 @@ def relax_topology(
         rounds += 1
         if info is not None and factor is not None:
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
+        if info is not None:
+            order = getattr(info.factor, "order", None) or order
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, upset=pending)
+                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, upset=pending, order=order)
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
@@ -243,7 +247,8 @@ def relax_topology(
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
-                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl)
+                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl,
+                         order=getattr(info.factor, "order", None) or order)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")

@@ -12,9 +12,9 @@ def _counting(monkeypatch):
     calls = {"n": 0}
     real = linsolve.factorize
 
-    def factorize(A, border=None):
+    def factorize(A, border=None, *args):
         calls["n"] += 1
-        return real(A, border)
+        return real(A, border, *args)
 
     monkeypatch.setattr(linsolve, "factorize", factorize)
     return calls

@@ -120,9 +120,9 @@ def test_relax_with_ldl_is_the_superlu_relaxation(mode, monkeypatch):
     for flag in (False, True):
         made = []
 
-        def spy(self, A, border=None):
+        def spy(self, A, border=None, *args):
             made.append(border)
-            real(self, A, border)
+            real(self, A, border, *args)
 
         monkeypatch.setattr(linsolve.Factor, "__init__", spy)
         f = voronoi_foam(80, 11, areas="equal")

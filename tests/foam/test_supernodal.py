@@ -1,0 +1,117 @@
+"""The supernodal LDLᵀ of the compiled path (calibrate/foam/supernodal.py): QDLDL's ordering and factors to
+round-off, an ordering handed on across a T1 kept while its fill stays close to AMD's, failures as QDLDL's,
+and factorisations that pickle and come back the same."""
+import pickle
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from mesofoam.calibrate.foam import ldl, linsolve
+from mesofoam.calibrate.foam.equilibrium import EquilibriumProblem
+from mesofoam.calibrate.foam.generate import voronoi_foam
+from mesofoam.calibrate.foam.relax import relax
+from mesofoam.calibrate.foam.topology import t1
+
+supernodal = pytest.importorskip("mesofoam.calibrate.foam.supernodal")
+
+
+def _jacobian(foam, mode="stress"):
+    prob = EquilibriumProblem(foam, mode, 0.01, compiled=True)
+    R, J, *_ = prob.evaluate(prob.pack(), jacobian=True)
+    return prob, J.tocsc(), -R[prob.keep]
+
+
+def _upper(J, border):
+    p = ldl.pattern(J, border)
+    return p, sp.csc_matrix((J.data[p.upper], p.k_indices, p.k_indptr), shape=(p.m, p.m))
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_supernodal_factors_are_qdldls(mode):
+    """AMD as QDLDL orders (called in its library), postordered: the same fill; D and the solution of the
+    symmetric block to round-off of QDLDL's."""
+    import qdldl
+
+    f = voronoi_foam(120, 4, areas="voronoi")
+    relax(f, mode, 0.01)
+    prob, J, _ = _jacobian(f, mode)
+    _, K = _upper(J, prob.border)
+    m = K.shape[0]
+    q = qdldl.Solver(K, upper=True)
+    L, D, P = q.factors()
+    assert np.array_equal(supernodal.amd(K.indptr, K.indices, m), P)
+    sym = supernodal.Symbolic(K.indptr, K.indices, m)
+    assert sym.nnz == L.nnz and sorted(sym.perm) == list(range(m))
+    Lx, Ds = supernodal.factor(sym, K.data)
+    np.testing.assert_allclose(np.sort(Ds), np.sort(D), rtol=1e-9)
+    b = np.random.default_rng(2).standard_normal(m)
+    Kd = (K + sp.triu(K, 1).T).toarray()
+    F = ldl.BorderedLDL(sp.csc_matrix(Kd), 0, compiled=True)
+    np.testing.assert_allclose(F.solve(b), q.solve(b), rtol=0, atol=1e-11 * np.abs(q.solve(b)).max())
+    np.testing.assert_allclose(Kd @ F.solve(b), b, rtol=0, atol=1e-10 * np.abs(b).max())
+
+
+def test_an_ordering_is_handed_on_across_a_t1_and_replaced_when_it_fills():
+    """After a T1 (the same unknowns, another pattern) the ordering before serves: the same fill within
+    FILL_SLACK, the ordering object kept, the bordered solve exact; a scrambled ordering fills far more
+    and is replaced by AMD's."""
+    f = voronoi_foam(120, 4, areas="voronoi")
+    relax(f, "stress", 0.01)
+    prob, J, b = _jacobian(f)
+    before = linsolve.factorize(J, prob.border, compiled=True)
+    assert before._kind == "ldl" and before.order is not None
+    L = np.hypot(*f.chords().T)
+    g = f.copy()
+    for e in np.argsort(L):
+        try:
+            t1(g, int(e), 0.05)
+            break
+        except Exception:
+            continue
+    prob2, J2, b2 = _jacobian(g)
+    assert J2.shape == J.shape and not np.array_equal(J2.indices, J.indices)
+    after = linsolve.factorize(J2, prob2.border, compiled=True, order=before.order)
+    assert after._kind == "ldl" and after.order is before.order
+    x = after.solve(b2, verify=False)
+    np.testing.assert_allclose(J2 @ x, b2, rtol=0, atol=1e-9 * np.abs(b2).max())
+    fresh = linsolve.factorize(J2, prob2.border, compiled=True)
+    assert fresh.order is not before.order
+    np.testing.assert_allclose(x, fresh.solve(b2, verify=False), rtol=0, atol=1e-9 * np.abs(x).max())
+    m = J.shape[0] - prob.border
+    scrambled = ldl.Order(np.random.default_rng(0).permutation(m), before.order.fill)
+    other = linsolve.factorize(J2, prob2.border, compiled=True, order=scrambled)
+    assert other.order is not scrambled and other.order.fill <= ldl.FILL_SLACK * before.order.fill
+    wrong_size = ldl.Order(np.arange(m - 3), before.order.fill)  # another topology's unknowns: ignored
+    assert linsolve.factorize(J2, prob2.border, compiled=True, order=wrong_size).order is not wrong_size
+
+
+def test_a_zero_pivot_fails_and_falls_back_to_superlu():
+    """No pivoting: a zero pivot in the ordering fails the supernodal factorisation as QDLDL's (ValueError),
+    and linsolve.Factor then factorises by SuperLU."""
+    A = sp.csc_matrix(np.array([[0.0, 1.0], [1.0, 0.0]]))
+    with pytest.raises(ValueError, match="pivot"):
+        ldl.BorderedLDL(A, 0, compiled=True)
+    F = linsolve.factorize(A, 0, compiled=True)
+    assert F._kind.startswith("superlu") and F.order is None
+    np.testing.assert_allclose(F.solve(np.array([1.0, 2.0])), [2.0, 1.0])
+
+
+def test_a_pickled_supernodal_factor_comes_back_in_its_ordering():
+    """Pickled with its ordering (handed on, not AMD's own), a factorisation is made again in it: the same
+    solution bit for bit (a resumed run repeats the uninterrupted one)."""
+    f = voronoi_foam(100, 5, areas="voronoi")
+    relax(f, "stress", 0.01)
+    prob, J, b = _jacobian(f)
+    amd_order = linsolve.factorize(J, prob.border, compiled=True).order
+    m = J.shape[0] - prob.border
+    rng = np.random.default_rng(1)
+    perm = amd_order.perm.copy()
+    i = rng.choice(m - 1, 20, replace=False)
+    perm[i], perm[i + 1] = perm[i + 1], perm[i]  # a slightly other ordering, within the fill slack
+    handed = ldl.Order(perm, amd_order.fill * 2)
+    F = linsolve.factorize(J, prob.border, compiled=True, order=handed)
+    assert F.order is handed
+    G = pickle.loads(pickle.dumps(F))
+    assert np.array_equal(G.order.perm, perm) and G.compiled
+    assert np.array_equal(G.solve(b, verify=False), F.solve(b, verify=False))
