@@ -154,6 +154,18 @@ def _supernodes(parent, cnt):
     return start[: ns + 1].copy()
 
 
+@nb.njit(cache=True, inline="always")
+def _gather(src, a, b, last, s, mark, tmp, k):
+    """Append to tmp[k:] the rows src[a:b] below ``last`` not yet marked with s (marking them); the new k."""
+    for q in range(a, b):
+        i = src[q]
+        if i > last and mark[i] != s:
+            mark[i] = s
+            tmp[k] = i
+            k += 1
+    return k
+
+
 @nb.njit(cache=True)
 def _structure(m, start, Lp_, Li_):
     """Rows of each supernode below its columns (sorted): its columns' entries of K below them and its
@@ -175,20 +187,10 @@ def _structure(m, start, Lp_, Li_):
         last = start[s + 1] - 1
         k = 0
         for j in range(start[s], last + 1):
-            for p in range(Lp_[j], Lp_[j + 1]):
-                i = Li_[p]
-                if i > last and mark[i] != s:
-                    mark[i] = s
-                    tmp[k] = i
-                    k += 1
+            k = _gather(Li_, Lp_[j], Lp_[j + 1], last, s, mark, tmp, k)
         c = chead[s]
         while c != -1:
-            for q in range(rowptr[c], rowptr[c + 1]):
-                i = rows[q]
-                if i > last and mark[i] != s:
-                    mark[i] = s
-                    tmp[k] = i
-                    k += 1
+            k = _gather(rows, rowptr[c], rowptr[c + 1], last, s, mark, tmp, k)
             c = cnext[c]
         if k <= 32:  # a few rows: an insertion sort in place
             for a in range(1, k):
