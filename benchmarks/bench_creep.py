@@ -45,9 +45,9 @@ def _coarsen(c0, until_fraction, t1_events, solver, tol=None):
     calls = {"n": 0}
     real = linsolve.factorize
 
-    def counting(A, border=None):
+    def counting(A, border=None, *args):
         calls["n"] += 1
-        return real(A, border)
+        return real(A, border, *args)
 
     linsolve.factorize = counting
     n = c.foam.n_bubbles

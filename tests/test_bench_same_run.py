@@ -55,3 +55,19 @@ def test_a_different_run_is_refused(change):
         pts.insert(2, (0.4, 0.003, "step"))
     r = same_run(_run(BASE), _run(pts, t1s, t2s))
     assert not r["same_run"]
+
+
+def test_the_benchmarks_runs_of_both_solvers_from_one_start_are_the_same_run():
+    """bench_creep's own path (``_coarsen``: a copy of one started run, counting its factorisations) on a
+    small foam: the fast solver and the baseline make the same run, each with its factorisations counted."""
+    from benchmarks.bench_creep import _coarsen
+    from mesofoam.calibrate.foam.coarsen import Coarsening
+    from mesofoam.calibrate.foam.generate import voronoi_foam
+    from mesofoam.calibrate.foam.relax import relax
+
+    f = voronoi_foam(60, 3, areas="voronoi")
+    relax(f, "stress", 0.0)
+    c0 = Coarsening(f, "stress", 0.0).start()
+    (a, sa), (b, sb) = _coarsen(c0, 0.5, 4, "fast"), _coarsen(c0, 0.5, 4, "baseline")
+    assert sa["t1"] == sb["t1"] == 4 and sa["factorisations"] > 0 and sb["factorisations"] > 0
+    assert same_run(a, b)["same_run"]

@@ -15,6 +15,12 @@ accuracy the caller falls back to SuperLU (``linsolve.Factor``). The ordering an
 on the sparsity pattern only: a QDLDL solver whose factorisation is no longer in use is kept per pattern
 and refactorised numerically (``update``: 2.0 ms at 400 bubbles, bit-identical to a fresh solver), so a
 run that keeps its topology pays the ordering once.
+
+On the compiled path (``compiled=True``: runs that load numba anyway) K is factorised by supernodes
+instead (``supernodal.py``: QDLDL's AMD ordering, the same factors to round-off, 1.6× faster at 1 600
+bubbles, 2× at 5 000), its analysis kept per pattern, in an ordering that may be handed on from the
+topology before (:class:`Order`): a T1 keeps the unknowns, so AMD is not paid again while the fill stays
+within ``FILL_SLACK`` of the fill AMD gave.
 """
 from __future__ import annotations
 
