@@ -22,7 +22,7 @@ alone in each process, from its own start (its peak memory: the baseline path do
 the runs' own is 1e-11) from the same start, once each, against the baseline at 1e-11 (its median time): what
 the accuracy of every equilibrium costs in time, and how far the run moves (the same-run check). Reported: wall time of the coarsening
 (not the initial relaxation), T1s, T2s, steps, factorisations, T1s per second, the ratio of wall times,
-the linear solver (the fast solvers: LDLᵀ by QDLDL; the baseline: SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
+the linear solver (the fast solvers: LDLᵀ by supernodes in AMD's ordering; the baseline: SuperLU or MKL PARDISO, `pip install -e .[fast]`) and the peak resident memory after
 the start and the fast run, and of the whole process (which also holds the baseline's copy).
 """
 from __future__ import annotations
@@ -126,8 +126,9 @@ def one(n: int, until_fraction: float, seed: int, t1_events: int = 0, baseline: 
     unknowns = 2 * f.n_vertices + f.n_bubbles - 2
     general = "PARDISO" if (linsolve._pypardiso is not None and unknowns >= linsolve.PARDISO_MIN_SIZE) else \
         f"SuperLU {linsolve._order(unknowns)}"
-    # the fast solvers factorise by bordered LDLᵀ (calibrate/foam/ldl.py), the baseline as before
-    solver = f"fast: LDLᵀ (QDLDL); baseline: {general}"
+    # the fast solvers factorise by bordered LDLᵀ, by supernodes (calibrate/foam/ldl.py, supernodal.py), the
+    # baseline as before
+    solver = f"fast: supernodal LDLᵀ (AMD); baseline: {general}"
     if only:  # one solver alone in the process (its peak memory)
         _, r1 = _coarsen(c0, until_fraction, t1_events, only)
         return dict(n=n, start=start, solver=solver, only=only, fast=r1,
