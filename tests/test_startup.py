@@ -27,11 +27,12 @@ def test_foam_relax_runs_without_xarray(tmp_path):
     """The whole `foam relax` command (read, relax, write) imports neither xarray nor pandas (0.3 s of
     its 1 s) nor scipy.sparse.linalg (50 ms: its equilibrium solves need no SuperLU, not even on the
     raw Evolver foam's state) nor importlib.metadata (15 ms: the provenance's versions come from the
-    dist-info folders); benchmarks/bench_foam.py times the command against Surface Evolver."""
+    dist-info folders) nor numba (≈ 1 s: its LDLᵀ is QDLDL's, not the compiled path's supernodal one);
+    benchmarks/bench_foam.py times the command against Surface Evolver."""
     code = (f"from mesofoam.cli import main; main(['foam', 'relax', "
             f"{str(ROOT / 'tests/data/evolver/voronoi_N400_s777.fe')!r}, '--out', {str(tmp_path / 'r.nc')!r}]); "
             "import sys; print(sorted(m for m in ('xarray', 'pandas', 'dask', 'scipy.sparse.linalg', "
-            "'importlib.metadata') if m in sys.modules))")
+            "'importlib.metadata', 'numba') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]", out
     assert (tmp_path / "r.nc").stat().st_size > 0

@@ -88,25 +88,34 @@ class Pattern:
         self.border_row, self.border_col = row[self.border_at], col[self.border_at]
         self.m, self.border = m, border
         self.spare: list = []
-        self.symbolic = None  # the compiled path's supernodal analysis (``supernodal.Symbolic``), and the
-        self.symbolic_from = None  # ordering it was asked for
+        self._analysis = None  # the compiled path's (ordering asked for, supernodal analysis, Order used)
 
     def analysis(self, order: Order | None = None):
         """The supernodal analysis of K (``supernodal.Symbolic``) and its :class:`Order`: in ``order`` if it
-        orders these unknowns within ``FILL_SLACK`` of its fill, else in AMD's (a new Order); kept for the
-        last ordering asked for."""
+        is a permutation of these unknowns that fills within ``FILL_SLACK`` of its fill, else in AMD's (a new
+        Order); kept for the last ordering asked for (one attribute, set at once: threads see one or the
+        other)."""
         from . import supernodal  # numba: the compiled path only
 
-        if self.symbolic is None or self.symbolic_from is not order:
+        cached = self._analysis
+        if cached is None or cached[0] is not order:
             sym, used = None, None
-            if order is not None and len(order.perm) == self.m:
+            if order is not None and _is_permutation(order.perm, self.m):
                 sym = supernodal.Symbolic(self.k_indptr, self.k_indices, self.m, order.perm)
                 used = order if sym.nnz <= FILL_SLACK * order.fill else None
             if used is None:
                 sym = supernodal.Symbolic(self.k_indptr, self.k_indices, self.m)
                 used = Order(sym.perm, sym.nnz)
-            self.symbolic, self.symbolic_from = (sym, used), order
-        return self.symbolic
+            cached = self._analysis = (order, sym, used)
+        return cached[1], cached[2]
+
+
+def _is_permutation(perm, m: int) -> bool:
+    """Whether ``perm`` holds each of 0 … m − 1 once (an ordering from a checkpoint is checked before the
+    compiled analysis indexes with it)."""
+    perm = np.asarray(perm)
+    return (perm.ndim == 1 and len(perm) == m and perm.dtype.kind in "iu" and
+            (m == 0 or (perm.min() >= 0 and perm.max() < m and np.all(np.bincount(perm, minlength=m) == 1))))
 
 
 def _mirror(A: sp.csc_matrix, inside: np.ndarray, row: np.ndarray, col: np.ndarray, m: int,

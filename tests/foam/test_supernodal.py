@@ -84,6 +84,13 @@ def test_an_ordering_is_handed_on_across_a_t1_and_replaced_when_it_fills():
     assert other.order is not scrambled and other.order.fill <= ldl.FILL_SLACK * before.order.fill
     wrong_size = ldl.Order(np.arange(m - 3), before.order.fill)  # another topology's unknowns: ignored
     assert linsolve.factorize(J2, prob2.border, compiled=True, order=wrong_size).order is not wrong_size
+    twice = np.arange(m)
+    twice[5] = 6  # not a permutation (a crafted checkpoint): ignored, never indexed with
+    bad = ldl.Order(twice, before.order.fill)
+    assert linsolve.factorize(J2, prob2.border, compiled=True, order=bad).order is not bad
+    for perm in (np.arange(m) + 1, -np.arange(m), np.arange(m).astype(float)):
+        assert not ldl._is_permutation(perm, m)
+    assert ldl._is_permutation(np.random.default_rng(1).permutation(m), m)
 
 
 def test_a_zero_pivot_fails_and_falls_back_to_superlu():
@@ -107,8 +114,8 @@ def test_a_pickled_supernodal_factor_comes_back_in_its_ordering():
     m = J.shape[0] - prob.border
     rng = np.random.default_rng(1)
     perm = amd_order.perm.copy()
-    i = rng.choice(m - 1, 20, replace=False)
-    perm[i], perm[i + 1] = perm[i + 1], perm[i]  # a slightly other ordering, within the fill slack
+    i = 2 * rng.choice((m - 1) // 2, 20, replace=False)  # disjoint neighbouring pairs, swapped:
+    perm[i], perm[i + 1] = perm[i + 1], perm[i].copy()  # a slightly other ordering, within the fill slack
     handed = ldl.Order(perm, amd_order.fill * 2)
     F = linsolve.factorize(J, prob.border, compiled=True, order=handed)
     assert F.order is handed
