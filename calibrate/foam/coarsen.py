@@ -109,7 +109,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     if factor is not None and factor.A.shape == J.shape:
         sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
     if sol is None:
-        factor = linsolve.factorize(J, prob.border if fast else None, fast, getattr(factor, "order", None) or order)
+        factor = linsolve.factorize(J, prob.border if fast else None, fast, linsolve.order_of(factor, order))
         sol = factor.solve(rhs[prob.keep])
     if sol is None:
         raise ConvergenceError("singular equilibrium Jacobian in the linear response")
@@ -207,7 +207,7 @@ class Linearisation:
     def adopt(self, factor) -> None:
         """``factor`` is the anchor now; its ordering, if it has one, the run's."""
         self.anchor = factor
-        self.order = getattr(factor, "order", None) or self.order
+        self.order = linsolve.order_of(factor, self.order)
 
     def __getstate__(self):
         return {"anchor": self.anchor, "order": self.order}

@@ -147,12 +147,11 @@ class EquilibriumProblem:
         index = jacobian and self._csc is None  # the first Jacobian at this topology: its triplets' indices too
         rows, cols, vals = _NO_INT, _NO_INT, _NO_FLOAT
         if jacobian:
-            m = kernels.max_entries(E, len(f.loops), stress)
             if self._vals is None:
-                self._vals = np.empty(m)
+                self._vals = np.empty(kernels.max_entries(E, len(f.loops), stress))
             vals = self._vals
             if index:  # (freed once the CSC structure is made from them)
-                rows, cols = np.empty(m, np.int64), np.empty(m, np.int64)
+                rows, cols = np.empty(len(vals), np.int64), np.empty(len(vals), np.int64)
         k = kernels.evaluate(np.ascontiguousarray(pos), p, H, _DS @ H0, self.n - 1, f.edges, f.shift, self.eb,
                              self.loop_e, self.loop_s, self.loop_start, f.ptr, f.target_area, self.sigma,
                              self.area, stress, jacobian, index, R, c, L, beta, length, seg, t_tail, t_head,
@@ -496,7 +495,7 @@ class NewtonSolver:
     def newton_step(self):
         """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
         J = self._jacobian()
-        order = getattr(self.factor, "order", None) or self.order
+        order = linsolve.order_of(self.factor, self.order)
         self.factor = None  # free the old factors first: one factorisation alive at a time
         # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``), by
         # supernodes when compiled, in the ordering handed on

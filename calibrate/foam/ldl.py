@@ -91,10 +91,10 @@ class Pattern:
         self._analysis = None  # the compiled path's (ordering asked for, supernodal analysis, Order used)
 
     def analysis(self, order: Order | None = None):
-        """The supernodal analysis of K (``supernodal.Symbolic``) and its :class:`Order`: in ``order`` if it
-        is a permutation of these unknowns that fills within ``FILL_SLACK`` of its fill, else in AMD's (a new
-        Order); kept for the last ordering asked for (one attribute, set at once: threads see one or the
-        other)."""
+        """The supernodal analysis of K (``supernodal.Symbolic``), its :class:`Order` and the index arrays of
+        the compiled solves (L's Lp, Li and the permutation as uint32): in ``order`` if it is a permutation of
+        these unknowns that fills within ``FILL_SLACK`` of its fill, else in AMD's (a new Order); kept for
+        the last ordering asked for (one attribute, set at once: threads see one or the other)."""
         from . import supernodal  # numba: the compiled path only
 
         cached = self._analysis
@@ -106,8 +106,8 @@ class Pattern:
             if used is None:
                 sym = supernodal.Symbolic(self.k_indptr, self.k_indices, self.m)
                 used = Order(sym.perm, sym.nnz)
-            cached = self._analysis = (order, sym, used)
-        return cached[1], cached[2]
+            cached = self._analysis = (order, sym, used, (u32(sym.Lp), u32(sym.Li), u32(sym.perm)))
+        return cached[1:]
 
 
 def _is_permutation(perm, m: int) -> bool:
@@ -190,13 +190,11 @@ class BorderedLDL:
         if compiled:
             from . import gmres_ldl, supernodal
 
-            sym, self.order = p.analysis(order)
+            sym, self.order, (Lp, Li, P) = p.analysis(order)
             res = supernodal.factor(sym, d[p.upper])
             if res is None:
                 raise ValueError("LDLᵀ failed: a zero or non-finite pivot")
-            Lx, D = res
-            empty = np.zeros(0)
-            self._arrays = [u32(sym.Lp), u32(sym.Li), Lx, 1.0 / D, u32(sym.perm), empty, empty, 0.0]
+            self._factors = (Lp, Li, res[0], 1.0 / res[1], P)  # the compiled solves' L, D⁻¹, P
             self._work = np.empty(m)
             self._ldl_solve = gmres_ldl.ldl_solve
         else:
@@ -230,17 +228,15 @@ class BorderedLDL:
             self._W, self._C, self._Sinv = W, C, np.linalg.inv(S)
             if border == 1:  # the creep runs' border (σ12 row, γ column): scalars and vectors
                 self._w, self._c, self._s = W[:, 0].copy(), C[0].copy(), float(self._Sinv[0, 0])
-                if self._arrays is not None:
-                    self._arrays[5:] = [self._w, self._c, self._s]
+        if compiled and border <= 1:
+            self._arrays = self._factors + ((self._w, self._c, self._s) if border else (_EMPTY, _EMPTY, 0.0))
 
     def _k_solve(self, f: np.ndarray) -> np.ndarray:
         """K⁻¹ f (f of length m)."""
-        if self._arrays is None:
+        if self._solver is not None:
             return self._solver.solve(f)
         out = np.empty(self.m)
-        a = self._arrays
-        self._ldl_solve(a[0], a[1], a[2], a[3], a[4], _EMPTY, _EMPTY, 0.0, np.ascontiguousarray(f, float),
-                        self._work, out)
+        self._ldl_solve(*self._factors, _EMPTY, _EMPTY, 0.0, np.ascontiguousarray(f, float), self._work, out)
         return out
 
     def solve(self, f: np.ndarray) -> np.ndarray:
@@ -260,20 +256,18 @@ class BorderedLDL:
         return np.concatenate([z - self._W @ y, y])
 
     def arrays(self):
-        """QDLDL's factors for the compiled solves (``gmres_ldl``): (Lp, Li as uint32 views, Lx, 1/D, P as
-        uint32, w, c, s of the border, ``gmres_ldl.ldl_solve``); None for a border wider than 1. Copied out
-        once, on first use (QDLDL's solver may be refactorised for another matrix after ``release``)."""
+        """The factors for the compiled solves (``gmres_ldl``): (Lp, Li as uint32 views, Lx, 1/D, P as
+        uint32, w, c, s of the border, ``gmres_ldl.ldl_solve``); None for a border wider than 1. The
+        supernodal factors as made; QDLDL's copied out once, on first use (its solver may be refactorised
+        for another matrix after ``release``)."""
         if self.border > 1:
             return None
-        if self._arrays is not None:
-            return tuple(self._arrays)
-        if getattr(self, "_qarrays", None) is None:
+        if self._arrays is None:
             L, D, P = self._solver.factors()
             L = L.tocsc()
-            empty = np.zeros(0)
-            w, c, s = (self._w, self._c, self._s) if self.border else (empty, empty, 0.0)
-            self._qarrays = (u32(L.indptr), u32(L.indices), np.ascontiguousarray(L.data), 1.0 / D, u32(P), w, c, s)
-        return self._qarrays
+            w, c, s = (self._w, self._c, self._s) if self.border else (_EMPTY, _EMPTY, 0.0)
+            self._arrays = (u32(L.indptr), u32(L.indices), np.ascontiguousarray(L.data), 1.0 / D, u32(P), w, c, s)
+        return self._arrays
 
     def release(self) -> None:
         """Give the QDLDL solver back to its pattern (its factorisation is not used any more)."""

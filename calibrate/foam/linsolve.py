@@ -207,6 +207,12 @@ class Factor:
         return x if np.all(np.isfinite(x)) else None
 
 
+def order_of(factor, default=None):
+    """The LDLᵀ ordering ``factor`` was made in (``Factor.order``: an ``ldl.Order``, to hand on), else
+    ``default`` (no factor, a SuperLU one, a low-rank update)."""
+    return getattr(factor, "order", None) or default
+
+
 def factorize(A: sp.spmatrix, border: int | None = None, compiled: bool = False, order=None) -> Factor:
     """A :class:`Factor` of A (``border``, ``compiled``, ``order``: see there)."""
     return Factor(A, border, compiled, order)

@@ -14,6 +14,7 @@ import numpy as np
 
 from mesofoam.core.errors import ConvergenceError, YieldError
 
+from . import linsolve
 from .equilibrium import INERTIA_MAX_UNKNOWNS, SolveInfo, is_stable, solve
 from .geometry import bubble_areas, stress_tensor
 from .patch import bubbles_of
@@ -197,11 +198,10 @@ def relax_topology(
         rounds += 1
         if info is not None and factor is not None:
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
-        if info is not None:
-            order = getattr(info.factor, "order", None) or order
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
                      compiled=compiled, fast=fast, factor=factor, ldl=ldl, upset=pending, order=order)
+        order = linsolve.order_of(info.factor, order)  # handed to the next round's solve
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
                 f"imposed shear stress {sigma:g} T/sqrt<A> is more than what the foam can hold: the strain ran "
@@ -247,8 +247,7 @@ def relax_topology(
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
-                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl,
-                         order=getattr(info.factor, "order", None) or order)
+                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl, order=order)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")
