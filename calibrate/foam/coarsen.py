@@ -99,15 +99,16 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     ``linsolve.KRYLOV_MAXITER`` iterations (``fast``: by supernodes, in ``order`` if given).
     """
     foam = prob.foam
-    X = prob.pack()
-    _, J, c, geo, _ = prob.evaluate(X, jacobian=True)
+    J, c, geo = prob.jacobian_now()
     V, F = prob.V, prob.F
     rhs = np.zeros(prob.n)
     rhs[2 * V: 2 * V + F] = rates
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
+        sol, its = _gmres(fast, J, rhs[prob.keep], factor)
+        if fast and sol is not None and its > linsolve.REFRESH_ITERS:
+            factor = linsolve.factorize(J, prob.border, fast, linsolve.order_of(factor, order))
     if sol is None:
         factor = linsolve.factorize(J, prob.border if fast else None, fast, linsolve.order_of(factor, order))
         sol = factor.solve(rhs[prob.keep])
@@ -493,6 +494,8 @@ class Coarsening:
         else:
             f.target_area = saved[3]
             raise ConvergenceError(f"coarsening step failed to converge at t = {self.time:.6g} (dt {dt:.2e})")
+        if self._fast and info.factor is not None and info.factor is not resp.factor:
+            self.lin.adopt(info.factor)
         self.state.time += dt
         self.state.steps += 1
         self.lin.resp = None

@@ -97,6 +97,7 @@ class EquilibriumProblem:
         self._pattern = None
         self._csc = None  # the compiled path's CSC structure (slot of every triplet, indices, indptr)
         self._vals = None  # and its buffer of triplet values
+        self._known = None  # the Jacobian of the state last stored, if known (see :meth:`remember`)
 
     # --- state <-> vector ---------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -118,6 +119,22 @@ class EquilibriumProblem:
         self.foam.pos = pos.copy()
         self.foam.pressure = p - p.mean()
         self.foam.box.gamma = float(gamma)
+
+    def remember(self, J, c, geo) -> None:
+        """J, the chords c and the arcs ``geo`` (as :meth:`evaluate` returns them) of the foam's state now,
+        as just stored (:meth:`store`), for :meth:`jacobian_now`."""
+        f = self.foam
+        self._known = (f.pos.copy(), f.pressure.copy(), f.box.gamma, f.box.H0, f.shift, J, c, geo)
+
+    def jacobian_now(self):
+        """(J, chords, geo) at the foam's present state: the remembered ones while the foam is still in the
+        state they were remembered at (the same positions, pressures, strain and cell), else evaluated."""
+        k, f = self._known, self.foam
+        if k is not None and k[2] == f.box.gamma and k[3] is f.box.H0 and k[4] is f.shift and \
+                np.array_equal(k[0], f.pos) and np.array_equal(k[1], f.pressure):
+            return k[5], k[6], k[7]
+        _, J, c, geo, _ = self.evaluate(self.pack(), jacobian=True)
+        return J, c, geo
 
     # --- evaluation -----------------------------------------------------------------------------
     def _chords(self, pos, gamma):
@@ -377,7 +394,8 @@ class SolveOptions:
 
 @dataclass
 class _Trial:
-    """A candidate iterate: state vector, full residual, chords, arc geometry, areas, reduced residual norm."""
+    """A candidate iterate: state vector, full residual, chords, arc geometry, areas, reduced residual norm,
+    and the reduced Jacobian there if it was evaluated with the residual (else None)."""
 
     X: np.ndarray
     R: np.ndarray
@@ -385,6 +403,7 @@ class _Trial:
     geo: object
     areas: np.ndarray
     nrm: float
+    J: object = None
 
 
 class NewtonSolver:
@@ -412,6 +431,10 @@ class NewtonSolver:
         self.npr = prob.F - 1
         self.X = prob.pack()
         self.R, self.J, self.c, self.geo, self.areas = prob.evaluate(self.X, jacobian=True)
+        # the compiled fast path evaluates the Jacobian with the residual at a line search's full step, which
+        # is nearly always taken: the next iteration needs it there (one evaluation instead of two), and at
+        # the last iterate it is the Jacobian of the equilibrium (``EquilibriumProblem.remember``)
+        self.speculate = options.fast and prob.compiled
         self.nrm = np.linalg.norm(self.R[self.keep])
         self.M = self._merit(self.geo, self.areas, self.X)
         if options.fast and factor is not None:  # an earlier topology's factorisation, updated (a T1)
@@ -462,11 +485,11 @@ class NewtonSolver:
         while t >= t_min:
             Xt = self.X + t * step
             if self.prob.admissible(Xt, self.c):
-                Rt, _, ct, geot, areast = self.prob.evaluate(Xt)
+                Rt, Jt, ct, geot, areast = self.prob.evaluate(Xt, jacobian=self.speculate and t == 1.0)
                 nt = np.linalg.norm(Rt[self.keep])
                 nr = nt if rows is None else np.linalg.norm(Rt[rows])
                 if np.isfinite(nr) and nr < bound(t) * now:
-                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt), t
+                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt, Jt), t
             t *= 0.5
         return "fail", None, None
 
@@ -481,7 +504,10 @@ class NewtonSolver:
         rtol = KRYLOV_RTOL
         if self.opt.fast:  # the forcing term falls with the residual: Newton stays quadratic
             rtol = min(FORCING_MAX, max(KRYLOV_RTOL, FORCING * self.residual_max()))
-        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=rtol, atol=0.01 * self.opt.tol)
+        dx, its = self.gmres(J, -self.R[self.keep], self.reuse, rtol=rtol, atol=0.01 * self.opt.tol)
+        if self.opt.fast and dx is not None and its > linsolve.REFRESH_ITERS:
+            self._refactor(J)
+            self.reuse = self.factor
         if dx is None:
             status, found = "fail", None
         elif self.opt.fast:
@@ -495,12 +521,7 @@ class NewtonSolver:
     def newton_step(self):
         """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
         J = self._jacobian()
-        order = linsolve.order_of(self.factor, self.order)
-        self.factor = None  # free the old factors first: one factorisation alive at a time
-        # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``), by
-        # supernodes when compiled, in the ordering handed on
-        fast = self.opt.fast or self.opt.ldl
-        self.factor = linsolve.factorize(J, self.prob.border if fast else None, fast and self.opt.compiled, order)
+        self._refactor(J)
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
@@ -508,6 +529,12 @@ class NewtonSolver:
         full = t == 1.0 or self.opt.fast
         self.reuse = self.factor if (status == "ok" and full and self.opt.reuse_factor) else None
         return status, found
+
+    def _refactor(self, J) -> None:
+        order = linsolve.order_of(self.factor, self.order)
+        self.factor = None
+        fast = self.opt.fast or self.opt.ldl
+        self.factor = linsolve.factorize(J, self.prob.border if fast else None, fast and self.opt.compiled, order)
 
     def fallback_step(self):
         """Projected gradient flow of the vertices at fixed pressures: the forces projected onto motions
@@ -588,7 +615,7 @@ class NewtonSolver:
         prob = self.prob
         L_old = self.geo.L
         self.X, self.R, self.c, self.geo, self.areas = trial.X, trial.R, trial.c, trial.geo, trial.areas
-        self.J = None
+        self.J = trial.J
         self.nrm = np.linalg.norm(self.R[self.keep])
         self.M = self._merit(self.geo, self.areas, self.X)
         w = self.opt.watch_length
@@ -633,6 +660,8 @@ class NewtonSolver:
         fr, ar, st = _norms(self.prob, self.R)
         converged = bool(max(fr, ar, st) < self.opt.tol) or self.roundoff
         self.prob.store(self.X)
+        if self.speculate and self.J is not None:
+            self.prob.remember(self.J, self.c, self.geo)
         info = SolveInfo(it, float(self.nrm), float(fr), float(ar), float(st), self.fallbacks, converged,
                          self.shrinking, self.roundoff, factor=self.factor, prob=self.prob)
         if not converged and not self.shrinking and self.opt.raise_on_fail:

@@ -187,3 +187,53 @@ def test_an_events_relaxation_starts_with_the_old_topologys_factors_freed(foams,
         if kinds == {"t1", "t2"}:
             break
     assert kinds == {"t1", "t2"} and len(checked) >= 2
+
+
+def test_the_equilibriums_jacobian_comes_from_its_last_newton_iterate_and_only_while_the_state_is_its(foams):
+    """The fast path evaluates the Jacobian with the residual at a line search's full step; the one of a
+    solve's last iterate is the equilibrium's, which the linear response then uses instead of evaluating it
+    again: equal to the one evaluated afresh at the stored state (to round-off: the store shifts the
+    pressures by their mean), every response of a run served from it after every step and event, and a
+    state moved since is evaluated afresh."""
+    from mesofoam.calibrate.foam import coarsen
+
+    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
+    served = {"t1": 0, "t2": 0, "step": 0}
+    for _ in range(400):
+        kind = c.advance()
+        prob = c.lin.prob
+        J, cc, geo = prob.jacobian_now()
+        assert prob._known is not None
+        hit = J is prob._known[5]
+        served[kind] += hit
+        if hit:
+            _, Jf, cf, geof, _ = prob.evaluate(prob.pack(), jacobian=True)
+            scale = np.abs(Jf.data).max()
+            assert abs(J - Jf).max() <= 1e-12 * scale
+            np.testing.assert_array_equal(cc, cf)  # chords: positions only, not pressures
+            np.testing.assert_allclose(geo.beta, geof.beta, rtol=0, atol=1e-13)
+        if all(served.values()):
+            break
+    assert all(served.values()), served
+    # a moved state is not the remembered one
+    X = prob.pack()
+    X[2] += 1e-7
+    prob.store(X)
+    J2, _, _ = prob.jacobian_now()
+    assert J2 is not prob._known[5]
+    assert abs(J2 - prob.evaluate(prob.pack(), jacobian=True)[1]).max() == 0
+    # nor is a foam whose positions were changed in place
+    prob.remember(J2, *prob.jacobian_now()[1:])
+    c.foam.pos[3, 1] += 1e-7
+    assert prob.jacobian_now()[0] is not J2
+    # the linear response after a step evaluates nothing: it reads the remembered Jacobian
+    c.lin.invalidate()
+    c.advance()
+    while c.advance() != "step":
+        pass
+    prob = c.lin.prob
+    calls = []
+    real = prob.evaluate
+    prob.evaluate = lambda *a, **k: calls.append(1) or real(*a, **k)
+    coarsen.linear_response(prob, coarsen.von_neumann_rates(c.foam), factor=c.lin.anchor, fast=True)
+    assert calls == []
