@@ -147,7 +147,7 @@ DEFERRED = {
     ("mesofoam.calibrate.foam.linsolve", "mesofoam.calibrate.foam"): "numba only on the compiled path (gmres_ldl)",
     ("mesofoam.calibrate.foam.coarsen", "mesofoam.calibrate.foam"): "numba only on the compiled path (kernels)",
     ("mesofoam.calibrate.foam.ldl", "mesofoam.calibrate.foam"): "numba only on the compiled path (supernodal, "
-                                                                "gmres_ldl)",
+                                                                "pattern_maps, gmres_ldl)",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.foam.relax"): "scipy loads when a run starts, not when a "
                                                                      "scene naming effects is read",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.frames"): "xarray loads when a run records frames, not "

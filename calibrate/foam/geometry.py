@@ -11,9 +11,9 @@ from .arcs import ArcGeometry, arc_geometry, stress_integrals
 from .network import Foam, polygon_areas
 
 
-def film_curvatures(foam: Foam) -> np.ndarray:
-    """Signed curvature κ_e = (p_left − p_right)/T of every film (Laplace)."""
-    eb = foam.edge_bubbles()
+def film_curvatures(foam: Foam, films=None) -> np.ndarray:
+    """Signed curvature κ_e = (p_left − p_right)/T of every film (Laplace), or of ``films`` (indices)."""
+    eb = foam.edge_bubbles() if films is None else foam.edge_bubbles()[films]
     return foam.pressure[eb[:, 0]] - foam.pressure[eb[:, 1]]
 
 
@@ -66,22 +66,26 @@ def stress_tensor(foam: Foam, geo: ArcGeometry | None = None, pressure_term: boo
     return sig
 
 
-def bubble_film_stress(foam: Foam, b: int, geo: ArcGeometry | None = None) -> np.ndarray:
-    """One bubble's own contribution to Eq. 5: (T/A) Σ over its films of ∫ t t dl (2×2)."""
-    geo = foam_arcs(foam) if geo is None else geo
+def bubble_film_stress(foam: Foam, b: int, geo: ArcGeometry | None = None, tt: np.ndarray | None = None) -> np.ndarray:
+    """One bubble's own contribution to Eq. 5: (T/A) Σ over its films of ∫ t t dl (2×2); ``tt``: the films'
+    ``stress_integrals`` if already computed."""
     e, _ = loop_signs(foam)
     films = e[foam.ptr[b]:foam.ptr[b + 1]]
-    return stress_integrals(geo)[films].sum(axis=0) / foam.box.area
+    if tt is None:
+        tt = stress_integrals(foam_arcs(foam) if geo is None else geo)
+    return tt[films].sum(axis=0) / foam.box.area
 
 
-def bubble_shear_shares(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
+def bubble_shear_shares(foam: Foam, geo: ArcGeometry | None = None, tt: np.ndarray | None = None) -> np.ndarray:
     """The share of the foam's shear stress σ12 each bubble carries (T = 1, units sqrt<A>): half of
     ∫ t1 t2 dl over each of its films (a film is shared by two bubbles). Summed over all bubbles and
     divided by the box area it is σ12 of Eq. 5 (the pressure term is isotropic: no σ12); summed over a
-    set of bubbles and divided by their area, the shear stress that set carries."""
-    geo = foam_arcs(foam) if geo is None else geo
+    set of bubbles and divided by their area, the shear stress that set carries. ``tt``: the films'
+    ``stress_integrals`` if already computed."""
+    if tt is None:
+        tt = stress_integrals(foam_arcs(foam) if geo is None else geo)
     e, _ = loop_signs(foam)
-    return 0.5 * np.add.reduceat(stress_integrals(geo)[e, 0, 1], foam.ptr[:-1])
+    return 0.5 * np.add.reduceat(tt[e, 0, 1], foam.ptr[:-1])
 
 
 def von_neumann_residual(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:

@@ -20,7 +20,8 @@ On the compiled path (``compiled=True``: runs that load numba anyway) K is facto
 instead (``supernodal.py``: QDLDL's AMD ordering, the same factors to round-off, 1.6× faster at 1 600
 bubbles, 2× at 5 000), its analysis kept per pattern, in an ordering that may be handed on from the
 topology before (:class:`Order`): a T1 keeps the unknowns, so AMD is not paid again while the fill stays
-within ``FILL_SLACK`` of the fill AMD gave.
+within ``FILL_SLACK`` of the fill AMD gave; a new pattern's index maps and every factorisation's symmetry
+check are compiled too (``pattern_maps.py``).
 """
 from __future__ import annotations
 
@@ -69,11 +70,21 @@ class Pattern:
     the entries of K's upper triangle (``upper``, with K's own ``k_indptr``, ``k_indices``); every
     off-diagonal entry of K (``offdiag``) with the position of its mirror (``mirror``, −1 where the pattern
     has none), for the symmetry check; the border's entries (``border_at``) and their places in
-    B | C | D (``border_row``, ``border_col``); spare QDLDL solvers of this pattern in ``spare``."""
+    B | C | D (``border_row``, ``border_col``); spare QDLDL solvers of this pattern in ``spare``. ``compiled``:
+    the same maps by ``pattern_maps.maps`` (numba)."""
 
-    def __init__(self, A: sp.csc_matrix, border: int):
+    def __init__(self, A: sp.csc_matrix, border: int, compiled: bool = False):
         n = A.shape[0]
         m = n - border
+        self.m, self.border = m, border
+        self.spare: list = []
+        self._analysis = None  # the compiled path's (ordering asked for, supernodal analysis, Order used)
+        if compiled:
+            from . import pattern_maps  # numba: the compiled path only
+
+            (self.upper, self.k_indptr, self.k_indices, self.offdiag, self.mirror, self.border_at,
+             self.border_row, self.border_col) = pattern_maps.maps(A.indptr, A.indices, n, border)
+            return
         col = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
         row = A.indices.astype(np.int64)
         inside = (row < m) & (col < m)
@@ -86,9 +97,6 @@ class Pattern:
         self.mirror = _mirror(A, inside, row, col, m, self.offdiag)
         self.border_at = np.flatnonzero(~inside)
         self.border_row, self.border_col = row[self.border_at], col[self.border_at]
-        self.m, self.border = m, border
-        self.spare: list = []
-        self._analysis = None  # the compiled path's (ordering asked for, supernodal analysis, Order used)
 
     def analysis(self, order: Order | None = None):
         """The supernodal analysis of K (``supernodal.Symbolic``), its :class:`Order` and the index arrays of
@@ -151,13 +159,14 @@ _PATTERNS: dict = {}
 _LOCK = threading.Lock()
 
 
-def pattern(A: sp.csc_matrix, border: int) -> Pattern:
-    """The cached :class:`Pattern` of A (the last ``PATTERNS_KEPT`` patterns are kept)."""
+def pattern(A: sp.csc_matrix, border: int, compiled: bool = False) -> Pattern:
+    """The cached :class:`Pattern` of A (the last ``PATTERNS_KEPT`` patterns are kept); made ``compiled`` if
+    asked (the same maps)."""
     key = (A.shape[0], border, A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
     with _LOCK:
         p = _PATTERNS.pop(key, None)
         if p is None:
-            p = Pattern(A, border)
+            p = Pattern(A, border, compiled)
             while len(_PATTERNS) >= PATTERNS_KEPT:
                 _PATTERNS.pop(next(iter(_PATTERNS)))
         _PATTERNS[key] = p  # most recent last
@@ -177,11 +186,17 @@ class BorderedLDL:
     def __init__(self, A: sp.csc_matrix, border: int, compiled: bool = False, order=None):
         if not 0 <= border < A.shape[0] or not A.has_sorted_indices:
             raise ValueError("a border outside the matrix, or unsorted indices")
-        p = pattern(A, border)
+        p = pattern(A, border, compiled)
         d = A.data
         scale = float(np.abs(d).max()) if len(d) else 0.0
-        asym = np.abs(d[p.offdiag] - np.where(p.mirror >= 0, d[np.maximum(p.mirror, 0)], 0.0))
-        if len(asym) and asym.max() > SYMMETRY_TOL * scale:
+        if compiled:
+            from . import pattern_maps
+
+            asym = pattern_maps.asymmetry(d, p.offdiag, p.mirror)
+        else:
+            asym = np.abs(d[p.offdiag] - np.where(p.mirror >= 0, d[np.maximum(p.mirror, 0)], 0.0))
+            asym = asym.max() if len(asym) else 0.0
+        if asym > SYMMETRY_TOL * scale:
             raise ValueError("the matrix is not symmetric outside its border")
         m = p.m
         self._p, self._solver, self._arrays, self.order = p, None, None, None
@@ -221,7 +236,8 @@ class BorderedLDL:
             W = np.column_stack([self._k_solve(np.ascontiguousarray(B[:, j])) for j in range(border)])
             S = D - C @ W
             size = np.abs(D).max() + np.abs(C).max() * np.abs(W).max() if np.all(np.isfinite(W)) else np.inf
-            if not (np.isfinite(size) and np.all(np.isfinite(S))) or np.linalg.cond(S) > 1e12 or \
+            # (a 1×1 S, the creep runs' border, has condition number 1 unless zero, which the last test catches)
+            if not (np.isfinite(size) and np.all(np.isfinite(S))) or (border > 1 and np.linalg.cond(S) > 1e12) or \
                     np.abs(S).max() <= 1e-14 * size:
                 self.release()
                 raise ValueError("singular border (Schur complement)")

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import bubble_areas, bubble_film_stress, bubble_shear_shares, foam_arcs
+from .arcs import arc_geometry, stress_integrals
+from .geometry import bubble_areas, bubble_film_stress, bubble_shear_shares, film_curvatures, foam_arcs
 from .network import Foam
 from .remap import wrap_points
 
@@ -128,7 +129,7 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     the swapped-back ones are counted in ``run.records.reverted``."""
     f, pre = run.foam, ev.pre
     dgamma = run.strain - ev.strain_before
-    geo = foam_arcs(f)
+    chords = f.chords()
     sides = f.sides()
     pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
     now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
@@ -137,7 +138,8 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     pre_geo = foam_arcs(pre)
     pre_area = bubble_areas(pre, pre_geo)
     pre_sides = pre.sides()
-    share = bubble_shear_shares(pre, pre_geo)
+    pre_tt = stress_integrals(pre_geo)  # ∫ t t dl of every film, for the shares and the small bubble's stress
+    share = bubble_shear_shares(pre, pre_geo, pre_tt)
     recs, seen = [], set()
     for r in ev.t1s:
         ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
@@ -152,13 +154,14 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
         iL, iR = pre_index[ids[0]], pre_index[ids[1]]
         small, other = (0, 1) if pre_area[iL] <= pre_area[iR] else (1, 0)
         order = [ids[small], ids[other], ids[2], ids[3]]
-        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]], pre_geo))
+        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]], pre_geo, pre_tt))
         alpha_b = float(fold_angle(np.arctan2(v[1, -1], v[0, -1])))
         film = _film_between(post_eb, now_index[ids[2]], now_index[ids[3]], r.film)
-        c = f.chords()[film]
+        c = chords[film]
         xw = wrap_points(f, f.pos[f.edges[film, 0]] + 0.5 * c)[0]
+        length = arc_geometry(chords[film:film + 1], film_curvatures(f, [film])).length[0]  # this film's arc only
         recs.append(T1Record(
-            time=run.time, x=float(xw[0]), y=float(xw[1]), length=float(geo.length[film]),
+            time=run.time, x=float(xw[0]), y=float(xw[1]), length=float(length),
             alpha=float(fold_angle(np.arctan2(c[1], c[0]))), delta_gamma=float(dgamma),
             alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
             sides_after=tuple(int(sides[now_index[i]]) for i in order),

@@ -248,3 +248,42 @@ def test_compiled_dot_in_partial_sums_is_the_sum_for_every_length():
             c[i] = np.inf
             assert not np.isfinite(dot(c, b))
     assert dot(np.zeros(0), np.zeros(0)) == 0.0
+
+
+@pytest.mark.parametrize("mode", ["strain", "stress"])
+def test_compiled_pattern_maps_and_symmetry_check_are_the_numpy_ones(mode):
+    """``pattern_maps`` (the compiled path's ``ldl.Pattern`` and symmetry check) gives the numpy maps, array
+    for array and dtype for dtype: for the Jacobian, for its pattern with entries dropped (mirrors absent:
+    −1) and for a random unsymmetric pattern, with borders of 0, 1 and 3; and the same largest asymmetry,
+    which the LDLᵀ refuses above ``SYMMETRY_TOL`` on either path."""
+    from mesofoam.calibrate.foam import pattern_maps
+
+    prob, J, _ = _jacobian(mode, True, moved=0.01)
+    C = J.tocoo()
+    keep = np.ones(J.nnz, bool)
+    keep[::37] = False
+    D = sp.csc_matrix((C.data[keep], (C.row[keep], C.col[keep])), shape=J.shape)
+    rng = np.random.default_rng(5)
+    R = (sp.random(150, 150, 0.05, random_state=rng, format="csc") + sp.eye(150)).tocsc()
+    names = ("upper", "k_indptr", "k_indices", "offdiag", "mirror", "border_at", "border_row", "border_col")
+    absent = 0
+    for A in (J, D, R):
+        A.sort_indices()
+        for border in (0, 1, 3):
+            a, b = ldl.Pattern(A, border), ldl.Pattern(A, border, compiled=True)
+            for k in names:
+                x, y = getattr(a, k), getattr(b, k)
+                assert x.dtype == y.dtype, k
+                np.testing.assert_array_equal(x, y, err_msg=k)
+            absent += int((b.mirror < 0).sum())
+            d = A.data
+            want = np.abs(d[a.offdiag] - np.where(a.mirror >= 0, d[np.maximum(a.mirror, 0)], 0.0))
+            assert pattern_maps.asymmetry(d, b.offdiag, b.mirror) == (want.max() if len(want) else 0.0)
+    assert absent > 0  # the dropped entries' mirrors were found absent
+    off = ldl.Pattern(J, prob.border).offdiag
+    Jb = J.copy()
+    Jb.data[off[np.argmax(np.abs(J.data[off]))]] *= 1.001  # the largest off-diagonal entry off its mirror
+    for compiled in (False, True):
+        ldl.BorderedLDL(J, prob.border, compiled=compiled)
+        with pytest.raises(ValueError, match="not symmetric"):
+            ldl.BorderedLDL(Jb, prob.border, compiled=compiled)
