@@ -106,9 +106,7 @@ def linear_response(prob: EquilibriumProblem, rates: np.ndarray, factor=None, fa
     dX = np.zeros(prob.n)
     sol = None
     if factor is not None and factor.A.shape == J.shape:
-        sol, its = _gmres(fast, J, rhs[prob.keep], factor)
-        if fast and sol is not None and its > linsolve.REFRESH_ITERS:
-            factor = linsolve.factorize(J, prob.border, fast, linsolve.order_of(factor, order))
+        sol, _ = _gmres(fast, J, rhs[prob.keep], factor)
     if sol is None:
         factor = linsolve.factorize(J, prob.border if fast else None, fast, linsolve.order_of(factor, order))
         sol = factor.solve(rhs[prob.keep])
@@ -494,8 +492,6 @@ class Coarsening:
         else:
             f.target_area = saved[3]
             raise ConvergenceError(f"coarsening step failed to converge at t = {self.time:.6g} (dt {dt:.2e})")
-        if self._fast and info.factor is not None and info.factor is not resp.factor:
-            self.lin.adopt(info.factor)
         self.state.time += dt
         self.state.steps += 1
         self.lin.resp = None

@@ -504,10 +504,7 @@ class NewtonSolver:
         rtol = KRYLOV_RTOL
         if self.opt.fast:  # the forcing term falls with the residual: Newton stays quadratic
             rtol = min(FORCING_MAX, max(KRYLOV_RTOL, FORCING * self.residual_max()))
-        dx, its = self.gmres(J, -self.R[self.keep], self.reuse, rtol=rtol, atol=0.01 * self.opt.tol)
-        if self.opt.fast and dx is not None and its > linsolve.REFRESH_ITERS:
-            self._refactor(J)
-            self.reuse = self.factor
+        dx, _ = self.gmres(J, -self.R[self.keep], self.reuse, rtol=rtol, atol=0.01 * self.opt.tol)
         if dx is None:
             status, found = "fail", None
         elif self.opt.fast:
@@ -521,7 +518,12 @@ class NewtonSolver:
     def newton_step(self):
         """Newton step with a fresh factorisation, backtracking to 1/64 (sufficient decrease)."""
         J = self._jacobian()
-        self._refactor(J)
+        order = linsolve.order_of(self.factor, self.order)
+        self.factor = None  # free the old factors first: one factorisation alive at a time
+        # the fast path factorises the symmetric block by LDLᵀ (``linsolve.Factor``'s ``border``), by
+        # supernodes when compiled, in the ordering handed on
+        fast = self.opt.fast or self.opt.ldl
+        self.factor = linsolve.factorize(J, self.prob.border if fast else None, fast and self.opt.compiled, order)
         dx = self.factor.solve(-self.R[self.keep])
         status, found, t = ("fail", None, None) if dx is None else \
             self.line_search(dx, 1.0 / 64, lambda t: 1 - 1e-4 * t)
@@ -529,12 +531,6 @@ class NewtonSolver:
         full = t == 1.0 or self.opt.fast
         self.reuse = self.factor if (status == "ok" and full and self.opt.reuse_factor) else None
         return status, found
-
-    def _refactor(self, J) -> None:
-        order = linsolve.order_of(self.factor, self.order)
-        self.factor = None
-        fast = self.opt.fast or self.opt.ldl
-        self.factor = linsolve.factorize(J, self.prob.border if fast else None, fast and self.opt.compiled, order)
 
     def fallback_step(self):
         """Projected gradient flow of the vertices at fixed pressures: the forces projected onto motions

@@ -63,8 +63,6 @@ KRYLOV = True
 #: 48.9 / 51.4 s for 8 / 16 / 30 / 50; 2 000 bubbles, SuperLU: 14.9 s at 24, 14.7 s at 50): 30 for both.
 #: A constant, not a timing, so runs stay reproducible.
 KRYLOV_MAXITER = 30
-import os as _os
-REFRESH_ITERS = int(_os.environ.get("MF_REFRESH", "1000"))
 
 def _pardiso_solver():
     """A new PyPardisoSolver. pypardiso looks for the MKL library on every construction (a recursive glob
