@@ -17,7 +17,7 @@ import numpy as np
 import xarray as xr
 
 from mesofoam.calibrate import effects as effects_
-from mesofoam.calibrate.foam import coarsen, ldl, linsolve, network, records
+from mesofoam.calibrate.foam import arcs, coarsen, ldl, linsolve, network, records
 from mesofoam.calibrate.foam.coarsen import Coarsening
 from mesofoam.calibrate.foam.equilibrium import shear_modulus
 from mesofoam.calibrate.foam.network import Foam
@@ -85,7 +85,7 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
 def checkpoint_types() -> tuple:
     """The classes a creep checkpoint may hold (``{"run": Coarsening, **extra}``), and no other: a
     checkpoint's objects are rebuilt from this list only (``mesofoam.core.statefile``)."""
-    return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation,
+    return (coarsen.Coarsening, coarsen.CoarseningParams, coarsen.RunState, coarsen.Linearisation, arcs.ArcGeometry,
             linsolve.Factor, ldl.Order, network.Foam, network.Box, records.Records, records.T1Record, records.T2Record,
             records.SeriesPoint, records.T1Recorder, *dict.fromkeys(c.Options for c in effects_.EFFECTS.values()),
             *effects_.EFFECTS.values(), FrameRecorder)

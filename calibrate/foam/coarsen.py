@@ -37,8 +37,8 @@ import numpy as np
 
 from mesofoam.core.errors import ConvergenceError, YieldError
 
-from . import linsolve
-from .equilibrium import EquilibriumProblem, shear_modulus, solve
+from . import ldl, linsolve
+from .equilibrium import EquilibriumProblem, reduced_index, shear_modulus, solve
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import Foam, signed_chords
@@ -189,19 +189,21 @@ class Linearisation:
     present equilibrium, and the anchor — the last fresh factorisation at this topology, the
     preconditioner of later solves; and ``order``, the LDLᵀ ordering of the run's last fresh
     factorisation (fast path: ``ldl.Order``), handed on to the next topology's (a T1 keeps the
-    unknowns). Only the anchor and the ordering are kept in a checkpoint (``__getstate__``: the anchor as
-    its matrix, factorised again on loading in its ordering: the same factors), so a resumed run repeats the
-    uninterrupted one exactly."""
+    unknowns). Only the anchor, the ordering and the Jacobian the problem remembers of the present state
+    (``EquilibriumProblem.remember``) are kept in a checkpoint (``__getstate__``: the anchor as its matrix,
+    factorised again on loading in its ordering: the same factors; the Jacobian handed to the problem
+    built after loading), so a resumed run repeats the uninterrupted one exactly."""
 
     def __init__(self):
         self.prob: EquilibriumProblem | None = None
         self.resp: Response | None = None
         self.anchor = None
         self.order = None
+        self.known = None  # a remembered Jacobian from a checkpoint, for the next problem
 
     def invalidate(self) -> None:
         """After a change of topology or box: nothing cached is valid (the ordering is handed on)."""
-        self.prob = self.resp = self.anchor = None
+        self.prob = self.resp = self.anchor = self.known = None
 
     def adopt(self, factor) -> None:
         """``factor`` is the anchor now; its ordering, if it has one, the run's."""
@@ -209,11 +211,12 @@ class Linearisation:
         self.order = linsolve.order_of(factor, self.order)
 
     def __getstate__(self):
-        return {"anchor": self.anchor, "order": self.order}
+        known = self.prob._known if self.prob is not None else self.known
+        return {"anchor": self.anchor, "order": self.order, "known": known}
 
     def __setstate__(self, state):
         self.__init__()
-        self.anchor, self.order = state["anchor"], state.get("order")
+        self.anchor, self.order, self.known = state["anchor"], state.get("order"), state.get("known")
 
 
 class Coarsening:
@@ -308,6 +311,7 @@ class Coarsening:
         """The equilibrium problem at the present topology (cached)."""
         if self.lin.prob is None:
             self.lin.prob = EquilibriumProblem(self.foam, self.mode, self.sigma, compiled=self._fast)
+            self.lin.prob._known, self.lin.known = self.lin.known, None  # (from a checkpoint, if any)
         return self.lin.prob
 
     def response(self) -> Response:
@@ -394,7 +398,10 @@ class Coarsening:
         x = wrap_points(f, _bubble_centre(f, b))[0]
         rec = dict(time=self.time, x=float(x[0]), y=float(x[1]), area=float(f.target_area[b]),
                    sides=int(f.sides()[b]), bubble_id=int(f.bubble_id[b]), stress=s0)
-        neigh = t2(f, b)
+        V, F, dead = f.n_vertices, f.n_bubbles, []
+        neigh = t2(f, b, dead)
+        if self.lin.order is not None:  # the fast path's ordering, of the unknowns that remain, handed on
+            self.lin.order = order_after_removal(self.lin.order, V, F, dead, b, self.mode == "stress")
         res = self._relax(upset=np.flatnonzero(np.isin(f.bubble_id, neigh)))
         group = self._next_group()
         self.records.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))
@@ -546,6 +553,36 @@ class Coarsening:
                 b = int(eb[np.argmin(f.sides()[eb])])
                 t2(f, b)
             self.lin.invalidate()
+
+
+def order_after_removal(order, V: int, F: int, dead_vertices, dead_bubble: int, stress: bool):
+    """The LDLᵀ ordering ``order`` (an ``ldl.Order`` of the Jacobian's symmetric block, of a foam of V vertices
+    and F bubbles) for the foam left when the vertices ``dead_vertices`` and the bubble ``dead_bubble`` are
+    removed (a T2; the others keep their order, ``topology.t2``): the unknowns removed, or become the gauge,
+    left out, the others renumbered in the same elimination order, the fill it is held to
+    (``ldl.FILL_SLACK``) scaled with the unknowns. ``order`` itself if it is not of this foam's size."""
+    old = reduced_index(V, F, stress)
+    m = int((old >= 0).sum()) - (1 if stress else 0)  # the symmetric block: every reduced unknown but γ
+    if len(order.perm) != m:
+        return order
+    keep_v = np.ones(V, bool)
+    keep_v[list(dead_vertices)] = False
+    keep_b = np.ones(F, bool)
+    keep_b[dead_bubble] = False
+    V2, F2 = int(keep_v.sum()), F - 1
+    vmap = np.cumsum(keep_v) - 1  # the new index of every vertex that stays (of every bubble, bmap)
+    bmap = np.cumsum(keep_b) - 1
+    new = reduced_index(V2, F2, stress)
+    full = np.flatnonzero(old >= 0)[:m]  # the unknown of each row of the block
+    to = -np.ones(m, np.int64)
+    vert = full < 2 * V
+    v, c = full[vert] // 2, full[vert] % 2
+    to[vert] = np.where(keep_v[v], new[2 * vmap[v] + c], -1)
+    o = full[~vert] - 2 * V
+    to[~vert] = np.where(keep_b[o], new[2 * V2 + bmap[o]], -1)
+    perm = to[np.asarray(order.perm)]
+    perm = perm[perm >= 0]
+    return ldl.Order(perm, order.fill * len(perm) // m)
 
 
 def _shear_stress(foam: Foam, compiled: bool = False, eb: np.ndarray | None = None) -> float:

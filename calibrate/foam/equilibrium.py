@@ -86,12 +86,8 @@ class EquilibriumProblem:
         prev = np.arange(len(s)) - 1
         prev[foam.ptr[:-1]] = foam.ptr[1:] - 1
         self.loop_prev = prev
-        # gauge: drop x, y of vertex 0 and the pressure / area equation of bubble 0
-        keep = np.ones(self.n, dtype=bool)
-        keep[[0, 1, 2 * V]] = False
-        self.keep = keep
-        self.reduced = -np.ones(self.n, dtype=np.int64)
-        self.reduced[keep] = np.arange(keep.sum())
+        self.reduced = reduced_index(V, F, mode == "stress")  # the gauge dropped
+        self.keep = self.reduced >= 0
         self.area = foam.box.area
         self.compiled = compiled
         self._pattern = None
@@ -124,14 +120,15 @@ class EquilibriumProblem:
         """J, the chords c and the arcs ``geo`` (as :meth:`evaluate` returns them) of the foam's state now,
         as just stored (:meth:`store`), for :meth:`jacobian_now`."""
         f = self.foam
-        self._known = (f.pos.copy(), f.pressure.copy(), f.box.gamma, f.box.H0, f.shift, J, c, geo)
+        self._known = (f.pos.copy(), f.pressure.copy(), f.box.gamma, f.box.H0.copy(), f.shift.copy(), J, c, geo)
 
     def jacobian_now(self):
         """(J, chords, geo) at the foam's present state: the remembered ones while the foam is still in the
-        state they were remembered at (the same positions, pressures, strain and cell), else evaluated."""
+        state they were remembered at (the same positions, pressures, strain, cell and film shifts, compared
+        by value: a checkpoint hands them on, ``coarsen.Linearisation``), else evaluated."""
         k, f = self._known, self.foam
-        if k is not None and k[2] == f.box.gamma and k[3] is f.box.H0 and k[4] is f.shift and \
-                np.array_equal(k[0], f.pos) and np.array_equal(k[1], f.pressure):
+        if k is not None and k[2] == f.box.gamma and np.array_equal(k[3], f.box.H0) and \
+                np.array_equal(k[4], f.shift) and np.array_equal(k[0], f.pos) and np.array_equal(k[1], f.pressure):
             return k[5], k[6], k[7]
         _, J, c, geo, _ = self.evaluate(self.pack(), jacobian=True)
         return J, c, geo
@@ -361,6 +358,18 @@ KRYLOV_RTOL = 1e-6
 FORCING, FORCING_MAX = 0.01, 1e-2
 #: the fast path's Newton steps on a T1's patch before the whole foam's (calibrate/foam/patch.py)
 PATCH_STEPS = 8
+
+
+def reduced_index(V: int, F: int, stress: bool) -> np.ndarray:
+    """The index in the reduced system of every unknown (x, y of each of V vertices, the pressures of F
+    bubbles, then γ at imposed ``stress``); −1 for the gauge: x, y of vertex 0 and the pressure (and area
+    equation) of bubble 0."""
+    n = 2 * V + F + (1 if stress else 0)
+    keep = np.ones(n, dtype=bool)
+    keep[[0, 1, 2 * V]] = False
+    reduced = -np.ones(n, dtype=np.int64)
+    reduced[keep] = np.arange(keep.sum())
+    return reduced
 
 
 @dataclass(frozen=True)

@@ -181,9 +181,10 @@ def _give_area(foam: Foam, b: int, neighbours) -> None:
     foam.target_area[b] = 0.0
 
 
-def t2(foam: Foam, b: int) -> list[int]:
+def t2(foam: Foam, b: int, removed: list | None = None) -> list[int]:
     """Remove bubble b (3 or 2 sides): its vertices merge into one. Returns its former neighbours'
-    bubble ids (``bubble_id`` labels, stable under renumbering)."""
+    bubble ids (``bubble_id`` labels, stable under renumbering); ``removed``, if given, is extended with the
+    indices (before the T2) of the vertices removed (the others, and the bubbles, keep their order)."""
     n = foam.ptr[b + 1] - foam.ptr[b]
     eb = foam.edge_bubbles()
     loop = foam.loop(b).copy()
@@ -202,11 +203,13 @@ def t2(foam: Foam, b: int) -> list[int]:
     labels = [int(foam.bubble_id[k]) for k in neigh]
     _give_area(foam, b, neigh)
     if n == 3:
-        _t2_triangle(foam, b, loop, films, neigh)
+        dead = _t2_triangle(foam, b, loop, films, neigh)
     elif n == 2:
-        _t2_lens(foam, b, loop, films, neigh)
+        dead = _t2_lens(foam, b, loop, films, neigh)
     else:
         raise TopologyError(f"bubble {b} has {n} sides; a T2 needs 2 or 3")
+    if removed is not None:
+        removed.extend(int(v) for v in dead)
     return labels
 
 
@@ -247,6 +250,7 @@ def _t2_triangle(foam: Foam, b, loop, films, neigh):
             foam.edges[f, end] = keep
     _delete_entries(foam, dead_entries)
     _compact(foam, verts[1:], films, [b])
+    return verts[1:]
 
 
 def _t2_lens(foam: Foam, b, loop, films, neigh):
@@ -273,6 +277,7 @@ def _t2_lens(foam: Foam, b, loop, films, neigh):
         dead_entries += _loop_positions(foam, nb, [o2])
     _delete_entries(foam, dead_entries)
     _compact(foam, [v1, v2], list(films) + [o2], [b])
+    return [v1, v2]
 
 
 def _reverse_film(foam: Foam, e: int) -> None:

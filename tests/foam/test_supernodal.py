@@ -122,3 +122,75 @@ def test_a_pickled_supernodal_factor_comes_back_in_its_ordering():
     G = pickle.loads(pickle.dumps(F))
     assert np.array_equal(G.order.perm, perm) and G.compiled
     assert np.array_equal(G.solve(b, verify=False), F.solve(b, verify=False))
+
+
+def _labels(V, F, stress):
+    """The unknowns of the Jacobian's symmetric block in order, as labels (("x", vertex, component),
+    ("p", bubble)): the reference numbering ``order_after_removal`` must agree with."""
+    from mesofoam.calibrate.foam.equilibrium import reduced_index
+
+    red = reduced_index(V, F, stress)
+    full = [("x", v, c) for v in range(V) for c in range(2)] + [("p", o) for o in range(F)] + (
+        [("g",)] if stress else [])
+    return [lab for lab, r in zip(full, red) if r >= 0 and lab[0] != "g"]
+
+
+@pytest.mark.parametrize("dead_v, dead_b", [([3, 7], 2), ([0, 4], 0), ([1, 9], 5), ([5], 1)])
+def test_an_ordering_after_a_t2_is_the_same_elimination_order_of_the_unknowns_that_remain(dead_v, dead_b):
+    """``coarsen.order_after_removal`` against labels: the vertices and bubble removed (vertex 0 or bubble 0
+    among them: their successors become the gauge and leave too) are left out, the others keep their
+    relative elimination order under their new numbers, every new unknown once, the fill scaled."""
+    from mesofoam.calibrate.foam.coarsen import order_after_removal
+
+    V, F = 12, 6
+    old = _labels(V, F, True)
+    perm = np.random.default_rng(len(dead_v) + dead_b).permutation(len(old))
+    got = order_after_removal(ldl.Order(perm, 1000), V, F, dead_v, dead_b, True)
+    vmap = {v: i for i, v in enumerate(u for u in range(V) if u not in dead_v)}
+    bmap = {o: i for i, o in enumerate(u for u in range(F) if u != dead_b)}
+    new = {lab: k for k, lab in enumerate(_labels(V - len(dead_v), F - 1, True))}
+
+    def relabel(lab):
+        if lab[0] == "x":
+            return ("x", vmap[lab[1]], lab[2]) if lab[1] in vmap else None
+        return ("p", bmap[lab[1]]) if lab[1] in bmap else None
+
+    want = [new[r] for r in (relabel(old[k]) for k in perm) if r in new]
+    assert list(got.perm) == want and ldl._is_permutation(got.perm, len(new))
+    assert got.fill == 1000 * len(new) // len(old)
+    same = order_after_removal(ldl.Order(perm[:-1], 1000), V, F, dead_v, dead_b, True)
+    assert same.perm is not got.perm and len(same.perm) == len(old) - 1  # not this foam's: unchanged
+
+
+def test_a_runs_ordering_is_handed_on_across_its_t2s():
+    """In a creep run the ordering before a T2, mapped to the unknowns that remain, orders the relaxation
+    after it (kept: AMD is not called) and solves exactly; AMD orders afresh only when the fill passes
+    FILL_SLACK."""
+    from mesofoam.calibrate.foam import coarsen
+
+    f = voronoi_foam(120, 4, areas="voronoi")
+    relax(f)
+    c = coarsen.Coarsening(f, "stress", 0.03).start()
+    mapped = []
+    real = coarsen.order_after_removal
+
+    def spy(*a):
+        mapped.append(real(*a))
+        return mapped[-1]
+
+    coarsen.order_after_removal = spy
+    try:
+        kept = 0
+        for _ in range(300):
+            n = len(mapped)
+            kind = c.advance()
+            if kind == "t2" and len(mapped) > n:
+                kept += c.lin.order is mapped[-1] or c.lin.anchor.order is mapped[-1]
+            if kept >= 3:
+                break
+    finally:
+        coarsen.order_after_removal = real
+    assert kept >= 3
+    prob, J, b = _jacobian(c.foam)
+    F = linsolve.factorize(J, prob.border, compiled=True, order=c.lin.order)
+    np.testing.assert_allclose(J @ F.solve(b, verify=False), b, rtol=0, atol=1e-9 * np.abs(b).max())
