@@ -175,7 +175,7 @@ class EquilibriumProblem:
             return R, None, c, geo, areas
         nred = int(self.keep.sum())
         if index:  # the pattern depends on the topology only: build it once
-            self._csc = kernels.csc_pattern(self.reduced[rows[:k]], self.reduced[cols[:k]], nred)
+            self._csc = kernels.csc_pattern(rows, cols, k, self.reduced, nred)
         slot, indices, indptr = self._csc
         data = np.empty(len(indices))
         kernels.scatter(slot, vals, k, data)

@@ -229,24 +229,31 @@ def scatter(slot, vals, n_entries, out):
 
 
 @nb.njit(cache=True)
-def csc_pattern(rr, cc, n):
-    """CSC structure of the COO entries (rr, cc) of an n×n matrix, negative (gauge) indices dropped:
-    (slot of every entry, −1 if dropped; row indices, sorted in each column; column pointers). Duplicates
-    share a slot. A counting sort by column, then the distinct rows of each column sorted in place (an
-    insertion sort): O(entries + n + Σ rows per column²) (the numpy reference: ``equilibrium._csc_pattern``)."""
-    m = len(rr)
+def csc_pattern(rows, cols, m, reduced, n):
+    """CSC structure of the first m COO entries (rows, cols: full indices) of an n×n matrix whose rows and
+    columns are numbered by ``reduced`` (−1: a gauge row or column, whose entries are dropped): (slot of
+    every entry, −1 if dropped; row indices, sorted in each column; column pointers). Duplicates share a
+    slot. A counting sort by column, then the distinct rows of each column sorted in place (an insertion
+    sort): O(entries + n + Σ rows per column²) (the numpy reference: ``equilibrium._csc_pattern``)."""
+    rr = np.empty(m, np.int32)
+    cc = np.empty(m, np.int32)
     count = np.zeros(n + 1, np.int64)
     for k in range(m):
-        if rr[k] >= 0 and cc[k] >= 0:
-            count[cc[k] + 1] += 1
+        r, c = reduced[rows[k]], reduced[cols[k]]
+        if r < 0 or c < 0:
+            r = c = -1
+        rr[k], cc[k] = r, c
+        if c >= 0:
+            count[c + 1] += 1
     for j in range(n):
         count[j + 1] += count[j]
-    order = np.empty(count[n], np.int64)
+    order = np.empty(count[n], np.int32)
     fill = count[:n].copy()
     for k in range(m):
-        if rr[k] >= 0 and cc[k] >= 0:
-            order[fill[cc[k]]] = k
-            fill[cc[k]] += 1
+        c = cc[k]
+        if c >= 0:
+            order[fill[c]] = k
+            fill[c] += 1
     slot = -np.ones(m, np.int64)
     mark = -np.ones(n, np.int64)
     local = np.empty(n, np.int64)

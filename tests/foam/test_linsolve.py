@@ -123,7 +123,8 @@ def test_compiled_csc_pattern_equals_the_numpy_reference():
     n, m = 50, 2000
     rr, cc = rng.integers(-1, n, m), rng.integers(-1, n, m)  # −1: gauge entries, dropped
     keep, slot, indices, indptr, _ = _csc_pattern(rr, cc, n)
-    s2, i2, p2 = kernels.csc_pattern(rr, cc, n)
+    # the kernel maps full indices through the reduced numbering itself: index 0 is the gauge (−1)
+    s2, i2, p2 = kernels.csc_pattern(rr + 1, cc + 1, m, np.arange(-1, n), n)
     np.testing.assert_array_equal(i2, indices)
     np.testing.assert_array_equal(p2, indptr)
     np.testing.assert_array_equal(s2[keep], slot)
