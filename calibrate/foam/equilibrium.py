@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from mesofoam.core.errors import ConvergenceError
 
-from . import linsolve
+from . import ldl, linsolve
 from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix
@@ -370,6 +370,36 @@ def reduced_index(V: int, F: int, stress: bool) -> np.ndarray:
     reduced = -np.ones(n, dtype=np.int64)
     reduced[keep] = np.arange(keep.sum())
     return reduced
+
+
+def order_after_removal(order, V: int, F: int, dead_vertices, dead_bubble: int, stress: bool):
+    """The LDLᵀ ordering ``order`` (an ``ldl.Order`` of the Jacobian's symmetric block, of a foam of V vertices
+    and F bubbles) for the foam left when the vertices ``dead_vertices`` and the bubble ``dead_bubble`` are
+    removed (a T2; the others keep their order, ``topology.t2``): the unknowns removed, or become the gauge,
+    left out, the others renumbered in the same elimination order, the fill it is held to
+    (``ldl.FILL_SLACK``) scaled with the unknowns. ``order`` itself if it is not of this foam's size."""
+    old = reduced_index(V, F, stress)
+    m = int((old >= 0).sum()) - (1 if stress else 0)  # the symmetric block: every reduced unknown but γ
+    if len(order.perm) != m:
+        return order
+    keep_v = np.ones(V, bool)
+    keep_v[list(dead_vertices)] = False
+    keep_b = np.ones(F, bool)
+    keep_b[dead_bubble] = False
+    V2, F2 = int(keep_v.sum()), F - 1
+    vmap = np.cumsum(keep_v) - 1  # the new index of every vertex that stays (of every bubble, bmap)
+    bmap = np.cumsum(keep_b) - 1
+    new = reduced_index(V2, F2, stress)
+    full = np.flatnonzero(old >= 0)[:m]  # the unknown of each row of the block
+    to = -np.ones(m, np.int64)
+    vert = full < 2 * V
+    v, c = full[vert] // 2, full[vert] % 2
+    to[vert] = np.where(keep_v[v], new[2 * vmap[v] + c], -1)
+    o = full[~vert] - 2 * V
+    to[~vert] = np.where(keep_b[o], new[2 * V2 + bmap[o]], -1)
+    perm = to[np.asarray(order.perm)]
+    perm = perm[perm >= 0]
+    return ldl.Order(perm, order.fill * len(perm) // m)
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,10 @@ from .arcs import ArcGeometry, arc_geometry, stress_integrals
 from .network import Foam, polygon_areas
 
 
-def film_curvatures(foam: Foam, films=None) -> np.ndarray:
-    """Signed curvature κ_e = (p_left − p_right)/T of every film (Laplace), or of ``films`` (indices)."""
-    eb = foam.edge_bubbles() if films is None else foam.edge_bubbles()[films]
+def film_curvatures(foam: Foam, eb: np.ndarray | None = None) -> np.ndarray:
+    """Signed curvature κ_e = (p_left − p_right)/T of every film (Laplace), or of the films whose (left,
+    right) bubbles are the rows of ``eb`` (e.g. some rows of ``foam.edge_bubbles()``)."""
+    eb = foam.edge_bubbles() if eb is None else eb
     return foam.pressure[eb[:, 0]] - foam.pressure[eb[:, 1]]
 
 

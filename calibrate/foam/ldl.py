@@ -20,7 +20,7 @@ On the compiled path (``compiled=True``: runs that load numba anyway) K is facto
 instead (``supernodal.py``: QDLDL's AMD ordering, the same factors to round-off, 1.6× faster at 1 600
 bubbles, 2× at 5 000), its analysis kept per pattern, in an ordering that may be handed on from the
 topology before (:class:`Order`): a T1 keeps the unknowns and a T2 removes a few
-(``coarsen.order_after_removal``), so AMD is not paid again while the fill stays within ``FILL_SLACK`` of
+(``equilibrium.order_after_removal``), so AMD is not paid again while the fill stays within ``FILL_SLACK`` of
 the fill AMD gave; a new pattern's index maps and every factorisation's symmetry check are compiled too
 (``pattern_maps.py``).
 """
@@ -43,7 +43,7 @@ SPARES_KEPT = 1
 
 
 #: an ordering handed on is kept while its fill stays within this factor of the fill AMD gave it (scaled
-#: with the unknowns when a T2 removes some, ``coarsen.order_after_removal``). Tight: handed on across T2s
+#: with the unknowns when a T2 removes some, ``equilibrium.order_after_removal``). Tight: handed on across T2s
 #: as well as T1s, an ordering may serve a whole run, and a looser bound lets the fill drift (a 400 → 200
 #: run: 28 AMD orderings instead of 201, its factorisations' mean nnz(L) 0.4 % above the run's that ordered
 #: afresh at every T2 (1.01: 57 and 0.2 % below); with 1.1 and the fill not scaled 7 orderings, but 7.6 %
@@ -56,7 +56,7 @@ class Order:
     ``perm`` (new → old) and ``fill``, nnz(L) where AMD made it. A T1 changes the Jacobian's pattern near
     two vertices but not its unknowns, so the ordering of the topology before serves the one after with
     about the same fill, and AMD is not paid again (a T2 removes a few unknowns: the ordering of the others
-    serves, ``coarsen.order_after_removal``); beyond ``FILL_SLACK`` times its fill AMD orders afresh.
+    serves, ``equilibrium.order_after_removal``); beyond ``FILL_SLACK`` times its fill AMD orders afresh.
     An ordering travels with its run (its factorisations, its checkpoints), so that a run's round-off never
     depends on what else its process ran."""
 

@@ -159,7 +159,7 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
         film = _film_between(post_eb, now_index[ids[2]], now_index[ids[3]], r.film)
         c = chords[film]
         xw = wrap_points(f, f.pos[f.edges[film, 0]] + 0.5 * c)[0]
-        length = arc_geometry(chords[film:film + 1], film_curvatures(f, [film])).length[0]  # this film's arc only
+        length = arc_geometry(chords[film:film + 1], film_curvatures(f, post_eb[film:film + 1])).length[0]  # this film's arc only
         recs.append(T1Record(
             time=run.time, x=float(xw[0]), y=float(xw[1]), length=float(length),
             alpha=float(fold_angle(np.arctan2(c[1], c[0]))), delta_gamma=float(dgamma),

@@ -137,7 +137,7 @@ def _labels(V, F, stress):
 
 @pytest.mark.parametrize("dead_v, dead_b", [([3, 7], 2), ([0, 4], 0), ([1, 9], 5), ([5], 1)])
 def test_an_ordering_after_a_t2_is_the_same_elimination_order_of_the_unknowns_that_remain(dead_v, dead_b):
-    """``coarsen.order_after_removal`` against labels: the vertices and bubble removed (vertex 0 or bubble 0
+    """``equilibrium.order_after_removal`` (as coarsen calls it) against labels: the vertices and bubble removed (vertex 0 or bubble 0
     among them: their successors become the gauge and leave too) are left out, the others keep their
     relative elimination order under their new numbers, every new unknown once, the fill scaled."""
     from mesofoam.calibrate.foam.coarsen import order_after_removal
