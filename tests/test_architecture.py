@@ -146,6 +146,8 @@ DEFERRED = {
     ("mesofoam.calibrate.foam.equilibrium", "mesofoam.calibrate.foam"): "numba only on the compiled path",
     ("mesofoam.calibrate.foam.linsolve", "mesofoam.calibrate.foam"): "numba only on the compiled path (gmres_ldl)",
     ("mesofoam.calibrate.foam.coarsen", "mesofoam.calibrate.foam"): "numba only on the compiled path (kernels)",
+    ("mesofoam.calibrate.foam.patch", "mesofoam.calibrate.foam"): "numba only on the compiled path (patch_index, "
+                                                                  "kernels)",
     ("mesofoam.calibrate.foam.ldl", "mesofoam.calibrate.foam"): "numba only on the compiled path (supernodal, "
                                                                 "pattern_maps, gmres_ldl)",
     ("mesofoam.calibrate.effects", "mesofoam.calibrate.foam.relax"): "scipy loads when a run starts, not when a "

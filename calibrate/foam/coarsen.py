@@ -42,7 +42,7 @@ from .equilibrium import EquilibriumProblem, order_after_removal, shear_modulus,
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import Foam, signed_chords
-from .patch import bubbles_of
+from .patch import STEP_RINGS, bubbles_of
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -451,28 +451,38 @@ class Coarsening:
         return self.state.groups - 1
 
     # --- a coarsening step ------------------------------------------------------------------------
-    def _dt(self, resp: Response) -> float:
+    def _dt(self, resp: Response) -> tuple[float, list[int]]:
+        """The step (module docstring) and the bubbles of what limits it — the shrinking film's two, or the
+        shrinking bubble; none at ``dt_max`` —, where the foam's response to the step is least linear: the
+        fast path relaxes their patch first (``NewtonSolver.patch_steps``)."""
         f, p = self.foam, self.params
         rates = resp.area_rate
-        dt = p.dt_max
-        shrink = rates < 0
-        if shrink.any():
-            dt = min(dt, float(np.min(p.max_area_change * f.target_area[shrink] / -rates[shrink])))
-        few = shrink & (f.sides() <= 3)
-        if few.any():
-            dt = min(dt, float(np.min((f.target_area[few] - p.a_min) / -rates[few])))
-        fr = resp.film_rate
-        down = fr < 0
-        if down.any():
+        dt, centre = p.dt_max, []
+        shrink = np.flatnonzero(rates < 0)
+        if len(shrink):
+            t = p.max_area_change * f.target_area[shrink] / -rates[shrink]
+            i = int(np.argmin(t))
+            if t[i] < dt:
+                dt, centre = float(t[i]), [int(shrink[i])]
+        few = shrink[f.sides()[shrink] <= 3]
+        if len(few):
+            t = (f.target_area[few] - p.a_min) / -rates[few]
+            i = int(np.argmin(t))
+            if t[i] < dt:
+                dt, centre = float(t[i]), [int(few[i])]
+        down = np.flatnonzero(resp.film_rate < 0)
+        if len(down):
             L = resp.L[down]
-            goal = np.where(L > p.lc, L - p.theta * p.lc, 0.5 * L)
-            dt = min(dt, float(np.min(goal / -fr[down])))
-        return max(dt, 0.0)
+            t = np.where(L > p.lc, L - p.theta * p.lc, 0.5 * L) / -resp.film_rate[down]
+            i = int(np.argmin(t))
+            if t[i] < dt:
+                dt, centre = float(t[i]), [int(b) for b in self.problem().eb[down[i]]]
+        return max(dt, 0.0), centre
 
     def _step(self, resp: Response) -> None:
         f, p = self.foam, self.params
         prob = self.problem()
-        dt = self._dt(resp)
+        dt, centre = self._dt(resp)
         if dt <= 0:
             raise ConvergenceError(f"coarsening step of zero length at t = {self.time:.6g}")
         saved = (f.pos.copy(), f.pressure.copy(), f.box.gamma, f.target_area.copy())
@@ -485,7 +495,7 @@ class Coarsening:
             if np.any(np.einsum("ij,ij->i", c_pred, c_old) <= 0.25 * np.einsum("ij,ij->i", c_old, c_old)):
                 prob.store(X0)  # the prediction shortens a film too much: start from the old state
             info = solve(f, self.mode, self.sigma, tol=p.tol, prob=prob, raise_on_fail=False, factor=resp.factor,
-                         compiled=self._fast, fast=self._fast)
+                         compiled=self._fast, fast=self._fast, upset=centre, rings=STEP_RINGS)
             ok = info.converged and np.all(np.einsum("ij,ij->i", f.chords(), c_old) > 0)
             if ok and abs(f.box.gamma - saved[2]) > p.max_strain_change:
                 raise YieldError(

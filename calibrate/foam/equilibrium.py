@@ -32,7 +32,7 @@ from . import ldl, linsolve
 from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
 from .network import Foam, shear_matrix
-from .patch import Block, unknowns
+from .patch import Local, unknowns
 
 _DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
 _NO_INT, _NO_FLOAT = np.empty(0, np.int64), np.empty(0)  # triplet buffers of a residual-only evaluation
@@ -88,12 +88,25 @@ class EquilibriumProblem:
         self.loop_prev = prev
         self.reduced = reduced_index(V, F, mode == "stress")  # the gauge dropped
         self.keep = self.reduced >= 0
+        self.kept = np.flatnonzero(self.keep)  # the full index of every reduced unknown
         self.area = foam.box.area
         self.compiled = compiled
         self._pattern = None
         self._csc = None  # the compiled path's CSC structure (slot of every triplet, indices, indptr)
+        self._template = None  # a Jacobian of that structure (:meth:`matrix`)
         self._vals = None  # and its buffer of triplet values
         self._known = None  # the Jacobian of the state last stored, if known (see :meth:`remember`)
+        self._vertex_films = None
+
+    def vertex_films(self):
+        """(ptr, films): the films at vertex v are films[ptr[v]:ptr[v + 1]] (ascending; made once)."""
+        if self._vertex_films is None:
+            ends = self.foam.edges.ravel()
+            order = np.argsort(ends, kind="stable")
+            ptr = np.zeros(self.V + 1, np.int64)
+            np.cumsum(np.bincount(ends, minlength=self.V), out=ptr[1:])
+            self._vertex_films = ptr, order // 2
+        return self._vertex_films
 
     # --- state <-> vector ---------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -176,10 +189,22 @@ class EquilibriumProblem:
         nred = int(self.keep.sum())
         if index:  # the pattern depends on the topology only: build it once
             self._csc = kernels.csc_pattern(rows, cols, k, self.reduced, nred)
-        slot, indices, indptr = self._csc
-        data = np.empty(len(indices))
-        kernels.scatter(slot, vals, k, data)
-        return R, sp.csc_matrix((data, indices, indptr), shape=(nred, nred)), c, geo, areas
+        data = np.empty(len(self._csc[1]))
+        kernels.scatter(self._csc[0], vals, k, data)
+        return R, self.matrix(data), c, geo, areas
+
+    def matrix(self, data: np.ndarray):
+        """The reduced Jacobian of the compiled path's CSC structure (made by the first Jacobian at this
+        topology) with the values ``data``: scipy's checks of the structure made once, on the first; the
+        others share its structure (≈ 1 µs instead of 40)."""
+        if self._template is None:
+            slot, indices, indptr = self._csc
+            nred = len(indptr) - 1
+            self._template = sp.csc_matrix((np.zeros(len(indices)), indices, indptr), shape=(nred, nred))
+        J = object.__new__(type(self._template))
+        J.__dict__.update(self._template.__dict__)
+        J.data = data
+        return J
 
     def evaluate_numpy(self, X: np.ndarray, jacobian: bool = False):
         """:meth:`evaluate` in numpy (the reference of the kernels, and the baseline)."""
@@ -434,7 +459,8 @@ class SolveOptions:
 @dataclass
 class _Trial:
     """A candidate iterate: state vector, full residual, chords, arc geometry, areas, reduced residual norm,
-    and the reduced Jacobian there if it was evaluated with the residual (else None)."""
+    and the reduced Jacobian there if it was evaluated with the residual (else None), or the patch's dense
+    block of it (a patch step's, ``patch.Local``)."""
 
     X: np.ndarray
     R: np.ndarray
@@ -443,6 +469,7 @@ class _Trial:
     areas: np.ndarray
     nrm: float
     J: object = None
+    block: object = None
 
 
 class NewtonSolver:
@@ -456,12 +483,14 @@ class NewtonSolver:
     lowers the residual.
     """
 
-    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, upset=(), order=None):
+    def __init__(self, prob: EquilibriumProblem, options: SolveOptions, factor=None, upset=(), order=None,
+                 rings: int | None = None):
         self.prob, self.opt = prob, options
         # the fast path's LDLᵀ ordering handed on from the topology before (``ldl.Order``), else the
         # ordering of the factorisation in hand
         self.order = order
         self.upset = upset  # bubbles an event just upset: the fast path relaxes the patch around them first
+        self.rings = rings  # of that patch (None: ``patch.RINGS``)
         self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
         self.gmres = functools.partial(linsolve.gmres, compiled=options.compiled) if options.fast else linsolve.krylov
@@ -510,20 +539,32 @@ class NewtonSolver:
         w = self.opt.watch_length
         return () if w is None else _flipping(self.prob, self.X, step, self.c, self.geo.L, w)
 
-    def line_search(self, dx, t_min: float, bound, rows=None):
+    def line_search(self, dx, t_min: float, bound, rows=None, local=None):
         """Backtrack along dx from t = 1 down to t_min; accept when |R(t)| < bound(t) |R now|, the norms
-        over ``rows`` of the full residual (None: every kept row).
+        over ``rows`` of the full residual (None: every kept row). ``local`` (``patch.Local``): dx moves its
+        patch alone, whose own evaluation gives the trials.
 
         Returns ("ok", trial, t), ("flip", films, None) or ("fail", None, None)."""
         step = self._full(dx)
-        flips = self._flips(step)
+        w = self.opt.watch_length
+        if local is None:
+            flips = self._flips(step)
+        else:
+            flips = () if w is None else local.flipping(self.X + step, self.c, self.geo.L, w)
         if flips:
             return "flip", flips, None
         now = self.nrm if rows is None else np.linalg.norm(self.R[rows])
         t = 1.0
         while t >= t_min:
             Xt = self.X + t * step
-            if self.prob.admissible(Xt, self.c):
+            if local is not None:
+                if local.admissible(Xt, self.c):
+                    Rt, ct, geot, areast, block = local.evaluate(Xt, self.R, self.c, self.geo, self.areas)
+                    nt = np.linalg.norm(Rt[self.keep])
+                    nr = np.linalg.norm(Rt[rows])
+                    if np.isfinite(nr) and nr < bound(t) * now:
+                        return "ok", _Trial(Xt, Rt, ct, geot, areast, nt, block=block), t
+            elif self.prob.admissible(Xt, self.c):
                 Rt, Jt, ct, geot, areast = self.prob.evaluate(Xt, jacobian=self.speculate and t == 1.0)
                 nt = np.linalg.norm(Rt[self.keep])
                 nr = nt if rows is None else np.linalg.norm(Rt[rows])
@@ -613,36 +654,44 @@ class NewtonSolver:
 
     def patch_steps(self, red: np.ndarray, maxit: int = PATCH_STEPS) -> int:
         """Newton steps on the patch unknowns ``red`` (reduced indices, ``patch.unknowns``) with the rest
-        of the foam fixed (calibrate/foam/patch.py): a dense solve of the patch block, backtracking to 1/16
-        until the patch's residual norm falls (:meth:`line_search` on the patch's rows). Stops when the
-        patch's largest residual is below a tenth of the rest's, when a step fails, would drive a watched
-        film through zero or leaves one collapsing, or after ``maxit`` steps; a collapse is left to the whole foam's Newton to find (the patch's state
-        is not an equilibrium). Returns the steps taken."""
-        kept = np.flatnonzero(self.keep)
+        of the foam fixed (calibrate/foam/patch.py), each evaluated on the patch alone (``patch.Local``,
+        compiled): a dense solve of the patch block, backtracking to 1/16 until the patch's residual norm
+        falls (:meth:`line_search` on the patch's rows). Stops when the patch's largest residual is below a
+        tenth of the rest's, when a step fails, would drive a watched film through zero or leaves one
+        collapsing, or after ``maxit`` steps; a collapse is left to the whole foam's Newton to find (the
+        patch's state is not an equilibrium). The whole foam's Jacobian there is the one before with the
+        patch's entries replaced (``Local.jacobian``). Returns the steps taken."""
+        kept = self.prob.kept
         rows = kept[red]  # the patch's rows (and unknowns) in the full vectors
         rest = np.ones(len(kept), bool)
         rest[red] = False
         rest = kept[rest]
-        block = Block(self._jacobian(), red)
-        for k in range(maxit):
+        local = Local(self.prob, red)
+        block = local.start(self.X, self._jacobian())
+        k = 0
+        while k < maxit:
             rp = self.R[rows]
             if np.abs(rp).max() <= 0.1 * np.abs(self.R[rest]).max() or self.residual_max() < self.opt.tol:
-                return k
+                break
             try:
-                d = np.linalg.solve(block(self._jacobian()), -rp)
+                d = np.linalg.solve(block, -rp)
             except np.linalg.LinAlgError:
-                return k
+                break
             if not np.all(np.isfinite(d)):
-                return k
+                break
             dx = np.zeros(len(kept))
             dx[red] = d
-            status, found, _ = self.line_search(dx, 1.0 / 16, lambda t: 1.0, rows)
+            status, found, _ = self.line_search(dx, 1.0 / 16, lambda t: 1.0, rows, local)
             if status != "ok":  # no decrease, or the step drives a watched film through zero
-                return k
+                break
+            block = found.block
+            k += 1
             if self._accept(found):
                 self.shrinking = ()
-                return k + 1
-        return maxit
+                break
+        if k:  # the whole foam's Jacobian where the patch left it (the residual is the last step's)
+            self.J = local.jacobian(self.X)
+        return k
 
     # --- the iteration --------------------------------------------------------------------------------
     def _accept(self, trial: _Trial) -> bool:
@@ -684,7 +733,7 @@ class NewtonSolver:
         """Iterate, store the state in the foam, and say what happened."""
         it = 0
         if self.opt.fast and len(self.upset):
-            red = unknowns(self.prob, self.upset)
+            red = unknowns(self.prob, self.upset, self.rings)
             self.patch_taken = self.patch_steps(red) if len(red) else 0
         for it in range(1, self.opt.maxiter + 1):
             if self.residual_max() < self.opt.tol:
@@ -708,7 +757,7 @@ class NewtonSolver:
 
 def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: EquilibriumProblem | None = None,
           factor: "linsolve.Factor | None" = None, options: SolveOptions | None = None, upset=(), order=None,
-          **kw) -> SolveInfo:
+          rings: int | None = None, **kw) -> SolveInfo:
     """Relax ``foam`` in place to equilibrium at fixed topology (see the module docstring).
 
     Options (:class:`SolveOptions`) as ``options`` or as keywords (tol, maxiter, penalty, watch_length,
@@ -722,7 +771,8 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused
     from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
     linear-response solve), is tried first. ``upset``: bubbles around which an event (T1, T2) just upset
-    the equilibrium; the fast path first relaxes the rings around them (:meth:`NewtonSolver.patch_steps`).
+    the equilibrium (or, a coarsening step's, where it is least linear); the fast path first relaxes the
+    ``rings`` rings around them (None: ``patch.RINGS``; :meth:`NewtonSolver.patch_steps`).
     ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``, the compiled fast path),
     for fresh factorisations when ``factor`` gives none.
 
@@ -738,7 +788,7 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     """
     options = SolveOptions(**kw) if options is None else dataclasses.replace(options, **kw)
     prob = EquilibriumProblem(foam, mode, sigma, options.compiled) if prob is None else prob
-    return NewtonSolver(prob, options, factor, upset, order).run()
+    return NewtonSolver(prob, options, factor, upset, order, rings).run()
 
 
 def shear_modulus(foam: Foam, compiled: bool = False) -> float:
