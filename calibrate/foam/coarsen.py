@@ -41,7 +41,7 @@ from . import linsolve
 from .equilibrium import EquilibriumProblem, order_after_removal, shear_modulus, solve
 from .geometry import stress_tensor
 from .invariants import check_invariants
-from .network import Foam, signed_chords
+from .network import SHEAR_DERIVATIVE as _DS, Foam, signed_chords
 from .patch import STEP_RINGS, bubbles_of
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
@@ -50,7 +50,6 @@ from .relax import relax_topology
 from .remap import remap_box, wrap_points
 from .topology import TopologyError, t1, t1_bubbles, t2
 
-_DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ
 
 
 def von_neumann_rates(foam: Foam, kappa: float = 1.0) -> np.ndarray:

@@ -31,10 +31,9 @@ from mesofoam.core.errors import ConvergenceError
 from . import ldl, linsolve
 from .arcs import ArcGeometry, arc_geometry, arc_valid
 from .geometry import loop_signs
-from .network import Foam, shear_matrix
+from .network import SHEAR_DERIVATIVE as _DS, Foam, shear_matrix
 from .patch import Local, unknowns
 
-_DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ for S(γ) = [[1, 0], [γ, 1]]
 _NO_INT, _NO_FLOAT = np.empty(0, np.int64), np.empty(0)  # triplet buffers of a residual-only evaluation
 
 
@@ -196,7 +195,8 @@ class EquilibriumProblem:
     def matrix(self, data: np.ndarray):
         """The reduced Jacobian of the compiled path's CSC structure (made by the first Jacobian at this
         topology) with the values ``data``: scipy's checks of the structure made once, on the first; the
-        others share its structure (≈ 1 µs instead of 40)."""
+        others share its structure (≈ 1 µs instead of 40), so none may change ``indices`` or ``indptr`` in
+        place (``eliminate_zeros``, ``sum_duplicates``, ``prune`` would: nothing calls them on a Jacobian)."""
         if self._template is None:
             slot, indices, indptr = self._csc
             nred = len(indptr) - 1
@@ -436,7 +436,8 @@ class SolveOptions:
     shorter than this (None: never); reuse_factor: Newton–Krylov with the last factorisation;
     raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False);
     fast: :func:`linsolve.gmres`, Newton–Krylov steps that backtrack and reuse of a damped step's
-    factorisation (False, the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
+    factorisation, and with ``compiled`` the patch steps first (:meth:`NewtonSolver.patch_steps`) (False,
+    the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
     equilibrium both reach the same one; from a raw start the damped path, and so the T1s on the way and
     the local minimum reached, can differ: relaxations of raw starts keep the default;
     compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``) and, on the fast path,
@@ -732,7 +733,7 @@ class NewtonSolver:
     def run(self) -> SolveInfo:
         """Iterate, store the state in the foam, and say what happened."""
         it = 0
-        if self.opt.fast and len(self.upset):
+        if self.opt.fast and self.prob.compiled and len(self.upset):  # (the patch's evaluation is compiled)
             red = unknowns(self.prob, self.upset, self.rings)
             self.patch_taken = self.patch_steps(red) if len(red) else 0
         for it in range(1, self.opt.maxiter + 1):

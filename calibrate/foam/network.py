@@ -30,6 +30,10 @@ def shear_matrix(gamma: float) -> np.ndarray:
     return np.array([[1.0, 0.0], [gamma, 1.0]])
 
 
+#: dS/dγ of :func:`shear_matrix`
+SHEAR_DERIVATIVE = np.array([[0.0, 0.0], [1.0, 0.0]])
+
+
 @dataclass
 class Box:
     """Periodic cell ``H = S(gamma) @ H0`` (columns are the period vectors a1, a2)."""

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arcs import ArcGeometry
-from .network import shear_matrix
+from .network import SHEAR_DERIVATIVE as _DS, shear_matrix
 
 #: rings of bubbles around a T1 relaxed first (3: ≈ 30 bubbles and ≈ 110 unknowns at 400 bubbles; the
 #: whole foam's Newton iterations after a T1 fall from 5.6 to 3.3 there, docs/benchmarks.md) and the
@@ -46,12 +46,6 @@ STEP_RINGS = 2
 def bubbles_of(t1s) -> list[int]:
     """The four bubbles of each T1 (``topology.T1Result``): the centre of its patch."""
     return [b for r in t1s for b in (r.L, r.R, r.P, r.Q)]
-
-
-def _ranges(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """The positions ptr[i]:ptr[i + 1] of every i in ``idx``, concatenated."""
-    starts, lens = ptr[idx], ptr[idx + 1] - ptr[idx]
-    return np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
 
 
 def unknowns(prob, centre, rings: int | None = None) -> np.ndarray:
@@ -121,7 +115,7 @@ class Local:
         H0 = prob.foam.box.H0
         index = not self._indexed
         rows, cols = (np.empty(len(self._vals), np.int64), np.empty(len(self._vals), np.int64)) if index else \
-            (_NO_INT, _NO_INT)
+            (np.empty(0, np.int64),) * 2
         k = kernels.evaluate(np.ascontiguousarray(pos), p, shear_matrix(gamma) @ H0, _DS @ H0, prob.n - 1,
                              self.edges, self.shift, self.eb, self.loop_e, self.loop_s, self.loop_start, self.ptr,
                              self._target, prob.sigma, prob.area, self.stress, True, index, *self._out,
@@ -192,6 +186,3 @@ class Local:
         cand = F0[flip]
         return tuple(int(e) for e in cand[np.argsort(L[cand])])
 
-
-_NO_INT = np.empty(0, np.int64)
-_DS = np.array([[0.0, 0.0], [1.0, 0.0]])  # dS/dγ

@@ -271,3 +271,21 @@ def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same
         fewer.append(_same_equilibrium(out))
         c.advance()
     assert np.mean(fewer) >= 0.5 and min(fewer) >= 0, fewer
+
+
+@pytest.mark.parametrize("mode", ["stress", "strain"])
+def test_fast_solve_without_the_compiled_path_skips_the_patch_and_reaches_the_same_equilibrium(t1_states, mode):
+    """The patch's evaluation is compiled: a fast solve on the numpy path makes no patch steps (it once
+    crashed there) and reaches the compiled patch-first solve's equilibrium (to 1e-9)."""
+    from mesofoam.calibrate.foam.equilibrium import solve
+
+    _, sigma, states, _ = t1_states
+    f, centre = states[0]
+    out = {}
+    for compiled in (True, False):
+        g = f.copy()
+        info = solve(g, mode, sigma, tol=1e-11, fast=True, compiled=compiled, watch_length=0.05, upset=centre,
+                     raise_on_fail=False)
+        assert info.converged and not info.shrinking
+        out[compiled] = g, info.iterations
+    assert _same_equilibrium(out) > 0  # the patch saved whole-foam iterations on the compiled path only
