@@ -146,10 +146,12 @@ class EquilibriumProblem:
         return J, c, geo
 
     # --- evaluation -----------------------------------------------------------------------------
-    def _chords(self, pos, gamma):
+    def _chords(self, pos, gamma, films=None):
+        """The chords of every film (or of ``films``) at the vertex positions ``pos`` and strain ``gamma``."""
         f = self.foam
         H = shear_matrix(gamma) @ f.box.H0
-        return pos[f.edges[:, 1]] + f.shift @ H.T - pos[f.edges[:, 0]]
+        edges, shift = (f.edges, f.shift) if films is None else (f.edges[films], f.shift[films])
+        return pos[edges[:, 1]] + shift @ H.T - pos[edges[:, 0]]
 
     def evaluate(self, X: np.ndarray, jacobian: bool = False):
         """Residual vector (full, un-reduced), and the reduced sparse Jacobian if asked.
@@ -185,7 +187,7 @@ class EquilibriumProblem:
         geo = ArcGeometry(L, None, beta, length, seg, t_tail, t_head)
         if not jacobian:
             return R, None, c, geo, areas
-        nred = int(self.keep.sum())
+        nred = len(self.kept)
         if index:  # the pattern depends on the topology only: build it once
             self._csc = kernels.csc_pattern(rows, cols, k, self.reduced, nred)
         data = np.empty(len(self._csc[1]))
@@ -366,11 +368,15 @@ def _norms(prob: EquilibriumProblem, R: np.ndarray):
     return fr, ar, st
 
 
-def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length) -> tuple:
-    """Films shorter than ``watch_length`` that the step X + step drives through zero length."""
+def _flipping(prob: EquilibriumProblem, X, step, c, L, watch_length, films=None) -> tuple:
+    """Films shorter than ``watch_length`` that the step X + step drives through zero length, shortest
+    first; of ``films`` only, if given (a patch step's: the others do not move)."""
     pos_t, _, g_t = prob.unpack(X + step)
-    flip = (np.einsum("ij,ij->i", prob._chords(pos_t, g_t), c) <= 0) & (L < watch_length)
-    cand = np.flatnonzero(flip)
+    if films is None:
+        cand = np.flatnonzero((np.einsum("ij,ij->i", prob._chords(pos_t, g_t), c) <= 0) & (L < watch_length))
+    else:
+        turned = np.einsum("ij,ij->i", prob._chords(pos_t, g_t, films), c[films]) <= 0
+        cand = films[turned & (L[films] < watch_length)]
     return tuple(int(e) for e in cand[np.argsort(L[cand])])
 
 
@@ -536,9 +542,9 @@ class NewtonSolver:
     def residual_max(self) -> float:
         return max(_norms(self.prob, self.R))
 
-    def _flips(self, step: np.ndarray) -> tuple:
+    def _flips(self, step: np.ndarray, films=None) -> tuple:
         w = self.opt.watch_length
-        return () if w is None else _flipping(self.prob, self.X, step, self.c, self.geo.L, w)
+        return () if w is None else _flipping(self.prob, self.X, step, self.c, self.geo.L, w, films)
 
     def line_search(self, dx, t_min: float, bound, rows=None, local=None):
         """Backtrack along dx from t = 1 down to t_min; accept when |R(t)| < bound(t) |R now|, the norms
@@ -547,30 +553,24 @@ class NewtonSolver:
 
         Returns ("ok", trial, t), ("flip", films, None) or ("fail", None, None)."""
         step = self._full(dx)
-        w = self.opt.watch_length
-        if local is None:
-            flips = self._flips(step)
-        else:
-            flips = () if w is None else local.flipping(self.X + step, self.c, self.geo.L, w)
+        flips = self._flips(step, None if local is None else local.films)
         if flips:
             return "flip", flips, None
         now = self.nrm if rows is None else np.linalg.norm(self.R[rows])
         t = 1.0
         while t >= t_min:
             Xt = self.X + t * step
-            if local is not None:
-                if local.admissible(Xt, self.c):
+            if (self.prob if local is None else local).admissible(Xt, self.c):
+                if local is None:
+                    Rt, Jt, ct, geot, areast = self.prob.evaluate(Xt, jacobian=self.speculate and t == 1.0)
+                    block = None
+                else:
                     Rt, ct, geot, areast, block = local.evaluate(Xt, self.R, self.c, self.geo, self.areas)
-                    nt = np.linalg.norm(Rt[self.keep])
-                    nr = np.linalg.norm(Rt[rows])
-                    if np.isfinite(nr) and nr < bound(t) * now:
-                        return "ok", _Trial(Xt, Rt, ct, geot, areast, nt, block=block), t
-            elif self.prob.admissible(Xt, self.c):
-                Rt, Jt, ct, geot, areast = self.prob.evaluate(Xt, jacobian=self.speculate and t == 1.0)
+                    Jt = None
                 nt = np.linalg.norm(Rt[self.keep])
                 nr = nt if rows is None else np.linalg.norm(Rt[rows])
                 if np.isfinite(nr) and nr < bound(t) * now:
-                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt, Jt), t
+                    return "ok", _Trial(Xt, Rt, ct, geot, areast, nt, Jt, block), t
             t *= 0.5
         return "fail", None, None
 

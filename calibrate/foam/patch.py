@@ -60,7 +60,7 @@ def unknowns(prob, centre, rings: int | None = None) -> np.ndarray:
         return np.zeros(0, np.int64)
     f = prob.foam
     vptr, vfilms = prob.vertex_films()
-    full, _ = patch_index.rings(np.asarray(centre, np.int64), rings, prob.eb, prob.loop_e, f.ptr, f.edges,
+    full = patch_index.rings(np.asarray(centre, np.int64), rings, prob.eb, prob.loop_e, f.ptr, f.edges,
                                 vptr, vfilms, prob.V)
     red = prob.reduced[full]
     red = np.sort(red[red >= 0])
@@ -173,16 +173,4 @@ class Local:
         pos, p, gamma = self.prob.unpack(X)
         return kernels.admissible(np.ascontiguousarray(pos), p, shear_matrix(gamma) @ self.prob.foam.box.H0,
                                   self.edges, self.shift, self.eb, c_ref[self.films])
-
-    def flipping(self, X: np.ndarray, c: np.ndarray, L: np.ndarray, watch_length: float) -> tuple:
-        """Films shorter than ``watch_length`` that X drives through zero length (from chords ``c``),
-        shortest first; only the films a patch move can change are looked at."""
-
-        pos, _, gamma = self.prob.unpack(X)
-        H = shear_matrix(gamma) @ self.prob.foam.box.H0
-        ct = pos[self.edges[:, 1]] + self.shift @ H.T - pos[self.edges[:, 0]]
-        F0 = self.films
-        flip = (np.einsum("ij,ij->i", ct, c[F0]) <= 0) & (L[F0] < watch_length)
-        cand = F0[flip]
-        return tuple(int(e) for e in cand[np.argsort(L[cand])])
 

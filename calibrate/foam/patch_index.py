@@ -10,9 +10,9 @@ import numpy as np
 
 @nb.njit(cache=True)
 def rings(centre, n_rings, eb, loop_e, ptr, edges, vptr, vfilms, V):
-    """(full indices of the patch's unknowns, its bubbles): the bubbles ``centre`` and ``n_rings`` − 1
-    rings of neighbours around them (along their loops' films), and the vertices whose every film lies
-    between two of them (their x, y at 2v, 2v + 1, the bubbles' pressures at 2V + b)."""
+    """The full indices of the patch's unknowns: of the bubbles ``centre`` and ``n_rings`` − 1 rings of
+    neighbours around them (along their loops' films), and of the vertices whose every film lies between
+    two of them (their x, y at 2v, 2v + 1, the bubbles' pressures at 2V + b)."""
     F = ptr.shape[0] - 1
     inside = np.zeros(F, np.bool_)
     members = np.empty(F, np.int64)
@@ -63,7 +63,7 @@ def rings(centre, n_rings, eb, loop_e, ptr, edges, vptr, vfilms, V):
         out[nf + i] = 2 * free[i] + 1
     for q in range(nm):
         out[2 * nf + q] = 2 * V + members[q]
-    return out, np.sort(members[:nm])
+    return out
 
 
 @nb.njit(cache=True)

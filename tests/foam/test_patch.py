@@ -104,7 +104,7 @@ def test_local_evaluation_is_the_whole_foams(t1_states, mode, rings):
 
 def test_local_admissibility_and_flips_are_the_whole_foams(t1_states):
     """A move that drives a short film of the patch through zero (and makes arcs impossible): found by the
-    patch's own checks as by the whole foam's."""
+    checks on the patch's films (``Local.admissible``, ``_flipping`` of its films) as by the whole foam's."""
     from mesofoam.calibrate.foam.equilibrium import _flipping
 
     mode, sigma, states, _ = t1_states
@@ -118,7 +118,7 @@ def test_local_admissibility_and_flips_are_the_whole_foams(t1_states):
         X = _moved(prob, red, 7, scale)
         assert local.admissible(X, c0) == prob.admissible(X, c0)
         for w in (0.05, 1.0):
-            assert local.flipping(X, c0, geo0.L, w) == _flipping(prob, X0, X - X0, c0, geo0.L, w)
+            assert _flipping(prob, X0, X - X0, c0, geo0.L, w, local.films) == _flipping(prob, X0, X - X0, c0, geo0.L, w)
     X = _moved(prob, red, 7, 0.3)
     assert not prob.admissible(X, c0) and len(_flipping(prob, X0, X - X0, c0, geo0.L, 1.0))
 
