@@ -42,7 +42,7 @@ from .equilibrium import EquilibriumProblem, order_after_removal, shear_modulus,
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import SHEAR_DERIVATIVE as _DS, Foam, signed_chords
-from .patch import STEP_RINGS, bubbles_of
+from .patch import STEP_RINGS, STEP_SHARE, bubbles_of
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -451,9 +451,10 @@ class Coarsening:
 
     # --- a coarsening step ------------------------------------------------------------------------
     def _dt(self, resp: Response) -> tuple[float, list[int]]:
-        """The step (module docstring) and the bubbles of what limits it — the shrinking film's two, or the
-        shrinking bubble; none at ``dt_max`` —, where the foam's response to the step is least linear: the
-        fast path relaxes their patch first (``NewtonSolver.patch_steps``)."""
+        """The step (module docstring) and the bubbles where the foam's response to it is least linear: those
+        of what limits it — the shrinking film's two, or the shrinking bubble; none at ``dt_max`` — and every
+        shrinking bubble that loses more than ``patch.STEP_SHARE`` of its area in it. The fast path relaxes
+        their patch first (``NewtonSolver.patch_steps``)."""
         f, p = self.foam, self.params
         rates = resp.area_rate
         dt, centre = p.dt_max, []
@@ -476,6 +477,9 @@ class Coarsening:
             i = int(np.argmin(t))
             if t[i] < dt:
                 dt, centre = float(t[i]), [int(b) for b in self.problem().eb[down[i]]]
+        if len(shrink):  # the first-order prediction's error grows as the square of a bubble's area change
+            much = shrink[dt * -rates[shrink] > STEP_SHARE * f.target_area[shrink]]
+            centre = sorted(set(centre).union(int(b) for b in much))
         return max(dt, 0.0), centre
 
     def _step(self, resp: Response) -> None:

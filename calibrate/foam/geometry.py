@@ -89,6 +89,31 @@ def bubble_shear_shares(foam: Foam, geo: ArcGeometry | None = None, tt: np.ndarr
     return 0.5 * np.add.reduceat(tt[e, 0, 1], foam.ptr[:-1])
 
 
+def local_geometry(foam: Foam, bubbles, eb: np.ndarray | None = None):
+    """(area, shear share, own ∫ t t dl) of the bubbles ``bubbles`` (indices) alone, from their own films: at
+    their cost, not the foam's. The area (<A>) as :func:`bubble_areas`, the share (sqrt<A>) as
+    :func:`bubble_shear_shares`, the (2, 2) sum of ∫ t t dl over the bubble's films (sqrt<A>; over the box
+    area, :func:`bubble_film_stress`); the same formulas, to round-off (the shoelace here is unwrapped
+    over each loop alone). ``eb``: ``foam.edge_bubbles()`` if known."""
+    b = np.asarray(bubbles, np.int64)
+    ptr = foam.ptr
+    n = ptr[b + 1] - ptr[b]
+    first = np.cumsum(n) - n  # each bubble's first entry in the gathered loops
+    s = foam.loops[np.repeat(ptr[b] - first, n) + np.arange(n.sum())]
+    e = np.where(s >= 0, s, ~s)
+    eb = foam.edge_bubbles() if eb is None else eb
+    c = foam.pos[foam.edges[e, 1]] + foam.shift[e] @ foam.box.H.T - foam.pos[foam.edges[e, 0]]
+    geo = arc_geometry(c, foam.pressure[eb[e, 0]] - foam.pressure[eb[e, 1]])
+    tt = stress_integrals(geo)
+    sign = np.where(s >= 0, 1.0, -1.0)
+    sc = sign[:, None] * c  # the chords as each bubble walks them
+    cs = np.cumsum(sc, axis=0)
+    xk = cs - sc - np.repeat(cs[first] - sc[first], n, axis=0)  # positions from each loop's first vertex
+    cross = xk[:, 0] * sc[:, 1] - xk[:, 1] * sc[:, 0]
+    area = 0.5 * np.add.reduceat(cross, first) + np.add.reduceat(sign * geo.seg_area, first)
+    return area, 0.5 * np.add.reduceat(tt[:, 0, 1], first), np.add.reduceat(tt, first, axis=0)
+
+
 def von_neumann_residual(foam: Foam, geo: ArcGeometry | None = None) -> np.ndarray:
     """Σ_j (p_i − p_j) l_ij − (π/3)(6 − n_i) for every bubble: zero at equilibrium with arcs."""
     geo = foam_arcs(foam) if geo is None else geo

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arcs import arc_geometry, stress_integrals
-from .geometry import bubble_areas, bubble_film_stress, bubble_shear_shares, film_curvatures, foam_arcs
+from .arcs import arc_geometry
+from .geometry import film_curvatures, local_geometry
 from .network import Foam
 from .remap import wrap_points
 
@@ -131,31 +131,27 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     dgamma = run.strain - ev.strain_before
     chords = f.chords()
     sides = f.sides()
-    pre_index = {int(k): i for i, k in enumerate(pre.bubble_id)}
-    now_index = {int(k): i for i, k in enumerate(f.bubble_id)}
     pre_eb, post_eb = pre.edge_bubbles(), f.edge_bubbles()
     pre_ids, post_ids = pre.bubble_id[pre_eb], f.bubble_id[post_eb]
-    pre_geo = foam_arcs(pre)
-    pre_area = bubble_areas(pre, pre_geo)
     pre_sides = pre.sides()
-    pre_tt = stress_integrals(pre_geo)  # ∫ t t dl of every film, for the shares and the small bubble's stress
-    share = bubble_shear_shares(pre, pre_geo, pre_tt)
     recs, seen = [], set()
     for r in ev.t1s:
         ids = [int(f.bubble_id[k]) for k in (r.L, r.R, r.P, r.Q)]  # T1s keep bubble indices
         lose, gain = frozenset(ids[:2]), frozenset(ids[2:])
-        if any(i not in pre_index for i in ids) or (lose | gain) in seen:
+        pre_index = _index(pre.bubble_id, ids)  # (a T2 before renumbers the bubbles)
+        if -1 in pre_index.values() or (lose | gain) in seen:
             continue
         if not (_between(pre_ids, *ids[:2]).any() and not _between(pre_ids, *ids[2:]).any()
                 and _between(post_ids, *ids[2:]).any() and not _between(post_ids, *ids[:2]).any()):
             run.records.reverted += 1
             continue
         seen.add(lose | gain)
-        iL, iR = pre_index[ids[0]], pre_index[ids[1]]
-        small, other = (0, 1) if pre_area[iL] <= pre_area[iR] else (1, 0)
+        hood, area, own = neighbourhood([pre_index[i] for i in ids], pre_eb, pre)  # just before, of L, R, P, Q
+        small, other = (0, 1) if area[0] <= area[1] else (1, 0)
         order = [ids[small], ids[other], ids[2], ids[3]]
-        _, v = np.linalg.eigh(bubble_film_stress(pre, pre_index[order[0]], pre_geo, pre_tt))
+        _, v = np.linalg.eigh(own[small] / pre.box.area)  # the small bubble's own film stress
         alpha_b = float(fold_angle(np.arctan2(v[1, -1], v[0, -1])))
+        now_index = _index(f.bubble_id, ids)
         film = _film_between(post_eb, now_index[ids[2]], now_index[ids[3]], r.film)
         c = chords[film]
         xw = wrap_points(f, f.pos[f.edges[film, 0]] + 0.5 * c)[0]
@@ -166,25 +162,37 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
             alpha_b=alpha_b, sides_before=tuple(int(pre_sides[pre_index[i]]) for i in order),
             sides_after=tuple(int(sides[now_index[i]]) for i in order),
             stress=float(ev.stress_before), group=ev.group, group_size=0, after_t2=ev.after_t2,
-            bubble_ids=tuple(order), shear_modulus=float(modulus),
-            **neighbourhood([pre_index[i] for i in order], pre_eb, share, pre_area)))
+            bubble_ids=tuple(order), shear_modulus=float(modulus), **hood))
     for rec in recs:
         rec.group_size = len(recs)
     return recs
 
 
-def neighbourhood(core, edge_bubbles: np.ndarray, share: np.ndarray, area: np.ndarray) -> dict:
+def neighbourhood(core, edge_bubbles: np.ndarray, foam: Foam):
     """The bubbles ``core`` (indices) and the ring of their neighbours (bubbles sharing a film with one of
     them, ``core`` left out): the σ12 each set carries (T/sqrt<A>_0, from each bubble's share of the
     shear stress, ``geometry.bubble_shear_shares``) and its area (<A>_0), as ``stress_core``,
-    ``stress_ring``, ``area_core``, ``area_ring``."""
-    core = np.asarray(core)
+    ``stress_ring``, ``area_core``, ``area_ring``; and the core bubbles' own areas and ∫ t t dl over their
+    films (``geometry.local_geometry``: at the cost of these bubbles, not of the foam)."""
+    core = np.asarray(core, np.int64)
     touch = np.isin(edge_bubbles, core).any(axis=1)
     ring = np.setdiff1d(np.unique(edge_bubbles[touch]), core)
-    a_core, a_ring = float(area[core].sum()), float(area[ring].sum())
-    return {"stress_core": float(share[core].sum()) / a_core,
-            "stress_ring": float(share[ring].sum()) / a_ring if len(ring) else float("nan"),
+    area, share, own = local_geometry(foam, np.concatenate([core, ring]), edge_bubbles)
+    k = len(core)
+    a_core, a_ring = float(area[:k].sum()), float(area[k:].sum())
+    hood = {"stress_core": float(share[:k].sum()) / a_core,
+            "stress_ring": float(share[k:].sum()) / a_ring if len(ring) else float("nan"),
             "area_core": a_core, "area_ring": a_ring}
+    return hood, area[:k], own[:k]
+
+
+def _index(bubble_id: np.ndarray, ids) -> dict:
+    """{id: its bubble index, −1 if none} for a few bubble ids (a scan of ``bubble_id`` each)."""
+    out = {}
+    for i in ids:
+        k = np.flatnonzero(bubble_id == i)
+        out[i] = int(k[0]) if len(k) else -1
+    return out
 
 
 def _between(pairs: np.ndarray, a: int, b: int) -> np.ndarray:

@@ -110,12 +110,12 @@ def test_t1s_record_the_shear_stress_their_neighbourhood_carries(creep_runs, foa
     f = foam100[0]
     share = bubble_shear_shares(f)
     assert share.sum() / f.box.area == pytest.approx(stress_tensor(f)[0, 1], abs=1e-14)
-    every = neighbourhood(np.arange(f.n_bubbles), f.edge_bubbles(), share, bubble_areas(f))
+    every = neighbourhood(np.arange(f.n_bubbles), f.edge_bubbles(), f)[0]
     assert every["stress_core"] == pytest.approx(stress_tensor(f)[0, 1], abs=1e-14)  # the whole foam
     assert np.isnan(every["stress_ring"]) and every["area_ring"] == 0  # no neighbour is left out
     assert every["area_core"] == pytest.approx(f.box.area, rel=1e-12)
-    one = neighbourhood([0], f.edge_bubbles(), share, bubble_areas(f))
-    assert one["stress_core"] == pytest.approx(share[0] / bubble_areas(f)[0], rel=1e-14)
+    one = neighbourhood([0], f.edge_bubbles(), f)[0]
+    assert one["stress_core"] == pytest.approx(share[0] / bubble_areas(f)[0], rel=1e-13)
     runs, sy = creep_runs
     for frac, run in runs.items():
         ds = creep_dataset(run)

@@ -229,13 +229,14 @@ def test_relaxation_after_an_event_with_its_patch_first_is_the_same_equilibrium(
 def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same_equilibrium(foams):
     """A coarsening step's patch is centred where the step is limited (the shrinking bubble that would lose
     ``max_area_change`` of itself or reach ``a_min`` first — nearly always, in these runs —, or the
-    shrinking film that would pass θ lc first: its two bubbles); Newton from the step's prediction with that
+    shrinking film that would pass θ lc first: its two bubbles) and on every shrinking bubble that loses
+    more than ``patch.STEP_SHARE`` of its area in the step; Newton from the step's prediction with that
     patch relaxed first reaches the same equilibrium as without (to 1e-9), with fewer whole-foam
     iterations."""
     from mesofoam.calibrate.foam.coarsen import Coarsening
 
     c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
-    fewer = []
+    fewer, many = [], []
     while len(fewer) < 12:
         resp = c.response()
         if c.t2_due(resp) is not None or c.t1_due(resp):
@@ -254,7 +255,11 @@ def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same
             goal = L - p.theta * p.lc if L > p.lc else 0.5 * L
             limits.append((goal / -resp.film_rate[e], sorted(f.edge_bubbles()[e])))
         t_ref, c_ref = min(limits, key=lambda x: x[0])
-        assert dt == pytest.approx(t_ref, rel=1e-15) and sorted(centre) == sorted(c_ref)
+        # and every shrinking bubble losing more than STEP_SHARE of its area in the step
+        much = [b for b in np.flatnonzero(resp.area_rate < 0)
+                if -t_ref * resp.area_rate[b] > patch.STEP_SHARE * f.target_area[b]]
+        assert dt == pytest.approx(t_ref, rel=1e-15) and sorted(centre) == sorted(set(c_ref) | set(much))
+        many.append(len(centre) - len(c_ref))
         out = {}
         for with_patch in (True, False):
             g = f.copy()
@@ -271,6 +276,7 @@ def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same
         fewer.append(_same_equilibrium(out))
         c.advance()
     assert np.mean(fewer) >= 0.5 and min(fewer) >= 0, fewer
+    assert max(many) > 0  # the other bubbles that shrink much are centres too
 
 
 @pytest.mark.parametrize("mode", ["stress", "strain"])

@@ -46,3 +46,47 @@ def test_a_t1_swapped_back_in_its_event_is_counted_not_recorded():
     run = _run(f)
     assert t1_records(run, Event("t1", pre, [first, back], 0.0, 0.0, 0, False), 0.4) == []
     assert run.records.reverted == 2
+
+
+def test_local_geometry_is_the_whole_foams_of_those_bubbles():
+    """A set of bubbles' areas, shear shares and own ∫ t t dl from their films alone are the whole foam's
+    (``bubble_areas``, ``bubble_shear_shares``, ``bubble_film_stress``) to round-off — in a sheared cell,
+    with films across its sides and curved films."""
+    from mesofoam.calibrate.foam.geometry import (bubble_areas, bubble_film_stress, bubble_shear_shares,
+                                                  local_geometry)
+
+    f = voronoi_foam(60, 5, areas="voronoi")
+    relax(f, tol=1e-10)
+    f.box.gamma = 0.3  # sheared, not relaxed: every film curved by the pressures, chords across the sides
+    f.pressure = f.pressure + np.random.default_rng(1).normal(0, 0.2, f.n_bubbles)
+    whole = bubble_areas(f), bubble_shear_shares(f)
+    rng = np.random.default_rng(2)
+    for b in (np.arange(f.n_bubbles), rng.permutation(f.n_bubbles)[:7], np.array([3])):
+        area, share, own = local_geometry(f, b)
+        np.testing.assert_allclose(area, whole[0][b], rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(share, whole[1][b], rtol=1e-13, atol=1e-15)
+        for k, i in enumerate(b):
+            np.testing.assert_allclose(own[k] / f.box.area, bubble_film_stress(f, int(i)), rtol=1e-13, atol=1e-15)
+
+
+def test_a_t1s_neighbourhood_is_the_whole_foams():
+    """A T1 record's σ12 and area of its four bubbles and of their ring, and its small bubble's elongation
+    angle, are those of the whole foam's geometry just before (computed from every film)."""
+    from mesofoam.calibrate.foam.geometry import bubble_areas, bubble_film_stress, bubble_shear_shares
+    from mesofoam.calibrate.foam.records import fold_angle
+
+    f, e = _foam_and_film()
+    pre = f.copy()
+    res = t1(f, e, 0.075)
+    r = t1_records(_run(f), Event("t1", pre, [res], 0.0, 0.02, 0, False), 0.4)[0]
+    idx = [int(np.flatnonzero(pre.bubble_id == i)[0]) for i in r.bubble_ids]
+    eb = pre.edge_bubbles()
+    ring = np.setdiff1d(np.unique(eb[np.isin(eb, idx).any(axis=1)]), idx)
+    area, share = bubble_areas(pre), bubble_shear_shares(pre)
+    assert area[idx[0]] <= area[idx[1]]
+    assert abs(r.area_core - area[idx].sum()) < 1e-13
+    assert abs(r.area_ring - area[ring].sum()) < 1e-13 and len(ring) >= 8
+    assert abs(r.stress_core - share[idx].sum() / area[idx].sum()) < 1e-13
+    assert abs(r.stress_ring - share[ring].sum() / area[ring].sum()) < 1e-13
+    _, v = np.linalg.eigh(bubble_film_stress(pre, idx[0]))
+    assert abs(r.alpha_b - fold_angle(np.arctan2(v[1, -1], v[0, -1]))) < 1e-12

@@ -21,7 +21,7 @@ def _boom(*a, **k):
 
 def test_without_t1_records_no_record_is_built(monkeypatch):
     monkeypatch.setattr(records, "T1Record", _boom)
-    monkeypatch.setattr(records, "bubble_film_stress", _boom)  # the per-T1 geometry (alpha_B)
+    monkeypatch.setattr(records, "local_geometry", _boom)  # the per-T1 geometry (alpha_B, the neighbourhood)
     monkeypatch.setattr(coarsen.Coarsening, "modulus", _boom)  # the per-T1 tangent shear modulus
     ds = CreepTask(["coarsening", "imposed_stress"])(SPEC)
     assert ds.attrs["t1_count"] > 0  # T1s happened: they were counted, not recorded
