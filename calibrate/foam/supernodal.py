@@ -5,9 +5,11 @@ The same ordering as QDLDL's — SuiteSparse's AMD, called in the ``qdldl`` pack
 a postorder of its elimination tree (an equivalent ordering: the same fill), and the same factors L, D to
 round-off, but computed by supernodes: runs of columns of L with one row structure (column j − 1's is
 j ∪ column j's), each eliminated as a dense front (multifrontal: the front assembled from K's entries and
-the children's update matrices, its pivots eliminated without pivoting, its Schur complement passed up
-by one dense product). At 1 600 bubbles 1.7× QDLDL's numerical factorisation, at 5 000 2× (dense
-products instead of one sparse row at a time; docs/benchmarks.md, "Issue #12, eleventh round"). L is
+the children's update matrices, its pivots eliminated without pivoting in blocks of ``PANEL_BLOCK``
+columns, each block updating the later ones by one dense product, its Schur complement passed up by one
+more). At 1 600 bubbles 1.7× QDLDL's numerical factorisation, at 5 000 2× (dense products instead of one
+sparse row at a time; docs/benchmarks.md, "Issue #12, eleventh round"), the blocks 1.15× and 1.45× more
+(fourteenth round). L is
 handed out column by column (CSC, strictly lower, in the permuted numbering) for the triangular solves of
 ``gmres_ldl.ldl_solve``.
 
@@ -336,6 +338,13 @@ def _analysis(m, Kp, Ki, perm):
             maxfront, stack)
 
 
+#: columns of a supernode eliminated one at a time before they update its later columns in one dense
+#: product (a blocked right-looking LDLᵀ of the front's panel: the numerical factorisation 58 → 40 ms at
+#: 5 000 bubbles, 10.1 → 8.8 ms at 1 600; the same factors to round-off; docs/benchmarks.md, issue #12,
+#: fourteenth round)
+PANEL_BLOCK = 32
+
+
 @nb.njit(cache=True)
 def _numeric(start, rowptr, rel, sparent, nchild, Ap, pos, src, Kx, maxfront, stack_size, Lp, Lx, D):
     """The multifrontal LDLᵀ: L's values Lx (CSC, Lp) and D. Returns −1, or the column of a zero or
@@ -370,22 +379,40 @@ def _numeric(start, rowptr, rel, sparent, nchild, Ap, pos, src, Kx, maxfront, st
                 for a in range(b, nbc):
                     Ft[rb, rel[r0 + a]] += stack[ob + a]
             top = o
-        for k in range(nc):  # the pivots
-            d = Ft[k, k]
-            if d == 0.0 or not math.isfinite(d):
-                return f + k
-            D[f + k] = d
-            inv = 1.0 / d
-            for i in range(k + 1, nr):
-                Ft[k, i] *= inv
-            for j in range(k + 1, nc):
-                t = Ft[k, j] * d
-                for i in range(j, nr):
-                    Ft[j, i] -= t * Ft[k, i]
-            q = Lp[f + k]
-            for i in range(k + 1, nr):
-                Lx[q] = Ft[k, i]
-                q += 1
+        k0 = 0
+        while k0 < nc:  # the pivots, in blocks of PANEL_BLOCK columns
+            k1 = min(k0 + PANEL_BLOCK, nc)
+            for k in range(k0, k1):
+                d = Ft[k, k]
+                if d == 0.0 or not math.isfinite(d):
+                    return f + k
+                D[f + k] = d
+                inv = 1.0 / d
+                for i in range(k + 1, nr):
+                    Ft[k, i] *= inv
+                for j in range(k + 1, k1):  # the block's own later columns
+                    t = Ft[k, j] * d
+                    for i in range(j, nr):
+                        Ft[j, i] -= t * Ft[k, i]
+                q = Lp[f + k]
+                for i in range(k + 1, nr):
+                    Lx[q] = Ft[k, i]
+                    q += 1
+            if k1 < nc:  # the panel's later columns, updated by the block in one product
+                b, w, c = k1 - k0, nr - k1, nc - k1
+                Lb = np.empty((b, w))
+                LbD = np.empty((b, c))
+                for kk in range(b):
+                    dk = D[f + k0 + kk]
+                    for i in range(w):
+                        Lb[kk, i] = Ft[k0 + kk, k1 + i]
+                    for j in range(c):
+                        LbD[kk, j] = Lb[kk, j] * dk
+                G = np.dot(LbD.T, Lb)  # G[j, i] = Σ_k L[j, k] d_k L[i, k] over the block's k
+                for j in range(c):
+                    for i in range(j, w):
+                        Ft[k1 + j, k1 + i] -= G[j, i]
+            k0 = k1
         if sparent[s] >= 0 and nbw > 0:  # the update matrix U = F22 − L21 D L21ᵀ, pushed
             U = stack[top: top + nbw * nbw].reshape(nbw, nbw)  # U[b, a], a ≥ b
             if nbw * nc >= 256:

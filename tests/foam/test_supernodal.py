@@ -52,6 +52,37 @@ def test_supernodal_factors_are_qdldls(mode):
     np.testing.assert_allclose(Kd @ F.solve(b), b, rtol=0, atol=1e-10 * np.abs(b).max())
 
 
+def test_a_wide_supernode_is_eliminated_in_blocks_to_the_dense_ldlt():
+    """A supernode wider than ``PANEL_BLOCK`` columns (its pivots in blocks, each updating the later columns
+    by one product) gives the dense LDLᵀ without pivoting of the permuted matrix, to round-off: a dense
+    indefinite block of 150 unknowns coupled to a sparse chain of 300."""
+    rng = np.random.default_rng(3)
+    nd, nc = 150, 300
+    A = rng.standard_normal((nd, nd))
+    dense = A + A.T + np.diag(np.where(rng.random(nd) < 0.5, -1.0, 1.0) * 40.0)  # indefinite
+    chain = sp.diags([np.full(nc - 1, -1.0), np.full(nc, 3.0), np.full(nc - 1, -1.0)], [-1, 0, 1])
+    K = sp.block_diag([sp.csc_matrix(dense), chain]).tolil()
+    for i, j in ((0, nd + 5), (17, nd + 100), (140, nd + 299)):
+        K[i, j] = K[j, i] = 0.5
+    K = sp.csc_matrix(K)
+    U = sp.triu(K).tocsc()
+    U.sort_indices()
+    m = K.shape[0]
+    sym = supernodal.Symbolic(U.indptr, U.indices, m)
+    assert np.diff(sym.start).max() > 2 * supernodal.PANEL_BLOCK
+    Lx, D = supernodal.factor(sym, U.data)
+    Kp = K.toarray()[np.ix_(sym.perm, sym.perm)]
+    Lref, Dref = np.eye(m), np.zeros(m)  # right-looking dense LDLᵀ, no pivoting
+    S = Kp.copy()
+    for k in range(m):
+        Dref[k] = S[k, k]
+        Lref[k + 1:, k] = S[k + 1:, k] / Dref[k]
+        S[k + 1:, k + 1:] -= np.outer(Lref[k + 1:, k], S[k, k + 1:])
+    L = sp.csc_matrix((Lx, sym.Li, sym.Lp), shape=(m, m)).toarray() + np.eye(m)
+    np.testing.assert_allclose(D, Dref, rtol=1e-11)
+    np.testing.assert_allclose(L, Lref, rtol=0, atol=1e-11 * np.abs(Lref).max())
+
+
 def test_an_ordering_is_handed_on_across_a_t1_and_replaced_when_it_fills():
     """After a T1 (the same unknowns, another pattern) the ordering before serves: the same fill within
     FILL_SLACK, the ordering object kept, the bordered solve exact; a scrambled ordering fills far more
