@@ -43,9 +43,8 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     ``sigma`` with T1 records) on ``foam`` (edited in place); returns the run.
 
     The foam is relaxed, its G measured, the control effect's state prepared (imposed stress: loaded in
-    its ``increments`` steps) — by the run's solver, fast unless ``solver="baseline"`` —, the run started
-    and evolved by the effects (coarsening: until ``until_bubbles`` remain); ``coarsening`` are
-    :class:`CoarseningParams` fields.
+    its ``increments`` steps), the run started and evolved by the effects (coarsening: until
+    ``until_bubbles`` remain); ``coarsening`` are :class:`CoarseningParams` fields.
 
     ``control`` (a :class:`mesofoam.core.checkpoint.RunControl`) checkpoints the run at its cadence, counted
     in coarsening steps and events (``len(run.series) - 1``), as ``{"run": run, **extra}``; ``resume``
@@ -59,11 +58,10 @@ def creep(foam: Foam, sigma: float, until_bubbles: int, *, lc: float = 0.05, a_m
     else:
         effects = effects_.build_effects(list(effects_.DEFAULT)) if effects is None else list(effects)
         mode, sigma = next(c for c in (e.control(sigma) for e in effects) if c is not None)
-        fast = coarsening.get("solver", "fast") != "baseline"  # the start by the solver the run uses
-        relax(foam, "strain", lc=lc, tol=tol, compiled=fast, fast=fast)
-        G = shear_modulus(foam, fast)
+        relax(foam, "strain", lc=lc, tol=tol)
+        G = shear_modulus(foam)
         for e in effects:
-            e.prepare(foam, sigma, lc, tol, fast)
+            e.prepare(foam, sigma, lc, tol)
         run = Coarsening(foam, mode, sigma, lc=lc, a_min=a_min, tol=tol, check=check, shear_modulus=G,
                          observers=effects, **coarsening)
         run.start()

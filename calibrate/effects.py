@@ -78,8 +78,8 @@ class BubbleEffect:
     def control(self, sigma: float):
         return None
 
-    def prepare(self, foam, sigma: float, lc: float, tol: float, fast: bool = False) -> None:
-        """Bring ``foam`` to the effect's starting state (``fast``: by the run's fast solver, as it will run)."""
+    def prepare(self, foam, sigma: float, lc: float, tol: float) -> None:
+        pass
 
     def evolve(self, run, until_bubbles: int, progress=None) -> None:
         pass
@@ -127,10 +127,10 @@ class ImposedStress(BubbleEffect):
     def control(self, sigma):
         return "stress", float(sigma)
 
-    def prepare(self, foam, sigma, lc, tol, fast=False):
+    def prepare(self, foam, sigma, lc, tol):
         from .foam.relax import load_to_stress
 
-        load_to_stress(foam, sigma, self.options.increments, lc=lc, tol=tol, compiled=fast, fast=fast)
+        load_to_stress(foam, sigma, self.options.increments, lc=lc, tol=tol)
 
 
 class ImposedStrain(BubbleEffect):

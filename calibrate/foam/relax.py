@@ -258,15 +258,14 @@ def _bubbles(foam, e):
 
 
 def load_to_stress(foam: Foam, sigma: float, increments: int = 8, lc: float = 0.05, tol: float = 1e-11,
-         max_strain_change: float = 0.5, **kw) -> None:
-    """Bring ``foam`` (in place) to equilibrium at σ12 = ``sigma`` through ``increments`` stress steps
-    (``kw``: :func:`relax`'s options, e.g. the fast solver's ``compiled``, ``fast``).
+         max_strain_change: float = 0.5) -> None:
+    """Bring ``foam`` (in place) to equilibrium at σ12 = ``sigma`` through ``increments`` stress steps.
 
     Raises YieldError when a step makes the strain run away (no quasistatic state: σ ≥ σ_y).
     """
     for s in np.linspace(0.0, sigma, increments + 1)[1:] if sigma else [0.0]:
         try:
-            relax(foam, "stress", float(s), lc=lc, tol=tol, max_strain_change=max_strain_change, **kw)
+            relax(foam, "stress", float(s), lc=lc, tol=tol, max_strain_change=max_strain_change)
         except YieldError as exc:
             raise YieldError(f"imposed shear stress {sigma:g} T/sqrt<A> is above the yield stress: loading "
                              f"stopped at {s:.4g} ({exc})") from None
