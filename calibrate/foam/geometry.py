@@ -1,4 +1,5 @@
-"""Exact circular-arc geometry of a whole foam: areas, energy, forces, stress (Eq. 5), von Neumann.
+"""Exact circular-arc geometry of a whole foam: areas, energy, forces, stress (Eq. 5), von Neumann; and of a
+few of its bubbles from their own films (:func:`local_geometry`).
 
 All functions take a :class:`~mesofoam.calibrate.foam.network.Foam` at its current positions, box strain and
 pressures (films are arcs of curvature Δp/T, T = 1). Units: lengths sqrt<A>, stress T/sqrt<A>.
