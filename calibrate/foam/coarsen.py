@@ -42,7 +42,7 @@ from .equilibrium import EquilibriumProblem, order_after_removal, shear_modulus,
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import SHEAR_DERIVATIVE as _DS, Foam, signed_chords
-from .patch import STEP_RINGS, STEP_SHARE, bubbles_of
+from .patch import STEP_EXTRA, STEP_RINGS, STEP_SHARE, bubbles_of
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -452,9 +452,9 @@ class Coarsening:
     # --- a coarsening step ------------------------------------------------------------------------
     def _dt(self, resp: Response) -> tuple[float, list[int]]:
         """The step (module docstring) and the bubbles where the foam's response to it is least linear: those
-        of what limits it — the shrinking film's two, or the shrinking bubble; none at ``dt_max`` — and every
-        shrinking bubble that loses more than ``patch.STEP_SHARE`` of its area in it. The fast path relaxes
-        their patch first (``NewtonSolver.patch_steps``)."""
+        of what limits it — the shrinking film's two, or the shrinking bubble; none at ``dt_max`` — and the
+        ``patch.STEP_EXTRA`` shrinking bubbles that lose the largest shares of their areas in it, beyond
+        ``patch.STEP_SHARE``. The fast path relaxes their patch first (``NewtonSolver.patch_steps``)."""
         f, p = self.foam, self.params
         rates = resp.area_rate
         dt, centre = p.dt_max, []
@@ -478,8 +478,10 @@ class Coarsening:
             if t[i] < dt:
                 dt, centre = float(t[i]), [int(b) for b in self.problem().eb[down[i]]]
         if len(shrink):  # the first-order prediction's error grows as the square of a bubble's area change
-            much = shrink[dt * -rates[shrink] > STEP_SHARE * f.target_area[shrink]]
-            centre = sorted(set(centre).union(int(b) for b in much))
+            much = dt * -rates[shrink] > STEP_SHARE * f.target_area[shrink]
+            loss = dt * -rates[shrink][much] / f.target_area[shrink][much]
+            most = shrink[much][np.argsort(-loss, kind="stable")[:STEP_EXTRA]]  # a patch small enough to solve
+            centre = sorted(set(centre).union(int(b) for b in most))
         return max(dt, 0.0), centre
 
     def _step(self, resp: Response) -> None:

@@ -91,8 +91,8 @@ def bubble_shear_shares(foam: Foam, geo: ArcGeometry | None = None, tt: np.ndarr
 
 
 def local_geometry(foam: Foam, bubbles, eb: np.ndarray | None = None):
-    """(area, shear share, own ∫ t t dl) of the bubbles ``bubbles`` (indices) alone, from their own films: at
-    their cost, not the foam's. The area (<A>) as :func:`bubble_areas`, the share (sqrt<A>) as
+    """(area, shear share, own ∫ t t dl) of the bubbles ``bubbles`` (indices) alone, from their own films (with
+    ``eb`` given, at their cost, not the foam's). The area (<A>) as :func:`bubble_areas`, the share (sqrt<A>) as
     :func:`bubble_shear_shares`, the (2, 2) sum of ∫ t t dl over the bubble's films (sqrt<A>; over the box
     area, :func:`bubble_film_stress`); the same formulas, to round-off (the shoelace here is unwrapped
     over each loop alone). ``eb``: ``foam.edge_bubbles()`` if known."""

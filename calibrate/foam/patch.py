@@ -25,9 +25,9 @@ A coarsening step is upset too: the bubble that limits it (the shrinking bubble 
 first) answers the step least linearly, and the first-order prediction's largest residual sits there.
 Its patch of :data:`STEP_RINGS` rings is relaxed first in the same way: the whole foam's Newton
 iterations a step fall from 3.6 to 2.6 at 400 bubbles (docs/benchmarks.md, issue #12, thirteenth round).
-The prediction's error grows as the square of a bubble's area change, so every other bubble that loses
-more than :data:`STEP_SHARE` of itself in the step (≈ 2 more at 400 bubbles) is a centre too: 2.6 → 2.1
-(fourteenth round).
+The prediction's error grows as the square of a bubble's area change, so the :data:`STEP_EXTRA` bubbles that
+lose the largest shares of themselves in the step, beyond :data:`STEP_SHARE`, are centres too (≈ 2.7 more at
+400 bubbles): 2.6 → 2.1 (fourteenth round).
 """
 from __future__ import annotations
 
@@ -44,10 +44,11 @@ MAX_UNKNOWNS = 800
 #: rings around what limits a coarsening step (a shrinking film's two bubbles, or a shrinking bubble):
 #: there the prediction of the step is least linear (docs/benchmarks.md, issue #12, thirteenth round)
 STEP_RINGS = 2
-#: and around every bubble that loses more than this share of its area in the step (the prediction's error
-#: grows as the square of the change; whole-foam iterations a step 2.6 → 2.1 at 400 bubbles, docs/benchmarks.md,
-#: issue #12, fourteenth round)
-STEP_SHARE = 0.1
+#: and around the STEP_EXTRA bubbles that lose the largest shares of their areas in the step, beyond
+#: STEP_SHARE (the prediction's error grows as the square of the change; whole-foam iterations a step 2.6 → 2.1
+#: at 400 bubbles, docs/benchmarks.md, issue #12, fourteenth round). At most STEP_EXTRA: with all of them (71
+#: in a step of 5 000 bubbles) the patch outgrew MAX_UNKNOWNS and the step had none
+STEP_SHARE, STEP_EXTRA = 0.1, 8
 
 
 def bubbles_of(t1s) -> list[int]:

@@ -168,7 +168,7 @@ def t1_records(run, ev: Event, modulus: float) -> list[T1Record]:
     return recs
 
 
-def neighbourhood(core, edge_bubbles: np.ndarray, foam: Foam):
+def neighbourhood(core, edge_bubbles: np.ndarray, foam: Foam) -> tuple[dict, np.ndarray, np.ndarray]:
     """The bubbles ``core`` (indices) and the ring of their neighbours (bubbles sharing a film with one of
     them, ``core`` left out): the σ12 each set carries (T/sqrt<A>_0, from each bubble's share of the
     shear stress, ``geometry.bubble_shear_shares``) and its area (<A>_0), as ``stress_core``,

@@ -8,7 +8,7 @@ j ∪ column j's), each eliminated as a dense front (multifrontal: the front ass
 the children's update matrices, its pivots eliminated without pivoting in blocks of ``PANEL_BLOCK``
 columns, each block updating the later ones by one dense product, its Schur complement passed up by one
 more). At 1 600 bubbles 1.7× QDLDL's numerical factorisation, at 5 000 2× (dense products instead of one
-sparse row at a time; docs/benchmarks.md, "Issue #12, eleventh round"), the blocks 1.15× and 1.45× more
+sparse row at a time; docs/benchmarks.md, "Issue #12, eleventh round"), the blocks 1.2× and 1.4× more
 (fourteenth round). L is
 handed out column by column (CSC, strictly lower, in the permuted numbering) for the triangular solves of
 ``gmres_ldl.ldl_solve``.
@@ -339,8 +339,8 @@ def _analysis(m, Kp, Ki, perm):
 
 
 #: columns of a supernode eliminated one at a time before they update its later columns in one dense
-#: product (a blocked right-looking LDLᵀ of the front's panel: the numerical factorisation 58 → 40 ms at
-#: 5 000 bubbles, 10.1 → 8.8 ms at 1 600; the same factors to round-off; docs/benchmarks.md, issue #12,
+#: product (a blocked right-looking LDLᵀ of the front's panel: the numerical factorisation 58 → 41 ms at
+#: 5 000 bubbles, 10.1 → 8.5 ms at 1 600; the same factors to round-off; docs/benchmarks.md, issue #12,
 #: fourteenth round)
 PANEL_BLOCK = 32
 

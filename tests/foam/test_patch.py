@@ -229,8 +229,8 @@ def test_relaxation_after_an_event_with_its_patch_first_is_the_same_equilibrium(
 def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same_equilibrium(foams):
     """A coarsening step's patch is centred where the step is limited (the shrinking bubble that would lose
     ``max_area_change`` of itself or reach ``a_min`` first — nearly always, in these runs —, or the
-    shrinking film that would pass θ lc first: its two bubbles) and on every shrinking bubble that loses
-    more than ``patch.STEP_SHARE`` of its area in the step; Newton from the step's prediction with that
+    shrinking film that would pass θ lc first: its two bubbles) and on the ``patch.STEP_EXTRA`` shrinking
+    bubbles that lose the largest shares, beyond ``patch.STEP_SHARE``, of their areas in the step; Newton from the step's prediction with that
     patch relaxed first reaches the same equilibrium as without (to 1e-9), with fewer whole-foam
     iterations."""
     from mesofoam.calibrate.foam.coarsen import Coarsening
@@ -255,9 +255,10 @@ def test_a_steps_patch_is_what_limits_the_step_and_relaxing_it_first_is_the_same
             goal = L - p.theta * p.lc if L > p.lc else 0.5 * L
             limits.append((goal / -resp.film_rate[e], sorted(f.edge_bubbles()[e])))
         t_ref, c_ref = min(limits, key=lambda x: x[0])
-        # and every shrinking bubble losing more than STEP_SHARE of its area in the step
+        # and the STEP_EXTRA shrinking bubbles losing the largest shares (beyond STEP_SHARE) of their areas in it
         much = [b for b in np.flatnonzero(resp.area_rate < 0)
                 if -t_ref * resp.area_rate[b] > patch.STEP_SHARE * f.target_area[b]]
+        much = sorted(much, key=lambda b: resp.area_rate[b] / f.target_area[b])[:patch.STEP_EXTRA]
         assert dt == pytest.approx(t_ref, rel=1e-15) and sorted(centre) == sorted(set(c_ref) | set(much))
         many.append(len(centre) - len(c_ref))
         out = {}
@@ -295,3 +296,25 @@ def test_fast_solve_without_the_compiled_path_skips_the_patch_and_reaches_the_sa
         assert info.converged and not info.shrinking
         out[compiled] = g, info.iterations
     assert _same_equilibrium(out) > 0  # the patch saved whole-foam iterations on the compiled path only
+
+
+def test_a_steps_patch_keeps_only_the_bubbles_that_shrink_most(foams, monkeypatch):
+    """Beyond what limits the step, only the ``STEP_EXTRA`` bubbles that lose the largest shares of their areas
+    in it are centres — with all of them a large foam's patch outgrew ``MAX_UNKNOWNS`` and the step had none."""
+    from mesofoam.calibrate.foam import coarsen
+    from mesofoam.calibrate.foam.coarsen import Coarsening
+
+    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
+    resp = c.response()
+    f = c.foam
+    monkeypatch.setattr(coarsen, "STEP_EXTRA", 0)
+    dt, limit = c._dt(resp)
+    rates = resp.area_rate
+    beyond = [b for b in np.flatnonzero(rates < 0) if -dt * rates[b] > patch.STEP_SHARE * f.target_area[b]]
+    assert len(beyond) >= 4  # more bubbles than the cap below shrink beyond the share
+    by_loss = sorted(beyond, key=lambda b: rates[b] / f.target_area[b])  # the largest share lost first
+    monkeypatch.setattr(coarsen, "STEP_EXTRA", 2)
+    dt2, few = c._dt(resp)
+    assert dt2 == dt and sorted(few) == sorted(set(limit) | set(by_loss[:2]))
+    red = patch.unknowns(c.problem(), few, patch.STEP_RINGS)
+    assert 0 < len(red) < len(patch.unknowns(c.problem(), beyond, patch.STEP_RINGS))
