@@ -478,9 +478,9 @@ class Coarsening:
             if t[i] < dt:
                 dt, centre = float(t[i]), [int(b) for b in self.problem().eb[down[i]]]
         if len(shrink):  # the first-order prediction's error grows as the square of a bubble's area change
-            much = dt * -rates[shrink] > STEP_SHARE * f.target_area[shrink]
-            loss = dt * -rates[shrink][much] / f.target_area[shrink][much]
-            most = shrink[much][np.argsort(-loss, kind="stable")[:STEP_EXTRA]]  # a patch small enough to solve
+            lost, area = dt * -rates[shrink], f.target_area[shrink]
+            much = lost > STEP_SHARE * area  # and at most STEP_EXTRA of them: a patch small enough to solve
+            most = shrink[much][np.argsort(-lost[much] / area[much], kind="stable")[:STEP_EXTRA]]
             centre = sorted(set(centre).union(int(b) for b in most))
         return max(dt, 0.0), centre
 

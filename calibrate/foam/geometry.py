@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arcs import ArcGeometry, arc_geometry, stress_integrals
-from .network import Foam, polygon_areas
+from .network import Foam, polygon_areas, shoelace
 
 
 def film_curvatures(foam: Foam, eb: np.ndarray | None = None) -> np.ndarray:
@@ -103,15 +103,11 @@ def local_geometry(foam: Foam, bubbles, eb: np.ndarray | None = None):
     s = foam.loops[np.repeat(ptr[b] - first, n) + np.arange(n.sum())]
     e = np.where(s >= 0, s, ~s)
     eb = foam.edge_bubbles() if eb is None else eb
-    c = foam.pos[foam.edges[e, 1]] + foam.shift[e] @ foam.box.H.T - foam.pos[foam.edges[e, 0]]
-    geo = arc_geometry(c, foam.pressure[eb[e, 0]] - foam.pressure[eb[e, 1]])
+    c = foam.chords(films=e)
+    geo = arc_geometry(c, film_curvatures(foam, eb[e]))
     tt = stress_integrals(geo)
     sign = np.where(s >= 0, 1.0, -1.0)
-    sc = sign[:, None] * c  # the chords as each bubble walks them
-    cs = np.cumsum(sc, axis=0)
-    xk = cs - sc - np.repeat(cs[first] - sc[first], n, axis=0)  # positions from each loop's first vertex
-    cross = xk[:, 0] * sc[:, 1] - xk[:, 1] * sc[:, 0]
-    area = 0.5 * np.add.reduceat(cross, first) + np.add.reduceat(sign * geo.seg_area, first)
+    area = shoelace(sign[:, None] * c, first, n) + np.add.reduceat(sign * geo.seg_area, first)
     return area, 0.5 * np.add.reduceat(tt[:, 0, 1], first), np.add.reduceat(tt, first, axis=0)
 
 

@@ -140,10 +140,11 @@ class Foam:
         return signed[order].reshape(self.n_vertices, 3)
 
     # --- geometry of chords -------------------------------------------------------------------
-    def chords(self, H: np.ndarray | None = None) -> np.ndarray:
-        """(E, 2) chord vector of each film, tail → head image."""
+    def chords(self, H: np.ndarray | None = None, films: np.ndarray | None = None) -> np.ndarray:
+        """(E, 2) chord vector of each film (or of ``films``, indices), tail → head image."""
         H = self.box.H if H is None else H
-        return self.pos[self.edges[:, 1]] + self.shift @ H.T - self.pos[self.edges[:, 0]]
+        edges, shift = (self.edges, self.shift) if films is None else (self.edges[films], self.shift[films])
+        return self.pos[edges[:, 1]] + shift @ H.T - self.pos[edges[:, 0]]
 
     def copy(self) -> "Foam":
         return replace(
@@ -170,10 +171,15 @@ def signed_chords(foam: Foam, chords: np.ndarray | None = None) -> np.ndarray:
 
 def polygon_areas(foam: Foam, chords: np.ndarray | None = None) -> np.ndarray:
     """Signed area of each bubble's chord polygon (shoelace on the unwrapped loop)."""
-    sc = signed_chords(foam, chords)
-    # unwrapped start point of every step: cumulative sum of chords within each loop
+    if not foam.n_bubbles:
+        return np.zeros(0)
+    return shoelace(signed_chords(foam, chords), foam.ptr[:-1], np.diff(foam.ptr))
+
+
+def shoelace(sc: np.ndarray, first: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Signed areas of closed loops walked by the chords ``sc`` (stacked loops: loop k is ``n[k]`` chords from
+    ``first[k]``, in order), each unwrapped from its first vertex."""
     cs = np.cumsum(sc, axis=0)
-    start_of_loop = np.repeat(cs[foam.ptr[:-1]] - sc[foam.ptr[:-1]], np.diff(foam.ptr), axis=0)
-    xk = cs - sc - start_of_loop  # positions relative to the loop's first vertex
+    xk = cs - sc - np.repeat(cs[first] - sc[first], n, axis=0)  # positions from each loop's first vertex
     cross = xk[:, 0] * sc[:, 1] - xk[:, 1] * sc[:, 0]
-    return 0.5 * np.add.reduceat(cross, foam.ptr[:-1]) if foam.n_bubbles else np.zeros(0)
+    return 0.5 * np.add.reduceat(cross, first)
