@@ -10,7 +10,9 @@ hundred unknowns, each step evaluated on the patch alone (:class:`Local`). The w
 Newton iterations (3.3 on average at 400 bubbles; docs/benchmarks.md, issue #12, seventh round). The
 whole-foam Newton still decides the equilibrium, to the same tolerance; only where a film collapses on
 the way (a cascade T1, which depends on the path the iterates take) can the relaxation end elsewhere:
-about once in 1 600 T1 events of the paper-scale calibration's runs at imposed stress.
+about once in 1 600 T1 events of the paper-scale calibration's runs at imposed stress, and in four of eight
+1 600 → 800 runs at −0.125 and −0.25 σ_y once before their end, after which the run is another run than
+the baseline's (tests/coarsen/test_cascade_paths.py; docs/benchmarks.md, issue #12, fifteenth round).
 
 The patch of ``rings`` rings: the T1's four bubbles (ring 1), their neighbours (ring 2), and so on;
 after a T2, the removed bubble's former neighbours are ring 1. Its unknowns are the positions of the
