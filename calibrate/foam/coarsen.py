@@ -42,7 +42,7 @@ from .equilibrium import EquilibriumProblem, order_after_removal, shear_modulus,
 from .geometry import stress_tensor
 from .invariants import check_invariants
 from .network import SHEAR_DERIVATIVE as _DS, Foam, signed_chords
-from .patch import STEP_EXTRA, STEP_RINGS, STEP_SHARE, bubbles_of
+from .patch import STEP_EXTRA, STEP_RINGS, STEP_SHARE
 from .records import Event, Records, SeriesPoint, T1Recorder, T2Record
 # the T1 loop without relax()'s continuations: events here are small, local and already at equilibrium
 # before, so continuation only costs time
@@ -398,10 +398,10 @@ class Coarsening:
         rec = dict(time=self.time, x=float(x[0]), y=float(x[1]), area=float(f.target_area[b]),
                    sides=int(f.sides()[b]), bubble_id=int(f.bubble_id[b]), stress=s0)
         V, F, dead = f.n_vertices, f.n_bubbles, []
-        neigh = t2(f, b, dead)
+        t2(f, b, dead)
         if self.lin.order is not None:  # the fast path's ordering, of the unknowns that remain, handed on
             self.lin.order = order_after_removal(self.lin.order, V, F, dead, b, self.mode == "stress")
-        res = self._relax(upset=np.flatnonzero(np.isin(f.bubble_id, neigh)))
+        res = self._relax()
         group = self._next_group()
         self.records.t2s.append(T2Record(delta_gamma=self.strain - g0, n_t1=len(res.t1s), group=group, **rec))
         self._finish_event("t2", pre, res.t1s, g0, s0, group, after_t2=True)
@@ -429,7 +429,7 @@ class Coarsening:
                 except TopologyError:
                     break
                 try:
-                    res = self._relax(trial, anchor, bubbles_of([done]))
+                    res = self._relax(trial, anchor)
                 except ConvergenceError as exc:
                     err = exc
                     continue
@@ -521,14 +521,14 @@ class Coarsening:
         self._point("step")
 
     # --- helpers ------------------------------------------------------------------------------
-    def _relax(self, foam: Foam | None = None, factor=None, upset=()):
+    def _relax(self, foam: Foam | None = None, factor=None):
         p = self.params
         # nothing cached is valid after it: dropped first, so that the present topology's problem and
         # factors (≈ 60 MiB at 5 000 bubbles) are not alive beside the new topology's
         self.lin.invalidate()
         res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                              t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                             compiled=self._fast, fast=self._fast, factor=factor, upset=upset,
+                             compiled=self._fast, fast=self._fast, factor=factor,
                              order=self.lin.order if self._fast else None)
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
         # preconditions the linear response that follows, and its problem is the one of the new topology

@@ -496,7 +496,7 @@ class NewtonSolver:
         # the fast path's LDLᵀ ordering handed on from the topology before (``ldl.Order``), else the
         # ordering of the factorisation in hand
         self.order = order
-        self.upset = upset  # bubbles an event just upset: the fast path relaxes the patch around them first
+        self.upset = upset  # bubbles where the start is least in equilibrium: the fast path relaxes their patch first
         self.rings = rings  # of that patch (None: ``patch.RINGS``)
         self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
@@ -771,9 +771,10 @@ def solve(foam: Foam, mode: str = "strain", sigma: float = 0.0, *, prob: Equilib
     full step halves the residual; a fresh factorisation is made when GMRES needs more than
     ``linsolve.KRYLOV_MAXITER`` iterations or the step falls short (a damped Newton step is not reused
     from). ``factor``, a factorised Jacobian of a nearby state of the same topology (e.g. from a
-    linear-response solve), is tried first. ``upset``: bubbles around which an event (T1, T2) just upset
-    the equilibrium (or, a coarsening step's, where it is least linear); the fast path first relaxes the
-    ``rings`` rings around them (None: ``patch.RINGS``; :meth:`NewtonSolver.patch_steps`).
+    linear-response solve), is tried first. ``upset``: bubbles where the start is least in equilibrium (a
+    coarsening step's, where it is least linear, ``coarsen.Coarsening._dt``); the fast path first relaxes
+    the ``rings`` rings around them (None: ``patch.RINGS``; :meth:`NewtonSolver.patch_steps`). A solve that
+    watches films should not: its cascades then depend on the patch (``patch`` module).
     ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``, the compiled fast path),
     for fresh factorisations when ``factor`` gives none.
 

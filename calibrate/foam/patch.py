@@ -1,35 +1,31 @@
-"""The patch of a T1 or T2: the bubbles around it whose equilibrium the event upsets most.
+"""The patch of a coarsening step, or of an event: the bubbles around it whose equilibrium it upsets most.
 
-A T1 is a local event: just after it the new film is short, the films at its two vertices meet far from
-120°, and the largest residual (0.4–1.0) sits on a few films. The rest of the foam answers as an
-elastic medium, with a displacement falling off as 1/r. Newton on the whole foam from such a start
-takes 5–7 iterations (5.6 on average at 400 bubbles); most of that is the patch's nonlinear response.
-So the fast solver first makes Newton steps on the patch alone, with everything outside it held fixed
-(:meth:`~mesofoam.calibrate.foam.equilibrium.NewtonSolver.patch_steps`), on a dense block of about a
-hundred unknowns, each step evaluated on the patch alone (:class:`Local`). The whole foam then needs about 3
-Newton iterations (3.3 on average at 400 bubbles; docs/benchmarks.md, issue #12, seventh round). The
-whole-foam Newton still decides the equilibrium, to the same tolerance; only where a film collapses on
-the way (a cascade T1, which depends on the path the iterates take) can the relaxation end elsewhere:
-about once in 1 600 T1 events of the paper-scale calibration's runs at imposed stress, and in four of eight
-1 600 → 800 runs at −0.125 and −0.25 σ_y once before their end, after which the run is another run than
-the baseline's (tests/coarsen/test_cascade_paths.py; docs/benchmarks.md, issue #12, fifteenth round).
-
-The patch of ``rings`` rings: the T1's four bubbles (ring 1), their neighbours (ring 2), and so on;
-after a T2, the removed bubble's former neighbours are ring 1. Its unknowns are the positions of the
-vertices whose films all lie between two patch bubbles, and the pressures of the patch bubbles. Its
-equations are the force rows of those vertices and the area rows of those bubbles. The vertices on the
-patch's rim stay fixed, and the films from the rim to the outside keep their ends. A patch bubble's
-pressure still moves the curvature of its films to the outside, so the patch's total area is free and
-the block is regular.
-
-A coarsening step is upset too: the bubble that limits it (the shrinking bubble that loses
-``max_area_change`` of itself in the step, nearly always) or the film (the one that would pass θ lc
-first) answers the step least linearly, and the first-order prediction's largest residual sits there.
-Its patch of :data:`STEP_RINGS` rings is relaxed first in the same way: the whole foam's Newton
+A coarsening step is answered least linearly where it is limited: the bubble that limits it (the shrinking
+bubble that loses ``max_area_change`` of itself in the step, nearly always) or the film (the one that would
+pass θ lc first), and the first-order prediction's largest residual sits there. So the fast solver first
+makes Newton steps on the patch of :data:`STEP_RINGS` rings around it alone, with everything outside it held
+fixed (:meth:`~mesofoam.calibrate.foam.equilibrium.NewtonSolver.patch_steps`), on a dense block of about a
+hundred unknowns, each step evaluated on the patch alone (:class:`Local`): the whole foam's Newton
 iterations a step fall from 3.6 to 2.6 at 400 bubbles (docs/benchmarks.md, issue #12, thirteenth round).
 The prediction's error grows as the square of a bubble's area change, so the :data:`STEP_EXTRA` bubbles that
 lose the largest shares of themselves in the step, beyond :data:`STEP_SHARE`, are centres too (≈ 2.7 more at
-400 bubbles): 2.6 → 2.1 (fourteenth round).
+400 bubbles): 2.6 → 2.1 (fourteenth round). The whole-foam Newton still decides the equilibrium, to the
+same tolerance; a step watches no film, so the path there does not matter.
+
+After a T1 or a T2 the patch would pay too (a T1 is a local event: its new film short, the films at its two
+vertices far from 120°, the largest residual on a few films; the whole foam's Newton iterations after it
+fell from 5.6 to 3.3 at 400 bubbles with the T1's patch of :data:`RINGS` rings relaxed first, seventh round),
+but there the relaxation watches the films, and which ones collapse on the way (a cascade T1) depends on
+the path the iterates take: with the patch first, four of eight 1 600 → 800 runs at −0.125 and −0.25 σ_y
+made other cascades than the baseline's and became other runs (tests/coarsen/test_cascade_paths.py;
+fifteenth round). Events are relaxed without it (``relax.relax_topology``).
+
+The patch of ``rings`` rings: the centre's bubbles (ring 1), their neighbours (ring 2), and so on. Its
+unknowns are the positions of the vertices whose films all lie between two patch bubbles, and the pressures
+of the patch bubbles. Its equations are the force rows of those vertices and the area rows of those
+bubbles. The vertices on the patch's rim stay fixed, and the films from the rim to the outside keep their
+ends. A patch bubble's pressure still moves the curvature of its films to the outside, so the patch's
+total area is free and the block is regular.
 """
 from __future__ import annotations
 
@@ -38,9 +34,8 @@ import numpy as np
 from .arcs import ArcGeometry
 from .network import SHEAR_DERIVATIVE as _DS, shear_matrix
 
-#: rings of bubbles around a T1 relaxed first (3: ≈ 30 bubbles and ≈ 110 unknowns at 400 bubbles; the
-#: whole foam's Newton iterations after a T1 fall from 5.6 to 3.3 there, docs/benchmarks.md) and the
-#: largest patch solved densely
+#: rings of bubbles of a patch by default (3 around a T1's four: ≈ 30 bubbles and ≈ 110 unknowns at 400
+#: bubbles) and the largest patch solved densely
 RINGS = 3
 MAX_UNKNOWNS = 800
 #: rings around what limits a coarsening step (a shrinking film's two bubbles, or a shrinking bubble):
@@ -51,11 +46,6 @@ STEP_RINGS = 2
 #: at 400 bubbles, docs/benchmarks.md, issue #12, fourteenth round). At most STEP_EXTRA: with all of them (71
 #: in a step of 5 000 bubbles) the patch outgrew MAX_UNKNOWNS and the step had none
 STEP_SHARE, STEP_EXTRA = 0.1, 8
-
-
-def bubbles_of(t1s) -> list[int]:
-    """The four bubbles of each T1 (``topology.T1Result``): the centre of its patch."""
-    return [b for r in t1s for b in (r.L, r.R, r.P, r.Q)]
 
 
 def unknowns(prob, centre, rings: int | None = None) -> np.ndarray:

@@ -17,7 +17,6 @@ from mesofoam.core.errors import ConvergenceError, YieldError
 from . import linsolve
 from .equilibrium import INERTIA_MAX_UNKNOWNS, SolveInfo, is_stable, solve
 from .geometry import bubble_areas, stress_tensor
-from .patch import bubbles_of
 from .topology import T1Result, TopologyError, t1, t1_bubbles
 
 
@@ -167,7 +166,6 @@ def relax_topology(
     fast: bool = False,
     factor=None,
     ldl: bool = False,
-    upset=(),
     order=None,
 ) -> RelaxResult:
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
@@ -178,10 +176,10 @@ def relax_topology(
     ``factor``: a factorisation of an earlier Jacobian with the same unknowns (e.g. from before a T1), the
     first solve's preconditioner; then each round's last one preconditions the next, across the round's
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
-    ``upset``: bubbles around which an event just before upset the equilibrium (``patch.bubbles_of`` a
-    T1's); on the fast path each solve first relaxes the rings around these, then around the bubbles of
-    each round's own T1s (``NewtonSolver.patch_steps``). ``order``: the LDLᵀ ordering of the topology
-    before (``ldl.Order``), handed from round to round as the last factorisation's.
+    ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``), handed from round to round as the
+    last factorisation's. The fast path makes no patch steps here (``NewtonSolver.patch_steps``): which
+    films collapse on the way depends on the iterates' path, and with the T1's patch relaxed first the
+    cascades were not the baseline's (docs/benchmarks.md, issue #12, fifteenth round).
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.
@@ -190,7 +188,6 @@ def relax_topology(
     max_t1 = 10 * foam.n_films if max_t1 is None else max_t1
     flips: dict[frozenset, int] = {}
     refused: set[frozenset] = set()
-    pending = list(upset)  # the bubbles whose patch the next solve relaxes first
     t1s: list[T1Result] = []
     rounds = 0
     info = None
@@ -200,7 +197,7 @@ def relax_topology(
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, upset=pending, order=order)
+                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, order=order)
         order = linsolve.order_of(info.factor, order)  # handed to the next round's solve
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
@@ -217,7 +214,6 @@ def relax_topology(
         else:
             cand = info.shrinking
         done = False
-        pending = []
         touched: set[int] = set()
         for e in cand:
             try:
@@ -239,7 +235,6 @@ def relax_topology(
                 continue
             flips[quad] = n + 1
             t1s.append(res)
-            pending += bubbles_of([res])
             if on_t1 is not None:
                 on_t1(foam, res)
             touched |= quad

@@ -4,8 +4,9 @@ A cascade is a film that collapses while the foam relaxes after a T1 (the solve 
 a film shorter than lc through zero, or leaves one below lc/10 and still shrinking). Which films collapse
 depends on the path the iterates take, not only on where they end. Two states of a 1 600-bubble direct run at
 −0.125 σ_y (tests/data/cascades/README.md), just before such a T1: the baseline collapses one and two more
-films there, and the fast path, whose patch steps relax the T1's neighbourhood first, none — after which the
-two runs are different runs. Without the patch steps the fast path collapses the baseline's films.
+films there. The fast path relaxed the T1's patch first until the fifteenth round and collapsed none — after
+which the two runs were different runs; it relaxes events without the patch now, and makes the baseline's
+cascades, as it does with the patch steps taken out of every solve.
 """
 import gzip
 import shutil
@@ -52,7 +53,6 @@ def test_without_patch_steps_the_fast_path_makes_the_baselines_cascade(state, ba
     assert _t1s_at_first_instant(state, "fast") == baseline
 
 
-@pytest.mark.xfail(strict=True, reason="issue #12: the patch steps after a T1 change its cascade (fifteenth round)")
 def test_the_fast_path_makes_the_baselines_cascade(state, baseline):
     fast = _t1s_at_first_instant(state, "fast")
     assert fast[:1] == baseline[:1]  # the T1 due is the same

@@ -1,5 +1,6 @@
-"""The patch of an event (calibrate/foam/patch.py): its unknowns, its dense block, and the Newton steps on
-it (NewtonSolver.patch_steps), which change what the relaxation after a T1 costs, not where it ends."""
+"""The patch (calibrate/foam/patch.py): its unknowns, its dense block, and the Newton steps on it
+(NewtonSolver.patch_steps), which change what a solve costs, not where it ends — tested on the states just
+after events (the largest local upsets) and on coarsening steps (where the fast path uses them)."""
 import numpy as np
 import pytest
 
@@ -12,22 +13,30 @@ def t1_states(foams):
     """The states just after the first three T1 events and the first two T2s of a creep run at imposed
     stress (120 bubbles, σ = 0.03): [(foam, the T1's four bubbles)], [(foam, the removed bubble's former
     neighbours)], with the run's mode and stress."""
-    from mesofoam.calibrate.foam.coarsen import Coarsening
+    from mesofoam.calibrate.foam import coarsen
 
-    c = Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
+    c = coarsen.Coarsening(foams.relaxed(120, 4), mode="stress", sigma=0.03).start()
     got, t2s = [], []
-    real = c._relax
+    t1, t2 = coarsen.t1, coarsen.t2
 
-    def spy(foam=None, factor=None, upset=()):
-        if foam is not None and len(upset) == 4:  # _do_t1's relaxation of its trial foam
-            got.append((foam.copy(), list(upset)))
-        elif foam is None and len(upset):  # _do_t2's, of the run's foam
-            t2s.append((c.foam.copy(), list(upset)))
-        return real(foam, factor, upset)
+    def spy_t1(foam, e, new_length):  # _do_t1's T1 on its trial foam
+        done = t1(foam, e, new_length)
+        got.append((foam.copy(), [done.L, done.R, done.P, done.Q]))
+        return done
 
-    c._relax = spy
-    while len(got) < 3 or len(t2s) < 2:
-        c.advance()
+    def spy_t2(foam, b, dead):  # _do_t2's T2 on the run's foam
+        neigh = t2(foam, b, dead)
+        t2s.append((foam.copy(), [int(k) for k in np.flatnonzero(np.isin(foam.bubble_id, neigh))]))
+        return neigh
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(coarsen, "t1", spy_t1)
+    mp.setattr(coarsen, "t2", spy_t2)
+    try:
+        while len(got) < 3 or len(t2s) < 2:
+            c.advance()
+    finally:
+        mp.undo()
     return c.mode, c.sigma, got[:3], t2s[:2]
 
 
@@ -195,11 +204,13 @@ def test_patch_steps_move_only_the_patch_and_solve_it(t1_states, k, mode):
 
 
 def _same_equilibrium(out) -> int:
-    """``out`` {with patch: (foam, iterations)}: the same equilibrium both ways (positions, pressures and
-    strain to 1e-9); returns the whole-foam iterations the patch saved."""
+    """``out`` {with patch: (foam, iterations)}: the same equilibrium both ways (positions and strain to
+    1e-9, pressures to 1e-9 of themselves or absolutely: the solve bounds the forces, T p ℓ on a bubble's
+    films of length ℓ, so a shrinking bubble's large pressure is fixed to tol/ℓ — 3.7e-9 of 23.5 in a step
+    of a 120-bubble run); returns the whole-foam iterations the patch saved."""
     (a, na), (b, nb) = out[True], out[False]
     np.testing.assert_allclose(a.pos, b.pos, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.pressure, b.pressure, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.pressure, b.pressure, rtol=1e-9, atol=1e-9)
     assert a.box.gamma == pytest.approx(b.box.gamma, abs=1e-9)
     return nb - na
 
