@@ -511,7 +511,7 @@ class NewtonSolver:
         # the last iterate it is the Jacobian of the equilibrium (``EquilibriumProblem.remember``)
         self.speculate = options.fast and prob.compiled
         self.nrm = np.linalg.norm(self.R[self.keep])
-        self.M = self._merit(self.geo, self.areas, self.X)
+        self._M = None  # the merit of the state now, made when the fall-back compares with it (:meth:`merit`)
         if options.fast and factor is not None:  # an earlier topology's factorisation, updated (a T1)
             factor = linsolve.follow(factor, self.J)
         self.reuse = factor if options.reuse_factor else None  # the GMRES preconditioner, if any
@@ -522,6 +522,12 @@ class NewtonSolver:
         self.roundoff = False
 
     # --- helpers ------------------------------------------------------------------------------------
+    def merit(self) -> float:
+        """The fall-back's merit E + (penalty/2) Σ (A − A0)² (− A σ γ) of the state now (made once a state)."""
+        if self._M is None:
+            self._M = self._merit(self.geo, self.areas, self.X)
+        return self._M
+
     def _merit(self, geo, areas, X) -> float:
         prob = self.prob
         m = geo.length.sum() + 0.5 * self.opt.penalty * np.sum((areas - prob.foam.target_area) ** 2)
@@ -645,7 +651,7 @@ class NewtonSolver:
                 Rt, _, ct, geot, areast = self.prob.evaluate(Xt)
                 Mt = self._merit(geot, areast, Xt)
                 nt = np.linalg.norm(Rt[self.keep])
-                if np.isfinite(Mt) and (Mt < self.M or nt < 0.5 * self.nrm):
+                if np.isfinite(Mt) and (Mt < self.merit() or nt < 0.5 * self.nrm):
                     self.fallbacks += 1
                     self.tau = min(2.0 * self.tau, 1.0)
                     return "ok", _Trial(Xt, Rt, ct, geot, areast, nt)
@@ -702,7 +708,7 @@ class NewtonSolver:
         self.X, self.R, self.c, self.geo, self.areas = trial.X, trial.R, trial.c, trial.geo, trial.areas
         self.J = trial.J
         self.nrm = np.linalg.norm(self.R[self.keep])
-        self.M = self._merit(self.geo, self.areas, self.X)
+        self._M = None
         w = self.opt.watch_length
         if w is not None and self.residual_max() >= self.opt.tol:
             shrink = np.flatnonzero((self.geo.L < 0.1 * w) & (self.geo.L < L_old))
