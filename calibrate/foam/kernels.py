@@ -233,29 +233,28 @@ def csc_pattern(rows, cols, m, reduced, n):
     """CSC structure of the first m COO entries (rows, cols: full indices) of an n×n matrix whose rows and
     columns are numbered by ``reduced`` (−1: a gauge row or column, whose entries are dropped): (slot of
     every entry, −1 if dropped; row indices, sorted in each column; column pointers). Duplicates share a
-    slot. A counting sort by column that moves each entry's row and number together (one scattered write
-    each, then every column read in sequence), then the distinct rows of each column sorted in place (an
-    insertion sort): O(entries + n + Σ rows per column²) (the numpy reference: ``equilibrium._csc_pattern``)."""
+    slot. A counting sort by column, then the distinct rows of each column sorted in place (an insertion
+    sort): O(entries + n + Σ rows per column²) (the numpy reference: ``equilibrium._csc_pattern``)."""
+    rr = np.empty(m, np.int32)
+    cc = np.empty(m, np.int32)
     count = np.zeros(n + 1, np.int64)
     for k in range(m):
         r, c = reduced[rows[k]], reduced[cols[k]]
-        if r >= 0 and c >= 0:
+        if r < 0 or c < 0:
+            r = c = -1
+        rr[k], cc[k] = r, c
+        if c >= 0:
             count[c + 1] += 1
     for j in range(n):
         count[j + 1] += count[j]
-    bucket_row = np.empty(count[n], np.int32)  # each column's entries: their rows and their numbers
-    bucket_k = np.empty(count[n], np.int32)
+    order = np.empty(count[n], np.int32)
     fill = count[:n].copy()
-    slot = np.empty(m, np.int64)
     for k in range(m):
-        r, c = reduced[rows[k]], reduced[cols[k]]
-        if r >= 0 and c >= 0:
-            q = fill[c]
-            bucket_row[q] = r
-            bucket_k[q] = k
-            fill[c] = q + 1
-        else:
-            slot[k] = -1
+        c = cc[k]
+        if c >= 0:
+            order[fill[c]] = k
+            fill[c] += 1
+    slot = -np.ones(m, np.int64)
     mark = -np.ones(n, np.int64)
     local = np.empty(n, np.int64)
     indices = np.empty(count[n], np.int32)
@@ -264,7 +263,7 @@ def csc_pattern(rows, cols, m, reduced, n):
     for j in range(n):
         start = nnz
         for q in range(count[j], count[j + 1]):
-            r = bucket_row[q]
+            r = rr[order[q]]
             if mark[r] != j:
                 mark[r] = j
                 indices[nnz] = r
@@ -279,6 +278,6 @@ def csc_pattern(rows, cols, m, reduced, n):
         for i in range(start, nnz):
             local[indices[i]] = i
         for q in range(count[j], count[j + 1]):
-            slot[bucket_k[q]] = local[bucket_row[q]]
+            slot[order[q]] = local[rr[order[q]]]
         indptr[j + 1] = nnz
     return slot, indices[:nnz].copy(), indptr
