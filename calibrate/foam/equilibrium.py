@@ -441,13 +441,17 @@ class SolveOptions:
     of the area errors in the fall-back's merit; watch_length (sqrt<A>): stop early at collapsing films
     shorter than this (None: never); reuse_factor: Newton–Krylov with the last factorisation;
     raise_on_fail: :class:`ConvergenceError` when not converged (else only ``info.converged`` is False);
-    fast: :func:`linsolve.gmres`, Newton–Krylov steps that backtrack and reuse of a damped step's
-    factorisation, and with ``compiled`` the patch steps first (:meth:`NewtonSolver.patch_steps`) (False,
-    the default: :func:`linsolve.krylov`, full Newton–Krylov steps only). Near an
-    equilibrium both reach the same one; from a raw start the damped path, and so the T1s on the way and
-    the local minimum reached, can differ: relaxations of raw starts keep the default;
-    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``) and, on the fast path,
-    the compiled GMRES (``linsolve.gmres(compiled=True)``);
+    fast: the fast Newton rules — GMRES to a forcing term that falls with the residual, Newton–Krylov steps
+    that backtrack, reuse of a damped step's factorisation, and with ``compiled`` the patch steps first
+    (:meth:`NewtonSolver.patch_steps`) (False, the default: the baseline's rules, GMRES to ``KRYLOV_RTOL`` and
+    full Newton–Krylov steps only, else a fresh factorisation). Near an equilibrium both reach the same one,
+    by other iterates: from a raw start the damped path, and so the T1s on the way and the local minimum
+    reached, can differ, and so can the films a relaxation after a T1 collapses on its way (a cascade):
+    relaxations of raw starts and of events keep the baseline's rules (the fast path's events with
+    ``compiled`` and ``ldl``);
+    compiled: the numba residual and Jacobian (``EquilibriumProblem(compiled=...)``), the compiled GMRES
+    (:func:`linsolve.gmres`, the baseline's :func:`linsolve.krylov` iterates to round-off), and the Jacobian
+    evaluated with the residual at a line search's full step;
     ldl: fresh factorisations by bordered LDLᵀ (``linsolve.Factor``'s ``border``: SuperLU's solution to
     round-off, about half its cost) on the default path too; the fast path always has it.
     """
@@ -500,7 +504,8 @@ class NewtonSolver:
         self.rings = rings  # of that patch (None: ``patch.RINGS``)
         self.patch_taken = 0  # Newton steps made on that patch (patch_steps)
         # GMRES: the baseline's linsolve.krylov, or linsolve.gmres (the same iterates, cheaper)
-        self.gmres = functools.partial(linsolve.gmres, compiled=options.compiled) if options.fast else linsolve.krylov
+        self.gmres = functools.partial(linsolve.gmres, compiled=options.compiled) if (options.fast or options.compiled) \
+            else linsolve.krylov
         self.keep = prob.keep
         self.nx = 2 * prob.V - 2  # reduced vertex unknowns come first, then F − 1 pressures (then γ)
         self.npr = prob.F - 1
@@ -509,10 +514,10 @@ class NewtonSolver:
         # the compiled fast path evaluates the Jacobian with the residual at a line search's full step, which
         # is nearly always taken: the next iteration needs it there (one evaluation instead of two), and at
         # the last iterate it is the Jacobian of the equilibrium (``EquilibriumProblem.remember``)
-        self.speculate = options.fast and prob.compiled
+        self.speculate = prob.compiled
         self.nrm = np.linalg.norm(self.R[self.keep])
         self._M = None  # the merit of the state now, made when the fall-back compares with it (:meth:`merit`)
-        if options.fast and factor is not None:  # an earlier topology's factorisation, updated (a T1)
+        if options.compiled and factor is not None:  # an earlier topology's factorisation, updated (a T1)
             factor = linsolve.follow(factor, self.J)
         self.reuse = factor if options.reuse_factor else None  # the GMRES preconditioner, if any
         self.factor = factor  # the last factorisation used (handed on in SolveInfo)

@@ -177,9 +177,10 @@ def relax_topology(
     first solve's preconditioner; then each round's last one preconditions the next, across the round's
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
     ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``), handed from round to round as the
-    last factorisation's. The fast path makes no patch steps here (``NewtonSolver.patch_steps``): which
-    films collapse on the way depends on the iterates' path, and with the T1's patch relaxed first the
-    cascades were not the baseline's (docs/benchmarks.md, issue #12, fifteenth round).
+    last factorisation's. The coarsening's events relax here by the baseline's Newton rules (``fast``
+    False; the fast path with ``compiled`` and ``ldl``) and without patch steps: which films collapse on the
+    way depends on the iterates' path, and with the T1's patch relaxed first (fifteenth round) or by the fast
+    rules (sixteenth round) some cascades were not the baseline's (docs/benchmarks.md, issue #12).
 
     At imposed stress, a strain that runs away by more than ``max_strain_change`` from where it started
     means the foam flows: no quasistatic state holds that stress, and :class:`YieldError` is raised.

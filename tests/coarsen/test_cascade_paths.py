@@ -2,11 +2,13 @@
 
 A cascade is a film that collapses while the foam relaxes after a T1 (the solve stops when a step would drive
 a film shorter than lc through zero, or leaves one below lc/10 and still shrinking). Which films collapse
-depends on the path the iterates take, not only on where they end. Two states of a 1 600-bubble direct run at
+depends on the path the iterates take, not only on where they end. Three states of 1 600-bubble direct runs at
 −0.125 σ_y (tests/data/cascades/README.md), just before such a T1: the baseline collapses one and two more
-films there. The fast path relaxed the T1's patch first until the fifteenth round and collapsed none — after
-which the two runs were different runs; it relaxes events without the patch now, and makes the baseline's
-cascades, as it does with the patch steps taken out of every solve.
+films at a and b, and at c collapses the first T1's new film again (swapped back) with another. The fast path
+relaxed the T1's patch first until the fifteenth round and collapsed none at a and b; until the sixteenth it
+relaxed events by its own Newton rules (a forcing term, steps that backtrack) and at c kept the first T1 —
+after which the two runs were different runs. It relaxes events by the baseline's rules and without the patch
+now, and makes the baseline's cascades, as it does with the patch steps taken out of every solve.
 """
 import gzip
 import shutil
@@ -21,7 +23,7 @@ from mesofoam.core import statefile
 DATA = Path(__file__).resolve().parent.parent / "data" / "cascades"
 
 
-@pytest.fixture(scope="module", params=["a", "b"])
+@pytest.fixture(scope="module", params=["a", "b", "c"])
 def state(request, tmp_path_factory):
     """{"foam": the foam just after the step that lands on the T1, "sigma": the imposed stress}."""
     path = tmp_path_factory.mktemp("cascade") / f"cascade_{request.param}.state"
