@@ -523,15 +523,13 @@ class Coarsening:
     # --- helpers ------------------------------------------------------------------------------
     def _relax(self, foam: Foam | None = None, factor=None):
         p = self.params
-        # by the baseline's Newton rules on every path (``SolveOptions.fast`` False; the fast path with its
-        # compiled kernels and LDLᵀ): which films collapse on the way depends on the iterates, and with the
-        # fast rules some cascades were not the baseline's (docs/benchmarks.md, issue #12, sixteenth round).
-        # Nothing cached is valid after it: dropped first, so that the present topology's problem and
+        # (by the baseline's Newton rules on every path: ``relax_topology``; the fast path keeps its compiled
+        # kernels and LDLᵀ.) Nothing cached is valid after it: dropped first, so that the present topology's problem and
         # factors (≈ 60 MiB at 5 000 bubbles) are not alive beside the new topology's
         self.lin.invalidate()
         res = relax_topology(self.foam if foam is None else foam, self.mode, self.sigma, lc=p.lc, tol=p.tol,
                              t1_factor=p.t1_factor, max_strain_change=p.max_strain_change,
-                             compiled=self._fast, fast=False, ldl=self._fast, factor=factor,
+                             compiled=self._fast, ldl=self._fast, factor=factor,
                              order=self.lin.order if self._fast else None)
         # the last factorisation of the relaxation (at the new topology, close to the new equilibrium)
         # preconditions the linear response that follows, and its problem is the one of the new topology

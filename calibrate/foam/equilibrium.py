@@ -511,7 +511,7 @@ class NewtonSolver:
         self.npr = prob.F - 1
         self.X = prob.pack()
         self.R, self.J, self.c, self.geo, self.areas = prob.evaluate(self.X, jacobian=True)
-        # the compiled fast path evaluates the Jacobian with the residual at a line search's full step, which
+        # the compiled path evaluates the Jacobian with the residual at a line search's full step, which
         # is nearly always taken: the next iteration needs it there (one evaluation instead of two), and at
         # the last iterate it is the Jacobian of the equilibrium (``EquilibriumProblem.remember``)
         self.speculate = prob.compiled

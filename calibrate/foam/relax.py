@@ -163,7 +163,6 @@ def relax_topology(
     max_strain_change: float = 2.0,
     on_t1=None,
     compiled: bool = False,
-    fast: bool = False,
     factor=None,
     ldl: bool = False,
     order=None,
@@ -171,14 +170,14 @@ def relax_topology(
     """Relax ``foam`` in place to equilibrium, with T1s on collapsing films (units: lc in sqrt<A>).
 
     ``on_t1(foam, T1Result)``, if given, is called right after every T1 (e.g. to check invariants).
-    ``compiled``, ``fast``, ``ldl``: the numba residual and Jacobian, the fast Newton–Krylov, LDLᵀ
-    factorisations (``SolveOptions``).
+    ``compiled``, ``ldl``: the numba residual and Jacobian with the compiled GMRES, LDLᵀ factorisations
+    (``SolveOptions``).
     ``factor``: a factorisation of an earlier Jacobian with the same unknowns (e.g. from before a T1), the
     first solve's preconditioner; then each round's last one preconditions the next, across the round's
     T1s (on the fast path ``linsolve.follow`` updates it where the topology changed).
     ``order``: the LDLᵀ ordering of the topology before (``ldl.Order``), handed from round to round as the
-    last factorisation's. The coarsening's events relax here by the baseline's Newton rules (``fast``
-    False; the fast path with ``compiled`` and ``ldl``) and without patch steps: which films collapse on the
+    last factorisation's. Every solve here takes the baseline's Newton rules (``SolveOptions.fast`` False;
+    the coarsening's fast path with ``compiled`` and ``ldl``) and no patch steps: which films collapse on the
     way depends on the iterates' path, and with the T1's patch relaxed first (fifteenth round) or by the fast
     rules (sixteenth round) some cascades were not the baseline's (docs/benchmarks.md, issue #12).
 
@@ -198,7 +197,7 @@ def relax_topology(
             factor = info.factor  # carried across the round's T1s (updated to them by the solve)
         info = None  # the last round's factorisation is not kept while the next one is made
         info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=False, watch_length=lc,
-                     compiled=compiled, fast=fast, factor=factor, ldl=ldl, order=order)
+                     compiled=compiled, factor=factor, ldl=ldl, order=order)
         order = linsolve.order_of(info.factor, order)  # handed to the next round's solve
         if mode == "stress" and abs(foam.box.gamma - gamma0) > max_strain_change:
             raise YieldError(
@@ -243,7 +242,7 @@ def relax_topology(
         if not done:
             # nothing to swap: let the solver finish without watching (raises if it cannot)
             info = solve(foam, mode, sigma, tol=tol, maxiter=maxiter, raise_on_fail=True, compiled=compiled,
-                         fast=fast, factor=None if factor is None else info.factor, ldl=ldl, order=order)
+                         factor=None if factor is None else info.factor, ldl=ldl, order=order)
             return RelaxResult(info, t1s, rounds)
         if len(t1s) > max_t1:
             raise ConvergenceError(f"relaxation needed more than {max_t1} T1s; the foam does not settle")
